@@ -1,0 +1,7 @@
+"""``python -m usd_autorig`` runs the ``usdautorig`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,89 @@
+"""
+cli
+---
+
+The ``usdautorig`` command: a thin argparse layer over the library.
+
+Each subcommand lives in its own module of this package and exposes
+``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``; heavy
+imports happen inside ``run`` so ``usdautorig --help`` stays fast.
+Results go to stdout, progress and diagnostics to stderr. Exit codes are those
+of :mod:`usd_autorig.errors` (0 ok, 1 failure, 2 bad input, 3 no face,
+4 unwritable output).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from .. import __version__
+from ..errors import EXIT_FAILURE, AutorigError
+
+__all__ = ["main"]
+
+log = logging.getLogger("usd_autorig")
+
+#: subcommand modules, in the order ``--help`` lists them
+_COMMANDS = (
+    "info",
+)
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="usdautorig",
+        description="Turn a static head mesh into a muscle-based facial rig, baked to UsdSkel and glTF.",
+    )
+    parser.add_argument(
+        "--version",
+        action="version",
+        version=f"usdautorig {__version__} (Python {sys.version.split()[0]})",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging and full tracebacks")
+    parser.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in _COMMANDS:
+        module = importlib.import_module(f"{__name__}.{name}")
+        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def _configure_logging(verbose: bool, quiet: bool) -> None:
+    level = logging.DEBUG if verbose else logging.ERROR if quiet else logging.INFO
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    log.handlers[:] = [handler]
+    log.setLevel(level)
+    log.propagate = False
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``usdautorig`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    _configure_logging(args.verbose, args.quiet)
+    try:
+        return int(args._run(args))
+    except AutorigError as error:
+        if args.verbose:
+            log.exception("error: %s", error)
+        else:
+            log.error("error: %s", error)
+        return error.exit_code
+    except KeyboardInterrupt:
+        log.error("error: interrupted")
+        return 130
+    except Exception as error:  # a bug, not a user error: say so, keep the trace with -v
+        log.error("error: internal failure: %s: %s (run with -v for the traceback)", type(error).__name__, error)
+        if args.verbose:
+            log.exception("traceback")
+        return EXIT_FAILURE
