@@ -24,7 +24,34 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Head", "SourceMesh"]
+__all__ = ["Head", "SourceMesh", "weld_map"]
+
+
+def weld_map(vertices: NDArray[np.float64], tolerance: float = 1e-9) -> NDArray[np.int64]:
+    """Map each vertex to one representative among the vertices at the same place.
+
+    Files split vertices at UV seams and normal creases; topology (holes,
+    components) and physics want them joined.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+        Any space.
+    tolerance : float
+        Relative to the bounding-box diagonal: vertices closer than this are one.
+
+    Returns
+    -------
+    (n,) int64
+        For each vertex, the smallest index of a vertex at its position.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    if len(v) == 0:
+        return np.zeros(0, dtype=np.int64)
+    scale = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))) or 1.0
+    keys = np.round((v - v.min(axis=0)) / (scale * tolerance)).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    return first[inverse.reshape(-1)].astype(np.int64)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
