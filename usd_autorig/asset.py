@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import __version__, schema
-from .atomic import staged_many
+from .atomic import check_writable, staged_many
 from .errors import OutputError
 from .head import Head
 
@@ -359,21 +359,37 @@ def save_asset(asset: Asset, output_path: str | Path, *, extra: dict | None = No
     list of Path
         Every file written.
     """
-    from pxr import Sdf, UsdUtils
-
     output_path = Path(output_path).absolute()
     ext = output_path.suffix.lower()
     if ext not in OUTPUT_EXTENSIONS:
         raise OutputError(f"unsupported output type '{output_path.suffix}'", output_path)
+    check_writable(output_path)
     folder = output_path.parent
     layer = asset.stage.GetRootLayer()
     finals = [output_path]
     payloads = [None]
+    made_dirs = []
     if ext != ".usdz":
         for rel, data in sorted(asset.sidecars.items()):
-            (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+            sub = (folder / rel).parent
+            if not sub.exists():
+                sub.mkdir(parents=True)
+                made_dirs.append(sub)
             finals.append(folder / rel)
             payloads.append(data)
+    try:
+        _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra)
+    except BaseException:
+        for sub in reversed(made_dirs):
+            if sub.is_dir() and not any(sub.iterdir()):
+                sub.rmdir()
+        raise
+    return finals
+
+
+def _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra) -> None:
+    from pxr import Sdf, UsdUtils
+
     for path, data in sorted((extra or {}).items()):
         finals.append(Path(path).absolute())
         payloads.append(data)
@@ -402,4 +418,3 @@ def save_asset(asset: Asset, output_path: str | Path, *, extra: dict | None = No
             fmt = "usdc" if ext in (".usdc", ".usd") else "usda"
             if not out.Export(str(temps[0]), args={"format": fmt}):
                 raise OutputError("the USD layer could not be written", output_path)
-    return finals
