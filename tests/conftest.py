@@ -15,6 +15,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
+if os.environ.get("AUTORIG_SHARED_DATA"):
+    SHARED_DATA = Path(os.environ["AUTORIG_SHARED_DATA"])
+elif not SHARED_DATA.is_dir() and (ROOT.parents[1] / "shared" / "data").is_dir():
+    SHARED_DATA = ROOT.parents[1] / "shared" / "data"  # a git worktree one level deeper
 
 
 def _shared_or_skip() -> Path:
