@@ -270,8 +270,9 @@ class Landmarks:
 def detect_landmarks(
     head: Head,
     *,
-    refine: bool = False,
+    refine: bool = True,
     iterations: int = 3,
+    rule: str = "weighted",
     tolerance: float = 0.01,
     search: bool = True,
     pixels: int = 512,
@@ -288,6 +289,8 @@ def detect_landmarks(
         Refine the 22 feature points by curvature (Gao et al. 2010 §3).
     iterations : int
         Cap on detect-cast-refine rounds (1: a single pass; the paper iterates).
+    rule : {"weighted", "paper"}
+        Candidate choice in the search windows (see :mod:`usd_autorig.curvature`).
     tolerance : float
         Stop iterating when no feature point moved more than this fraction of
         the outer-eye-corner distance.
@@ -330,28 +333,27 @@ def detect_landmarks(
     seconds["search"] = time.perf_counter() - t - sum(seconds.get(k, 0.0) for k in ("render", "detect", "cast"))
     first_points = shot.points37.copy()
     moves: list[float] = []
-    rounds = 1
-    curv = None
+    rounds = 0
     if refine:
         from . import curvature
 
+        feature = np.array([d.refined for d in GAO37])
+        previous = shot.points37.copy()
         t = time.perf_counter()
-        curv = curvature.Curvature(head, caster, shot)
-        seconds["curvature"] = seconds.get("curvature", 0.0) + time.perf_counter() - t
-        for rounds in range(1, max(1, int(iterations)) + 1):
+        curv = curvature.Curvature.of(head, shot)  # geometry only: computed once
+        seconds["curvature"] = time.perf_counter() - t
+        while True:
+            rounds += 1
             t = time.perf_counter()
-            before = shot.points37.copy() if rounds == 1 else previous
-            shot = curvature.refine(curv, caster, shot)
+            shot = curvature.refine(curv, caster, shot, rule=rule)
             seconds["refine"] = seconds.get("refine", 0.0) + time.perf_counter() - t
-            move = float(np.linalg.norm(shot.points37 - before, axis=1)[: 22].max())
+            move = float(np.linalg.norm(shot.points37 - previous, axis=1)[feature].max())
             moves.append(move)
             previous = shot.points37.copy()
             if rounds >= iterations or move < tolerance * shot.scale:
                 break
-            # detect again around the refined points: re-frame, re-detect, re-cast
+            # detect again around the refined points: a view re-framed on them
             shot = views.reframe(scene, caster, shot, pixels=pixels, seconds=seconds)
-            previous_refined = previous
-            previous = previous_refined
     seconds["total"] = time.perf_counter() - start
 
     detection = shot.detection
@@ -376,7 +378,7 @@ def detect_landmarks(
         blendshapes=dict(detection.blendshapes),
         face_transform=detection.transform.copy(),
         face_rotation=rotation,
-        refinement_iterations=rounds if refine else 0,
+        refinement_iterations=rounds,
         refinement_moves=tuple(moves),
         refinement_shift=np.linalg.norm(shot.points37 - first_points, axis=1),
         seconds={k: float(v) for k, v in sorted(seconds.items())},

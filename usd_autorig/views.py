@@ -24,6 +24,9 @@ Casting rule (each of the 478 rays, parallel to the view):
 * a ray with no acceptable hit (a miss just outside the silhouette, or a
   hole) is snapped to the closest surface point to where it was expected
   (the ray at its expected height), confidence 0.3;
+* the 15 outline points are cast 3 % of the eye-corner distance inside the
+  silhouette (toward the nose tip): exactly on it a ray grazes the skin and
+  a pixel of error lands it under the chin or behind the cheek;
 * pupils (no surface of their own on meshes with open eye sockets) that are
   not direct hits take the snapped mean of their eyelid midpoints.
 """
@@ -50,6 +53,8 @@ log = logging.getLogger(__name__)
 FACE_SCORE = 0.5
 #: side of search renders, pixels
 SEARCH_PIXELS = 256
+#: outline points are cast this fraction of the outer-eye distance inside the silhouette
+OUTLINE_INSET = 0.03
 #: confidence of hits and placed points (see the module docstring)
 CONF_HIT, CONF_LATER_HIT, CONF_SNAPPED = 1.0, 0.6, 0.3
 
@@ -128,13 +133,36 @@ class Caster:
         return bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
 
     def closest(self, points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        """Closest surface points and their triangles, (n, 3) and (n,)."""
-        from trimesh.proximity import closest_point
+        """Closest surface points and their triangles, (n, 3) and (n,).
 
+        Exact among the triangles around the nearest vertices (a KD-tree on the
+        vertices, far cheaper to build than a triangle R-tree); exact
+        everywhere for the near-surface points it is used on.
+        """
+        import trimesh
+        from scipy.spatial import cKDTree
+
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if len(points) == 0:
             return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-        pts, _, tri = closest_point(self.mesh, np.asarray(points, dtype=np.float64))
-        return np.asarray(pts, dtype=np.float64), np.asarray(tri, dtype=np.int64)
+        if self._nearest is None:
+            faces = self.head.faces
+            order = np.argsort(faces.ravel(), kind="stable")
+            starts = np.searchsorted(faces.ravel()[order], np.arange(self.head.n_vertices + 1))
+            self._nearest = (cKDTree(self.head.vertices), order // 3, starts)
+        tree, vf, starts = self._nearest
+        k = min(8, self.head.n_vertices)
+        _, near = tree.query(points, k=k)
+        near = np.asarray(near).reshape(len(points), k)
+        out_p = np.empty((len(points), 3))
+        out_f = np.empty(len(points), dtype=np.int64)
+        for i in range(len(points)):
+            cand = np.unique(np.concatenate([vf[starts[v] : starts[v + 1]] for v in near[i]]))
+            tri = self.head.vertices[self.head.faces[cand]]
+            cp = trimesh.triangles.closest_point(tri, np.repeat(points[i : i + 1], len(cand), axis=0))
+            j = int(np.argmin(np.linalg.norm(cp - points[i], axis=1)))
+            out_p[i], out_f[i] = cp[j], cand[j]
+        return out_p, out_f
 
     def anchor(self, faces: NDArray[np.int64], bary: NDArray[np.float64]) -> NDArray[np.float64]:
         """(n, 3) surface points from anchors."""
@@ -235,9 +263,22 @@ def _dense_shot(caster: Caster, view: View, detection: Detection) -> Shot:
     from .landmarks import GAO37, MEDIAPIPE_INDEX
 
     pix = detection.pixels
-    pts, faces, bary, conf = caster.cast(view, pix, detection.points[:, 2])
+    z = detection.points[:, 2]
+    # outline points sit on the silhouette, where a ray grazes the skin and a pixel of error
+    # lands it far behind (under the chin, behind the cheek): cast them slightly inside
+    outline = np.array([d.group == "outline" for d in GAO37])
     idx = MEDIAPIPE_INDEX
+    inward = pix[4] - pix[idx[outline]]
+    inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-9)
+    shift = OUTLINE_INSET * float(np.linalg.norm(pix[263] - pix[33]))
+    all_pix = np.concatenate([pix, pix[idx[outline]] + inward * shift])
+    all_z = np.concatenate([z, z[idx[outline]]])
+    pts, faces, bary, conf = caster.cast(view, all_pix, all_z)
+    n = len(pix)
     p37, f37, b37, c37 = pts[idx].copy(), faces[idx].copy(), bary[idx].copy(), conf[idx].copy()
+    where = np.flatnonzero(outline)
+    p37[where], f37[where], b37[where], c37[where] = pts[n:], faces[n:], bary[n:], conf[n:]
+    pts, faces, bary, conf = pts[:n], faces[:n], bary[:n], conf[:n]
     for i, d in enumerate(GAO37):
         if d.fallback and c37[i] < CONF_LATER_HIT:
             target = pts[list(d.fallback)].mean(axis=0, keepdims=True)
