@@ -199,11 +199,14 @@ class Landmarks:
         The rotation part of ``face_transform`` expressed in file space:
         columns are the canonical face's x (subject-left), y (up), z (out).
     refinement_iterations : int
-        Detect-cast-refine rounds run (1 = a single pass).
+        Detect-cast(-refine) rounds run (1 = a single pass). Each later round
+        re-frames the view on the current estimate, detects and casts again
+        (and refines); the estimate is the mean over the rounds, snapped to
+        the skin.
     refinement_moves : tuple of float
         Largest move of a feature point in each round, in file units (the
-        first is the curvature move of the first pass; later ones include
-        the new detection).
+        first is the curvature move of the first pass, 0 without
+        refinement; later ones are the change of the estimate).
     refinement_shift : (37,) float64
         Distance each landmark moved from its first cast to the end, file units.
     seconds : dict of str to float
@@ -334,26 +337,38 @@ def detect_landmarks(
     first_points = shot.points37.copy()
     moves: list[float] = []
     rounds = 0
+    feature = np.array([d.refined for d in GAO37])
+    curv = None
     if refine:
         from . import curvature
 
-        feature = np.array([d.refined for d in GAO37])
-        previous = shot.points37.copy()
         t = time.perf_counter()
         curv = curvature.Curvature.of(head, shot)  # geometry only: computed once
         seconds["curvature"] = time.perf_counter() - t
-        while True:
-            rounds += 1
+    results = []
+    previous = first_points
+    while True:
+        rounds += 1
+        if curv is not None:
             t = time.perf_counter()
             shot = curvature.refine(curv, caster, shot, rule=rule)
             seconds["refine"] = seconds.get("refine", 0.0) + time.perf_counter() - t
-            move = float(np.linalg.norm(shot.points37 - previous, axis=1)[feature].max())
-            moves.append(move)
-            previous = shot.points37.copy()
-            if rounds >= iterations or move < tolerance * shot.scale:
-                break
-            # detect again around the refined points: a view re-framed on them
-            shot = views.reframe(scene, caster, shot, pixels=pixels, seconds=seconds)
+        results.append(shot)
+        # the estimate is the mean over rounds: each round's detection sees the face
+        # framed a little differently, and their errors average out
+        estimate = views.merge_shots(caster, results) if len(results) > 1 else shot
+        move = float(np.linalg.norm(estimate.points37 - previous, axis=1)[feature].max())
+        moves.append(move)
+        previous = estimate.points37.copy()
+        if rounds >= iterations or move < tolerance * estimate.scale:
+            break
+        # detect again around the current estimate: a view re-framed on it
+        t = time.perf_counter()
+        again = views.reframe(scene, caster, estimate, pixels=pixels, seconds=seconds)
+        if again is estimate:
+            break
+        shot = again
+    shot = estimate
     seconds["total"] = time.perf_counter() - start
 
     detection = shot.detection

@@ -45,7 +45,7 @@ from .errors import NoFaceError
 from .head import Head
 from .render import Scene, View, look_at, render
 
-__all__ = ["Caster", "Found", "Shot", "find_face", "frontal", "reframe"]
+__all__ = ["Caster", "Found", "Shot", "find_face", "frontal", "merge_shots", "plausible", "reframe"]
 
 log = logging.getLogger(__name__)
 
@@ -286,6 +286,38 @@ def _dense_shot(caster: Caster, view: View, detection: Detection) -> Shot:
             b = caster.barycentric(sp, st)
             p37[i], f37[i], b37[i], c37[i] = caster.anchor(st, b)[0], st[0], b[0], CONF_SNAPPED
     return Shot(view, detection, pts, faces, bary, conf, p37, f37, b37, c37)
+
+
+def merge_shots(caster: Caster, shots: list[Shot]) -> Shot:
+    """The mean of several passes' landmarks, snapped back to the skin (anchors recomputed).
+
+    Confidence is the lowest over the passes; dense points placed in no pass stay NaN.
+    The view and detection are the last pass's.
+    """
+    last = shots[-1]
+
+    def mean_snap(arrays, confs):
+        stack = np.stack(arrays)
+        ok = np.isfinite(stack).all(axis=2)
+        count = ok.sum(axis=0)
+        total = np.where(ok[..., None], stack, 0.0).sum(axis=0)
+        mean = np.full(stack.shape[1:], np.nan)
+        placed = count > 0
+        mean[placed] = total[placed] / count[placed, None]
+        faces = np.full(len(mean), -1, dtype=np.int64)
+        bary = np.full((len(mean), 3), np.nan)
+        if placed.any():
+            pts, tri = caster.closest(mean[placed])
+            b = caster.barycentric(pts, tri)
+            mean[placed] = caster.anchor(tri, b)
+            faces[placed], bary[placed] = tri, b
+        conf = np.min(np.stack(confs), axis=0)
+        conf[~placed] = 0.0
+        return mean, faces, bary, conf
+
+    p37, f37, b37, c37 = mean_snap([s.points37 for s in shots], [s.conf37 for s in shots])
+    pd, fd, bd, cd = mean_snap([s.dense for s in shots], [s.dense_conf for s in shots])
+    return Shot(last.view, last.detection, pd, fd, bd, cd, p37, f37, b37, c37)
 
 
 def _clusters(scene: Scene, caster: Caster) -> list[tuple[NDArray, NDArray]]:

@@ -1,0 +1,216 @@
+"""
+landmark_files.py
+-----------------
+
+Landmarks out of the program: the JSON document, the overlay image and the AutorigLandmarks USD prims.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .head import Head
+from .landmarks import GAO37, Landmarks, mediapipe_names
+
+__all__ = ["author_landmarks", "landmarks_json", "overlay_image", "DENSE_PRIM", "GAO37_PRIM"]
+
+log = logging.getLogger(__name__)
+
+#: prim names of the two schemes under the given parent
+GAO37_PRIM = "LandmarksGao37"
+DENSE_PRIM = "LandmarksMediapipe478"
+
+
+def _vec(v) -> list[float] | None:
+    v = np.asarray(v, dtype=np.float64)
+    if not np.isfinite(v).all():
+        return None
+    return [float(x) for x in v]
+
+
+def landmarks_json(landmarks: Landmarks, head: Head | None = None) -> dict:
+    """The landmarks as a JSON-ready dict, in the input file's own coordinates and units.
+
+    Keys: ``named`` (name -> [x, y, z]), ``dense478`` (478 x [x, y, z] or
+    null), ``face_index`` / ``barycentric`` / ``confidence`` (name -> value,
+    anchors into the fan triangulation of all the file's meshes, meshes in
+    order), ``dense478_face_index`` / ``dense478_barycentric`` /
+    ``dense478_confidence``, ``view``, ``score``, ``blendshapes``,
+    ``face_transform``, ``face_frame``, ``refinement``, ``seconds``, ``input``,
+    ``detector``, ``units``.
+    """
+    lm = landmarks
+    frame = lm.frame()
+    dense_ok = lm.dense_face_index >= 0
+    doc = {
+        "input": lm.path,
+        "detector": lm.detector,
+        "space": "file (the input's own coordinates and units)",
+        "named": {n: _vec(p) for n, p in zip(lm.names, lm.points)},
+        "dense478": [_vec(p) for p in lm.dense],
+        "face_index": {n: int(f) for n, f in zip(lm.names, lm.face_index)},
+        "barycentric": {n: _vec(b) for n, b in zip(lm.names, lm.barycentric)},
+        "confidence": {n: round(float(c), 4) for n, c in zip(lm.names, lm.confidence)},
+        "dense478_face_index": [int(f) for f in lm.dense_face_index],
+        "dense478_barycentric": [_vec(b) if ok else None for b, ok in zip(lm.dense_barycentric, dense_ok)],
+        "dense478_confidence": [round(float(c), 4) for c in lm.dense_confidence],
+        "groups": {d.name: d.group for d in GAO37},
+        "mediapipe_index": {d.name: d.mediapipe for d in GAO37},
+        "view": {
+            "direction": _vec(lm.view_direction),
+            "up": _vec(lm.view_up),
+            "center": _vec(lm.view_center) if lm.view_center is not None else None,
+            "half_size": float(lm.view_half_size),
+            "method": lm.view_method,
+            "views_tried": int(lm.views_tried),
+            "note": "direction points from the face toward the camera (orthographic)",
+        },
+        "score": round(float(lm.score), 4),
+        "blendshapes": {k: round(float(v), 5) for k, v in sorted(lm.blendshapes.items())},
+        "face_transform": [[float(x) for x in row] for row in lm.face_transform],
+        "face_rotation": [[float(x) for x in row] for row in lm.face_rotation],
+        "face_frame": {
+            "origin": _vec(frame.origin),
+            "x": _vec(frame.axes[0]),
+            "y": _vec(frame.axes[1]),
+            "z": _vec(frame.axes[2]),
+            "scale": float(frame.scale),
+            "note": "+x subject-left, +y up, +z out of the face; scale = outer-eye-corner distance",
+        },
+        "refinement": {
+            "iterations": int(lm.refinement_iterations),
+            "moves": [float(m) for m in lm.refinement_moves],
+            "shift": {n: float(s) for n, s in zip(lm.names, lm.refinement_shift)},
+        },
+        "seconds": {k: round(float(v), 4) for k, v in lm.seconds.items()},
+    }
+    if head is not None:
+        doc["units"] = {"meters_per_unit": head.meters_per_unit, "up_axis": head.up_axis}
+    return doc
+
+
+def overlay_image(head: Head, landmarks: Landmarks, pixels: int = 1024, labels: bool = True):
+    """A render of the head on the landmarks' final view with the landmarks drawn and named.
+
+    Returns
+    -------
+    PIL.Image.Image
+        RGB, ``pixels`` square: the 37 landmarks as filled dots with their
+        names (green: detected and kept, orange: moved by refinement, red:
+        placed by the miss/hole rule), MediaPipe's 478 points as small grey dots.
+    """
+    from PIL import Image, ImageDraw, ImageFont
+
+    from .render import Scene, View, render
+
+    lm = landmarks
+    scene = Scene(head)
+    center = lm.view_center if lm.view_center is not None else lm.points.mean(axis=0)
+    half = lm.view_half_size if lm.view_half_size > 0 else 1.2 * float(np.ptp(lm.points, axis=0).max())
+    view = View(lm.view_direction, lm.view_up, np.asarray(center), float(half), int(pixels), 1.5 * scene.diagonal)
+    image = Image.fromarray(render(scene, view).color)
+    draw = ImageDraw.Draw(image)
+    try:
+        font = ImageFont.load_default(size=max(10, pixels // 90))
+    except TypeError:  # Pillow < 10.1
+        font = ImageFont.load_default()
+    r = max(2, pixels // 300)
+    ok = np.isfinite(lm.dense).all(axis=1)
+    for x, y, _ in view.project(lm.dense[ok]):
+        draw.ellipse([x - 1, y - 1, x + 1, y + 1], fill=(170, 170, 170))
+    moved = lm.refinement_shift > 1e-9 * max(lm.frame().scale, 1e-30)
+    for i, (x, y, _) in enumerate(view.project(lm.points)):
+        colour = (230, 60, 40) if lm.confidence[i] < 0.5 else (250, 160, 30) if moved[i] else (40, 220, 90)
+        draw.ellipse([x - r, y - r, x + r, y + r], fill=colour, outline=(0, 0, 0))
+        if labels:
+            draw.text((x + r + 2, y - r - 2), lm.names[i].split("_", 1)[0], fill=(255, 255, 255), font=font)
+    if labels:
+        legend = [f"{d.name.split('_', 1)[0]} {d.name.split('_', 1)[1]}" for d in GAO37]
+        rows = int(math.ceil(len(legend) / 2))
+        lh = font.size + 2 if hasattr(font, "size") else 12
+        for k, text in enumerate(legend):
+            col, row = divmod(k, rows)
+            draw.text((6 + col * pixels // 4, 6 + row * lh), text, fill=(220, 220, 220), font=font)
+    return image
+
+
+def author_landmarks(
+    landmarks: Landmarks,
+    stage,
+    path,
+    file_to_local: NDArray[np.float64] | None = None,
+    *,
+    face_offset: int = 0,
+    face_count: int | None = None,
+) -> tuple:
+    """Author both schemes as ``AutorigLandmarks`` prims under ``path``.
+
+    Parameters
+    ----------
+    landmarks : Landmarks
+    stage : pxr.Usd.Stage
+    path : str or pxr.Sdf.Path
+        Parent prim path (defined as needed); the prims are
+        ``<path>/LandmarksGao37`` and ``<path>/LandmarksMediapipe478``.
+    file_to_local : (4, 4) float, optional
+        File space -> the head mesh's local space (column vectors);
+        default identity.
+    face_offset, face_count : int
+        Where the rig's skin meshes start in ``Head.faces`` and how many
+        triangles they hold (default: all): anchors are renumbered into the
+        skin's own fan triangulation, as the schema wants, and landmarks
+        anchored outside the skin get face index -1.
+
+    Returns
+    -------
+    tuple of pxr.Sdf.Path
+        The gao37 prim and the mediapipe478 prim.
+    """
+    from pxr import Sdf, Vt
+
+    m = np.eye(4) if file_to_local is None else np.asarray(file_to_local, dtype=np.float64)
+    if m.shape != (4, 4):
+        raise ValueError(f"file_to_local must be (4, 4), got {m.shape}")
+    parent = Sdf.Path(str(path))
+    if not stage.GetPrimAtPath(parent):
+        stage.DefinePrim(parent, "Scope")
+    lm = landmarks
+    out = []
+    sets = (
+        ("gao37", GAO37_PRIM, lm.names, lm.points, lm.face_index, lm.barycentric, lm.confidence),
+        ("mediapipe478", DENSE_PRIM, mediapipe_names(), lm.dense, lm.dense_face_index, lm.dense_barycentric,
+         lm.dense_confidence),
+    )
+    for scheme, name, names, points, faces, bary, conf in sets:
+        points = np.array(points, dtype=np.float64)
+        faces = np.array(faces, dtype=np.int64)
+        bary = np.array(bary, dtype=np.float64)
+        conf = np.array(conf, dtype=np.float64)
+        placed = np.isfinite(points).all(axis=1) & (faces >= 0)
+        faces = faces - int(face_offset)
+        count = face_count if face_count is not None else np.iinfo(np.int64).max
+        on_skin = placed & (faces >= 0) & (faces < count)
+        faces[~on_skin] = -1
+        bary[~on_skin] = 0.0
+        conf[~placed] = 0.0
+        if not placed.all() and placed.any():
+            # not placed: repeat the nearest placed point (by index distance along the set), confidence 0
+            idx = np.flatnonzero(placed)
+            for i in np.flatnonzero(~placed):
+                points[i] = points[idx[np.argmin(np.abs(idx - i))]]
+        points[~np.isfinite(points).all(axis=1)] = 0.0
+        local = points @ m[:3, :3].T + m[:3, 3]
+        prim = stage.DefinePrim(parent.AppendChild(name), "AutorigLandmarks")
+        prim.GetAttribute("scheme").Set(scheme)
+        prim.GetAttribute("detector").Set(lm.detector)
+        prim.GetAttribute("names").Set(Vt.TokenArray(list(names)))
+        prim.GetAttribute("points").Set(Vt.Vec3fArray.FromNumpy(local.astype(np.float32)))
+        prim.GetAttribute("faceIndices").Set(Vt.IntArray.FromNumpy(faces.astype(np.int32)))
+        prim.GetAttribute("barycentrics").Set(Vt.Vec3fArray.FromNumpy(bary.astype(np.float32)))
+        prim.GetAttribute("confidences").Set(Vt.FloatArray.FromNumpy(conf.astype(np.float32)))
+        out.append(prim.GetPath())
+    return tuple(out)
