@@ -160,9 +160,144 @@ def _sphere_head(path="sphere.obj") -> Head:
     return Head(path, "obj", (source,), v, f, np.zeros(len(f), np.int32), np.arange(len(f), dtype=np.int64))
 
 
+@pytest.mark.slow
 def test_no_face_on_a_sphere():
     with pytest.raises(NoFaceError) as info:
         detect_landmarks(_sphere_head())
     text = str(info.value)
     assert "sphere.obj" in text and "no face found" in text and "views" in text
     assert info.value.exit_code == 3
+
+
+def test_face_frame_round_trip(found):
+    lm = found["makehuman"]
+    f = lm.frame()
+    pts = lm.points
+    assert np.allclose(f.from_face(f.to_face(pts)), pts)
+    m = f.matrix()
+    local = f.to_face(pts)
+    assert np.allclose((np.c_[local, np.ones(len(local))] @ m.T)[:, :3], pts)
+    assert np.isclose(np.linalg.norm(lm["FP12_eye_outer_corner_left"] - lm["FP11_eye_outer_corner_right"]), f.scale)
+
+
+def test_deterministic(loaded, found):
+    again = detect_landmarks(loaded["makehuman"])
+    ref = found["makehuman"]
+    assert np.array_equal(again.points, ref.points)
+    assert np.array_equal(again.face_index, ref.face_index)
+    assert np.array_equal(np.nan_to_num(again.dense), np.nan_to_num(ref.dense))
+
+
+def test_refinement_reports_and_stays_local(found):
+    lm = found["ict_facekit"]
+    assert 1 <= lm.refinement_iterations <= 3
+    assert len(lm.refinement_moves) == lm.refinement_iterations
+    scale = lm.frame().scale
+    # outline points are never refined, and nothing jumps across the face
+    assert lm.refinement_shift.max() < 0.25 * scale
+    for key in ("scene", "search", "render", "detect", "cast", "curvature", "refine", "total"):
+        assert key in lm.seconds
+
+
+def test_author_usd_prims(found, loaded, tmp_path):
+    from pxr import Usd, UsdGeom
+
+    from usd_autorig.landmark_files import author_landmarks
+
+    lm = found["meshmonk_template"]
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.Xform.Define(stage, "/Head")
+    m = similarity(yaw=30.0, scale=2.0, shift=(1.0, 2.0, 3.0))
+    gao, dense = author_landmarks(lm, stage, "/Head/Rig", m)
+    a, b = stage.GetPrimAtPath(gao), stage.GetPrimAtPath(dense)
+    assert a.GetTypeName() == "AutorigLandmarks" and b.GetTypeName() == "AutorigLandmarks"
+    assert a.GetAttribute("scheme").Get() == "gao37" and b.GetAttribute("scheme").Get() == "mediapipe478"
+    assert list(a.GetAttribute("names").Get()) == list(NAMES)
+    pts = np.array(a.GetAttribute("points").Get())
+    assert np.allclose(pts, lm.points @ m[:3, :3].T + m[:3, 3], atol=1e-4 * np.abs(pts).max())
+    assert list(a.GetAttribute("faceIndices").Get()) == [int(x) for x in lm.face_index]
+    for prim, n in ((a, 37), (b, 478)):
+        for attr in ("names", "points", "faceIndices", "barycentrics", "confidences"):
+            assert len(prim.GetAttribute(attr).Get()) == n, attr
+    conf = np.array(b.GetAttribute("confidences").Get())
+    assert ((conf >= 0) & (conf <= 1)).all()
+
+
+def _run_cli(argv):
+    from usd_autorig.cli import main
+
+    return main(argv)
+
+
+def test_cli_outputs(heads, tmp_path):
+    out_json, out_png, out_usd = tmp_path / "lm.json", tmp_path / "lm.png", tmp_path / "lm.usda"
+    code = _run_cli(["landmarks", str(heads["makehuman"]), "--json", str(out_json), "--overlay", str(out_png),
+                     "--usd", str(out_usd), "--overlay-pixels", "512"])
+    assert code == 0
+    doc = json.loads(out_json.read_text())
+    for key in ("named", "dense478", "face_index", "barycentric", "view", "refinement", "seconds"):
+        assert key in doc
+    assert list(doc["named"]) == list(NAMES) and all(len(v) == 3 for v in doc["named"].values())
+    assert len(doc["dense478"]) == 478
+    assert set(doc["view"]) >= {"direction", "up", "method"}
+    assert {"iterations", "moves"} <= set(doc["refinement"])
+    from PIL import Image
+
+    with Image.open(out_png) as im:
+        assert im.format == "PNG" and im.size == (512, 512)
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(out_usd))
+    assert stage.GetDefaultPrim()
+    assert UsdGeom.GetStageUpAxis(stage) in ("Y", "Z") and UsdGeom.GetStageMetersPerUnit(stage) > 0
+    prims = [p for p in stage.Traverse() if p.GetTypeName() == "AutorigLandmarks"]
+    assert sorted(p.GetAttribute("scheme").Get() for p in prims) == ["gao37", "mediapipe478"]
+    rigged = [p for p in stage.Traverse() if p.HasAPI("AutorigRigAPI")] if hasattr(Usd.Prim, "HasAPI") else []
+    assert rigged and len(rigged[0].GetRelationship("autorig:landmarks").GetTargets()) == 2
+
+
+def test_cli_no_face_exit_code_and_no_output(tmp_path):
+    import trimesh
+
+    obj = tmp_path / "ball.obj"
+    trimesh.creation.icosphere(subdivisions=3).export(obj)
+    out = tmp_path / "ball.json"
+    code = _run_cli(["landmarks", str(obj), "--json", str(out), "--overlay", str(tmp_path / "b.png"), "--no-search"])
+    assert code == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ball.obj"]
+
+
+def test_no_face_on_a_cube_without_search():
+    import trimesh
+
+    from usd_autorig.head import SourceMesh
+
+    m = trimesh.creation.box((1.0, 2.0, 0.5))
+    v, f = np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+    src = SourceMesh("mesh", v, np.full(len(f), 3, np.int32), f.ravel().astype(np.int32), np.eye(4), 0, 0)
+    head = Head("box.ply", "ply", (src,), v, f, np.zeros(len(f), np.int32), np.arange(len(f), dtype=np.int64))
+    with pytest.raises(NoFaceError, match=r"box\.ply: no face found \(best face score [0-9.]+ over 1 views"):
+        detect_landmarks(head, search=False)
+
+
+def test_clutter_scene_lands_on_the_face(loaded):
+    import trimesh
+
+    from usd_autorig.head import SourceMesh
+
+    head = loaded["ict_facekit"]
+    size = float(np.linalg.norm(np.ptp(head.vertices, axis=0)))
+    centre = head.vertices.mean(axis=0)
+    ball = trimesh.creation.icosphere(3, radius=0.35 * size)
+    ball.apply_translation(centre + [0.9 * size, 0.0, 0.2 * size])
+    box = trimesh.creation.box([0.5 * size] * 3)
+    box.apply_translation(centre + [-0.9 * size, -0.3 * size, 0.0])
+    extra = trimesh.util.concatenate([ball, box])
+    v = np.vstack([head.vertices, extra.vertices])
+    f = np.vstack([head.faces, extra.faces + head.n_vertices])
+    src = SourceMesh("scene", v, np.full(len(f), 3, np.int32), f.ravel().astype(np.int32), np.eye(4), 0, 0)
+    scene = Head("scene.obj", "obj", (src,), v, f, np.zeros(len(f), np.int32), np.arange(len(f), dtype=np.int64))
+    lm = detect_landmarks(scene)
+    assert (lm.face_index < head.n_faces).all()
+    ok = lm.dense_face_index >= 0
+    assert (lm.dense_face_index[ok] < head.n_faces).mean() > 0.99

@@ -61,8 +61,10 @@ RADIUS = 0.06
 #: zero thresholds: |H| below EPS_H / iod counts as 0, |K| below (EPS_K / iod)^2
 EPS_H = 0.4
 EPS_K = 0.4
-#: the face region whose curvature is computed, in outer-eye-corner distances from the face centre
+#: fallback region (no window known), in outer-eye-corner distances from the face centre
 REGION = 1.15
+#: margin of the curvature region around each search window, in outer-eye-corner distances
+REACH = 0.5
 
 
 def curvatures(vertices: NDArray[np.float64], faces: NDArray[np.int64], radius: float) -> tuple[NDArray, NDArray]:
@@ -128,10 +130,25 @@ class Curvature:
     @classmethod
     def of(cls, head: Head, shot) -> Curvature:
         """Compute on the part of ``head`` around the face of ``shot`` (a :class:`~usd_autorig.views.Shot`)."""
+        from scipy.spatial import cKDTree
+
+        from .landmarks import GAO37
+
         iod = shot.scale
-        dense = shot.dense[np.all(np.isfinite(shot.dense), axis=1)]
-        centre = dense.mean(axis=0)
-        near = np.linalg.norm(head.vertices - centre, axis=1) < REGION * iod
+        # only around the search windows (with a margin for the fit's ball and later rounds)
+        sides = window_sides(shot.points37)
+        centres, reach = [], []
+        for i, d in enumerate(GAO37):
+            if d.refined and d.window is not None and np.isfinite(shot.points37[i]).all():
+                side = sides[d.window] * WINDOW_SCALE.get(d.group, 1.0)
+                centres.append(shot.points37[i])
+                reach.append(0.75 * side + REACH * iod)
+        if not centres:
+            centres, reach = [shot.points37[np.isfinite(shot.points37).all(axis=1)].mean(axis=0)], [REGION * iod]
+        near = np.zeros(head.n_vertices, dtype=bool)
+        tree = cKDTree(head.vertices)
+        for c, r in zip(centres, reach):
+            near[tree.query_ball_point(c, r)] = True
         keep = near[head.faces].all(axis=1)
         faces = head.faces[keep]
         ids, inverse = np.unique(faces, return_inverse=True)

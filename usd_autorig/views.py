@@ -128,8 +128,9 @@ class Caster:
         import trimesh
 
         tri = self.head.vertices[self.head.faces[faces]]
-        bary = trimesh.triangles.points_to_barycentric(tri, points)
-        bary = np.clip(bary, 0.0, None)
+        with np.errstate(all="ignore"):
+            bary = trimesh.triangles.points_to_barycentric(tri, points)
+        bary = np.nan_to_num(np.clip(bary, 0.0, None), nan=1.0 / 3.0)
         return bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
 
     def closest(self, points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -154,15 +155,20 @@ class Caster:
         k = min(8, self.head.n_vertices)
         _, near = tree.query(points, k=k)
         near = np.asarray(near).reshape(len(points), k)
-        out_p = np.empty((len(points), 3))
-        out_f = np.empty(len(points), dtype=np.int64)
-        for i in range(len(points)):
-            cand = np.unique(np.concatenate([vf[starts[v] : starts[v + 1]] for v in near[i]]))
-            tri = self.head.vertices[self.head.faces[cand]]
-            cp = trimesh.triangles.closest_point(tri, np.repeat(points[i : i + 1], len(cand), axis=0))
-            j = int(np.argmin(np.linalg.norm(cp - points[i], axis=1)))
-            out_p[i], out_f[i] = cp[j], cand[j]
-        return out_p, out_f
+        # candidate triangles: those around the k nearest vertices of each point
+        lo, hi = starts[near], starts[near + 1]
+        sizes = (hi - lo).ravel()
+        owner = np.repeat(np.repeat(np.arange(len(points)), k), sizes)
+        offsets = np.repeat(lo.ravel() - np.concatenate([[0], np.cumsum(sizes)[:-1]]), sizes)
+        cand = vf[np.arange(int(sizes.sum())) + offsets]
+        tri = self.head.vertices[self.head.faces[cand]]
+        with np.errstate(all="ignore"):
+            cp = trimesh.triangles.closest_point(tri, points[owner])
+        dist = np.linalg.norm(cp - points[owner], axis=1)
+        dist[~np.isfinite(dist)] = np.inf
+        order = np.lexsort((dist, owner))
+        first = order[np.searchsorted(owner[order], np.arange(len(points)))]
+        return cp[first], cand[first]
 
     def anchor(self, faces: NDArray[np.int64], bary: NDArray[np.float64]) -> NDArray[np.float64]:
         """(n, 3) surface points from anchors."""
@@ -329,34 +335,32 @@ def _clusters(scene: Scene, caster: Caster) -> list[tuple[NDArray, NDArray]]:
     """
     import trimesh
 
-    mesh = caster.mesh
-    if len(mesh.faces) > 400_000:
+    mesh = trimesh.Trimesh(caster.mesh.vertices, caster.mesh.faces, process=False, validate=False)
+    mesh.merge_vertices()  # soups (decimated, unwelded exports) connect by position
+    if len(mesh.faces) > 2_000_000:
         return []
     labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
     count = int(labels.max()) + 1 if len(labels) else 0
     if count < 2:
         return []
-    verts = mesh.vertices[mesh.faces[:, 0]]
+    verts = mesh.vertices[mesh.faces].reshape(-1, 3)
+    lab3 = np.repeat(labels, 3)
     lo = np.full((count, 3), np.inf)
     hi = np.full((count, 3), -np.inf)
-    np.minimum.at(lo, labels, verts)
-    np.maximum.at(hi, labels, verts)
-    parent = list(range(count))
+    np.minimum.at(lo, lab3, verts)
+    np.maximum.at(hi, lab3, verts)
+    # specks cannot hide a face: keep the 200 largest components
+    diag = np.linalg.norm(hi - lo, axis=1)
+    keep = np.argsort(-diag, kind="stable")[:200]
+    lo, hi, count = lo[keep], hi[keep], len(keep)
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
 
-    def root(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    order = np.argsort(-np.linalg.norm(hi - lo, axis=1), kind="stable")
-    for a in order:
-        for b in order:
-            if a < b and np.all(lo[a] <= hi[b]) and np.all(lo[b] <= hi[a]):
-                parent[root(a)] = root(b)
+    overlap = np.all((lo[:, None] <= hi[None]) & (lo[None] <= hi[:, None]), axis=2)
+    _, group_of = connected_components(csr_matrix(overlap), directed=False)
     groups: dict[int, list[int]] = {}
     for i in range(count):
-        groups.setdefault(root(i), []).append(i)
+        groups.setdefault(int(group_of[i]), []).append(i)
     boxes = [(lo[g].min(axis=0), hi[g].max(axis=0)) for g in groups.values()]
     boxes.sort(key=lambda b: -float(np.linalg.norm(b[1] - b[0])))
     if len(boxes) < 2:
@@ -417,9 +421,8 @@ def find_face(
     seconds = {} if seconds is None else seconds
     det = detector()
     head = scene.head
-    boxes = [None]
-    if search:
-        boxes += _clusters(scene, caster)
+    boxes: list = [None]
+    clustered = False
     best: tuple[float, View | None, NDArray | None] = (0.0, None, None)
     tried = 0
     rejected = 0
@@ -441,6 +444,9 @@ def find_face(
 
     levels = ("stored", "axes", "sphere") if search else ("stored",)
     for level in levels:
+        if level != "stored" and not clustered:
+            boxes += _clusters(scene, caster)  # separate objects, each framed on its own
+            clustered = True
         for direction, up in _candidates(head, level):
             for box in boxes:
                 if box is None:
