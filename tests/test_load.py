@@ -252,3 +252,22 @@ def test_garbage_usd(tmp_path):
 
 def test_package_exports():
     assert usd_autorig.load is not None and usd_autorig.__version__
+
+
+def test_two_million_triangle_head_loads(tmp_path):
+    """A 2M-triangle binary PLY loads through the memory-mapped fast path (time: benchmarks/load.py)."""
+    n = 1000
+    xs, ys = np.meshgrid(np.linspace(-1, 1, n + 1), np.linspace(-1, 1, n + 1))
+    verts = np.stack([xs.ravel(), ys.ravel(), 0.2 * np.cos(xs.ravel() * ys.ravel())], axis=1).astype("<f4")
+    a = (np.arange(n)[None, :] + (n + 1) * np.arange(n)[:, None]).ravel()
+    tris = np.concatenate([np.stack([a, a + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + n + 1], 1)])
+    records = np.zeros(len(tris), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    records["n"], records["i"] = 3, tris
+    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(verts)}\nproperty float x\n"
+              f"property float y\nproperty float z\nelement face {len(tris)}\n"
+              "property list uchar int vertex_indices\nend_header\n").encode()
+    path = tmp_path / "big.ply"
+    path.write_bytes(header + verts.tobytes() + records.tobytes())
+    head = load(path)
+    assert head.n_faces == 2_000_000 and head.n_vertices == (n + 1) ** 2
+    np.testing.assert_array_equal(head.faces[:3], tris[:3])

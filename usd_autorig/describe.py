@@ -39,18 +39,21 @@ def edge_topology(faces: np.ndarray, n_vertices: int) -> dict[str, int]:
     """
     faces = np.asarray(faces, dtype=np.int64)
     edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    keys = edges[:, 0] * np.int64(n_vertices) + edges[:, 1]
-    _, counts = np.unique(keys, return_counts=True)
-    used = np.unique(faces)
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n_vertices, n_vertices))
-    _, labels = connected_components(graph, directed=False)
+    keys = np.sort(edges[:, 0] * np.int64(n_vertices) + edges[:, 1])
+    starts = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1]]))
+    counts = np.diff(np.concatenate([starts, [len(keys)]]))
+    used = np.zeros(n_vertices, dtype=bool)
+    used[faces.ravel()] = True
+    graph = coo_matrix((np.ones(len(edges), dtype=np.int8), (edges[:, 0], edges[:, 1])),
+                       shape=(n_vertices, n_vertices))
+    n_labels, labels = connected_components(graph, directed=False)
     boundary = int(np.count_nonzero(counts == 1))
     non_manifold = int(np.count_nonzero(counts > 2))
     return {
         "edges": int(len(counts)),
         "boundary_edges": boundary,
         "non_manifold_edges": non_manifold,
-        "components": int(len(np.unique(labels[used]))),
+        "components": int(np.count_nonzero(np.bincount(labels[used], minlength=n_labels))),
         "watertight": boundary == 0 and non_manifold == 0,
     }
 
@@ -102,7 +105,10 @@ def describe_head(head: Head) -> dict:
             "degenerate_faces": _degenerate(verts, faces),
         })
     lo, hi = head.vertices.min(axis=0), head.vertices.max(axis=0)
-    all_topo = edge_topology(weld_map(head.vertices)[head.faces], head.n_vertices)
+    if len(head.meshes) == 1:
+        all_topo = {k: meshes[0][k] for k in ("boundary_edges", "non_manifold_edges", "components", "watertight")}
+    else:
+        all_topo = edge_topology(weld_map(head.vertices)[head.faces], head.n_vertices)
     return {
         "file": head.path,
         "format": head.format,

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 __all__ = ["Head", "SourceMesh", "weld_map"]
 
 
-def weld_map(vertices: NDArray[np.float64], tolerance: float = 1e-9) -> NDArray[np.int64]:
+def weld_map(vertices: NDArray[np.float64], tolerance: float = 1e-6) -> NDArray[np.int64]:
     """Map each vertex to one representative among the vertices at the same place.
 
     Files split vertices at UV seams and normal creases; topology (holes,
@@ -38,7 +38,8 @@ def weld_map(vertices: NDArray[np.float64], tolerance: float = 1e-9) -> NDArray[
     vertices : (n, 3) float
         Any space.
     tolerance : float
-        Relative to the bounding-box diagonal: vertices closer than this are one.
+        Grid step relative to the bounding-box diagonal: vertices in one cell
+        of that grid are one (at least 1e-6, so a cell index fits 20 bits).
 
     Returns
     -------
@@ -49,8 +50,10 @@ def weld_map(vertices: NDArray[np.float64], tolerance: float = 1e-9) -> NDArray[
     if len(v) == 0:
         return np.zeros(0, dtype=np.int64)
     scale = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))) or 1.0
-    keys = np.round((v - v.min(axis=0)) / (scale * tolerance)).astype(np.int64)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    step = scale * max(tolerance, 1e-6)
+    cells = np.round((v - v.min(axis=0)) / step).astype(np.int64)
+    keys = (cells[:, 0] << 42) | (cells[:, 1] << 21) | cells[:, 2]
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     return first[inverse.reshape(-1)].astype(np.int64)
 
 

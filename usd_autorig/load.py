@@ -387,10 +387,7 @@ def _obj_texture(path: Path, mtllibs, face_materials, textures: bool, warnings):
 
 
 def _read_ply(path: Path, textures: bool, warnings: list[str]):
-    from plyfile import PlyData
-
-    with open(path, "rb") as handle:
-        ply = PlyData.read(handle)
+    ply = _read_plyfile(path)
     names = [e.name for e in ply.elements]
     if "vertex" not in names:
         raise InputError("the file holds no mesh (no vertex element)", path)
@@ -406,8 +403,12 @@ def _read_ply(path: Path, textures: bool, warnings: list[str]):
     if key is None:
         raise InputError("faces have no vertex_indices", path)
     polys = face[key]
-    counts = np.fromiter((len(p) for p in polys), dtype=np.int64, count=len(polys))
-    indices = np.concatenate([np.asarray(p, dtype=np.int64) for p in polys])
+    if polys.dtype != object and polys.ndim == 2:  # one arity throughout (the fast path)
+        counts = np.full(len(polys), polys.shape[1], dtype=np.int64)
+        indices = np.asarray(polys, dtype=np.int64).reshape(-1)
+    else:
+        counts = np.fromiter((len(p) for p in polys), dtype=np.int64, count=len(polys))
+        indices = np.concatenate([np.asarray(p, dtype=np.int64) for p in polys])
     colors = None
     if all(k in fields for k in ("red", "green", "blue")):
         rgb = [vertex[k] for k in ("red", "green", "blue")] + ([vertex["alpha"]] if "alpha" in fields else [])
@@ -425,6 +426,25 @@ def _read_ply(path: Path, textures: bool, warnings: list[str]):
             break
     return [_RawMesh(path.stem, points, counts, indices, uv=uv, uv_indices=uv_idx,
                      normals=normals, colors=colors)], None, None
+
+
+def _read_plyfile(path: Path):
+    """Read with plyfile; binary files whose faces share one arity are memory-mapped in one go."""
+    from plyfile import PlyData, PlyElementParseError
+
+    for arity in (3, 4):
+        known = {"face": {"vertex_indices": arity, "vertex_index": arity}}
+        try:
+            with open(path, "rb") as handle:
+                ply = PlyData.read(handle, mmap="c", known_list_len=known)
+                for element in ply.elements:  # detach from the file before it closes
+                    element.data = np.array(element.data)
+            return ply
+        except PlyElementParseError as error:
+            if "unexpected list length" not in str(error):
+                raise
+    with open(path, "rb") as handle:  # mixed arities: element by element
+        return PlyData.read(handle)
 
 
 # ---------------------------------------------------------------------------
