@@ -1,0 +1,258 @@
+"""
+deltas.py
+---------
+
+Per-mesh blendshape deltas: point and normal offsets with their sparse support.
+
+Both bakes (:mod:`usd_autorig.bake_usd`, :mod:`usd_autorig.bake_gltf`) store a
+shape as the points it moves. A point is *kept* in a shape when its offset is
+longer than ``point_tolerance`` times the diagonal of the head's bounding box
+(file space), or when its vertex normal turns by more than
+``normal_tolerance`` (length of the unit-normal difference). Everything else is
+written as zero: with the default tolerances (1e-6 relative, 1e-5 absolute)
+the error this drops is far below float32 resolution of the mesh itself.
+
+Vertex normals are area-weighted over the source polygons: each polygon
+contributes its vector area (the sum of its fan triangles' cross products,
+which is exact for planar polygons and the usual Newell estimate otherwise)
+to each of its corners, then the sums are normalised. A normal offset is the
+deformed normal minus the rest normal.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .head import Head, SourceMesh
+
+__all__ = [
+    "DEFAULT_NORMAL_TOLERANCE",
+    "DEFAULT_POINT_TOLERANCE",
+    "MeshDelta",
+    "ShapeDeltas",
+    "fan_triangles",
+    "shape_deltas",
+    "vertex_normals",
+]
+
+#: a point is kept when |offset| > this x head bounding-box diagonal
+DEFAULT_POINT_TOLERANCE = 1e-6
+#: ... or when its unit normal changes by more than this
+DEFAULT_NORMAL_TOLERANCE = 1e-5
+
+
+def fan_triangles(face_vertex_counts: NDArray, face_vertex_indices: NDArray) -> tuple[NDArray, NDArray]:
+    """Fan-triangulate polygons given as counts + flat corner indices.
+
+    Parameters
+    ----------
+    face_vertex_counts : (f,) int
+        Corners per polygon (>= 3; smaller polygons produce no triangle).
+    face_vertex_indices : (sum(counts),) int
+        Corner point indices.
+
+    Returns
+    -------
+    corners : (t, 3) int64
+        Positions *into face_vertex_indices* (corner numbers, not point
+        numbers) of each triangle: polygon (c0..ck) gives (c0, ci, ci+1).
+    polygon : (t,) int64
+        The polygon each triangle comes from.
+    """
+    counts = np.asarray(face_vertex_counts, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    ntri = np.maximum(counts - 2, 0)
+    polygon = np.repeat(np.arange(len(counts), dtype=np.int64), ntri)
+    # index of each triangle inside its polygon: 0 .. ntri-1
+    first = np.concatenate([[0], np.cumsum(ntri)[:-1]]).astype(np.int64)
+    k = np.arange(int(ntri.sum()), dtype=np.int64) - np.repeat(first, ntri)
+    s = starts[polygon]
+    corners = np.stack([s, s + k + 1, s + k + 2], axis=1)
+    return corners, polygon
+
+
+def vertex_normals(
+    points: NDArray[np.float64],
+    face_vertex_counts: NDArray,
+    face_vertex_indices: NDArray,
+    *,
+    fallback: NDArray | None = None,
+) -> NDArray[np.float64]:
+    """Area-weighted unit vertex normals over polygons.
+
+    Parameters
+    ----------
+    points : (p, 3) float
+        Points, any space (the normals come out in the same space).
+    face_vertex_counts, face_vertex_indices : int arrays
+        Polygons, as in USD.
+    fallback : (p, 3) float, optional
+        Used where a point has no area around it (unreferenced or degenerate);
+        defaults to +Z.
+
+    Returns
+    -------
+    (p, 3) float64
+        Unit normals, right-handed (counter-clockwise corners face the viewer).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    fvi = np.asarray(face_vertex_indices, dtype=np.int64)
+    corners, polygon = fan_triangles(face_vertex_counts, fvi)
+    tri = fvi[corners]
+    a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
+    cross = np.cross(b - a, c - a)
+    nf = len(face_vertex_counts)
+    poly_n = np.stack([np.bincount(polygon, weights=cross[:, i], minlength=nf) for i in range(3)], axis=1)
+    per_corner = np.repeat(poly_n, np.asarray(face_vertex_counts, dtype=np.int64), axis=0)
+    n = np.stack([np.bincount(fvi, weights=per_corner[:, i], minlength=len(points)) for i in range(3)], axis=1)
+    length = np.linalg.norm(n, axis=1)
+    good = length > 1e-300
+    out = np.empty_like(n)
+    out[good] = n[good] / length[good, None]
+    if fallback is None:
+        out[~good] = (0.0, 0.0, 1.0)
+    else:
+        out[~good] = np.asarray(fallback, dtype=np.float64)[~good]
+    return out
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class MeshDelta:
+    """One shape on one mesh, sparse.
+
+    Attributes
+    ----------
+    indices : (k,) int32
+        Kept points, increasing, indices into the mesh's ``points``.
+    offsets : (k, 3) float64
+        Point offsets at ``indices``, in the space the deltas were made for.
+    normal_offsets : (k, 3) float64
+        Deformed minus rest unit normals at ``indices``, same space.
+    """
+
+    indices: NDArray[np.int32]
+    offsets: NDArray[np.float64]
+    normal_offsets: NDArray[np.float64]
+
+    @property
+    def count(self) -> int:
+        return int(len(self.indices))
+
+    def dense(self, n_points: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(n, 3) point offsets and (n, 3) normal offsets, zeros where not kept."""
+        p = np.zeros((n_points, 3))
+        q = np.zeros((n_points, 3))
+        p[self.indices] = self.offsets
+        q[self.indices] = self.normal_offsets
+        return p, q
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ShapeDeltas:
+    """Every shape on every mesh.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Shape names, in bake order.
+    space : str
+        ``"local"`` (each mesh's own space, for USD) or ``"file"`` (for glTF).
+    meshes : tuple of tuple of MeshDelta
+        ``meshes[i][j]``: mesh ``i`` (``Head.meshes`` order), shape ``j``.
+    rest_normals : tuple of (p_i, 3) float64
+        Rest vertex normals per mesh in the same space.
+    """
+
+    names: tuple[str, ...]
+    space: str
+    meshes: tuple[tuple[MeshDelta, ...], ...]
+    rest_normals: tuple[NDArray[np.float64], ...]
+
+    def moving_meshes(self) -> tuple[int, ...]:
+        """Indices of meshes that at least one shape moves."""
+        return tuple(i for i, shapes in enumerate(self.meshes) if any(d.count for d in shapes))
+
+
+def _mesh_points(head: Head, mesh: SourceMesh, space: str) -> NDArray[np.float64]:
+    if space == "local":
+        return np.asarray(mesh.points, dtype=np.float64)
+    return head.vertices[mesh.vertex_offset : mesh.vertex_offset + mesh.n_points]
+
+
+def shape_deltas(
+    head: Head,
+    shapes: Mapping[str, NDArray] | Sequence[tuple[str, NDArray]],
+    *,
+    space: str = "local",
+    point_tolerance: float = DEFAULT_POINT_TOLERANCE,
+    normal_tolerance: float = DEFAULT_NORMAL_TOLERANCE,
+) -> ShapeDeltas:
+    """Cut file-space displacement fields into sparse per-mesh deltas.
+
+    Parameters
+    ----------
+    head : Head
+        The head the fields displace.
+    shapes : mapping or sequence of (name, (n, 3) float)
+        Per-shape displacements of ``head.vertices``, **file space**, in bake
+        order (a mapping keeps its insertion order).
+    space : {"local", "file"}
+        Space of the results: each mesh's local space (``Head.split_offsets``)
+        or file space.
+    point_tolerance : float
+        Relative to the head's bounding-box diagonal (see module docstring).
+    normal_tolerance : float
+        Absolute, on unit normals.
+
+    Returns
+    -------
+    ShapeDeltas
+    """
+    if space not in ("local", "file"):
+        raise ValueError(f"space must be 'local' or 'file', got {space!r}")
+    items = list(shapes.items()) if isinstance(shapes, Mapping) else list(shapes)
+    names = tuple(str(n) for n, _ in items)
+    if len(set(names)) != len(names):
+        raise ValueError(f"duplicate shape names in {names}")
+    diag = float(np.linalg.norm(np.ptp(head.vertices, axis=0))) if head.n_vertices else 1.0
+    tol = point_tolerance * max(diag, 1e-300)
+    rests = []
+    points_of = []
+    for m in head.meshes:
+        pts = _mesh_points(head, m, space)
+        points_of.append(pts)
+        rests.append(vertex_normals(pts, m.face_vertex_counts, m.face_vertex_indices))
+    per_mesh: list[list[MeshDelta]] = [[] for _ in head.meshes]
+    for name, field in items:
+        field = np.asarray(field, dtype=np.float64)
+        if field.shape != (head.n_vertices, 3):
+            raise ValueError(f"shape {name!r}: offsets must be ({head.n_vertices}, 3), got {field.shape}")
+        if not np.isfinite(field).all():
+            raise ValueError(f"shape {name!r}: offsets hold NaN or infinity")
+        local = head.split_offsets(field) if space == "local" else None
+        for i, m in enumerate(head.meshes):
+            file_part = field[m.vertex_offset : m.vertex_offset + m.n_points]
+            part = local[i] if local is not None else file_part
+            moved = np.linalg.norm(file_part, axis=1) > tol
+            if not moved.any():
+                empty = np.zeros((0, 3))
+                per_mesh[i].append(MeshDelta(np.zeros(0, np.int32), empty, empty))
+                continue
+            dense = np.where(moved[:, None], part, 0.0)
+            deformed = vertex_normals(
+                points_of[i] + dense, m.face_vertex_counts, m.face_vertex_indices, fallback=rests[i]
+            )
+            dn = deformed - rests[i]
+            keep = moved | (np.linalg.norm(dn, axis=1) > normal_tolerance)
+            idx = np.flatnonzero(keep).astype(np.int32)
+            per_mesh[i].append(MeshDelta(idx, dense[idx], dn[idx]))
+    return ShapeDeltas(
+        names=names,
+        space=space,
+        meshes=tuple(tuple(s) for s in per_mesh),
+        rest_normals=tuple(rests),
+    )
