@@ -167,3 +167,26 @@ def head_stage(head: Head, root="/Head"):
             pv.SetIndices(Vt.IntArray.FromNumpy(m.uv_indices))
         paths.append(path)
     return stage, paths
+
+
+def require_tool(path, what: str):
+    """``path`` when it exists; else skip (fail under CI=true) naming the installer."""
+    import os
+    from pathlib import Path
+
+    import pytest
+
+    if path is not None and Path(path).exists():
+        return Path(path)
+    message = f"{what} is not installed ({path}): run `bash .ci/consumers.sh`"
+    if os.environ.get("CI", "").lower() == "true":
+        pytest.fail(message)
+    pytest.skip(message)
+
+
+def require_gltf_validator():
+    from usd_autorig.validate import find_gltf_validator
+
+    node, package = find_gltf_validator()
+    require_tool(node, "Node.js")
+    return require_tool(package, "the Khronos glTF-Validator (npm gltf-validator)")
