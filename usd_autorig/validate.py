@@ -184,10 +184,12 @@ def _schema_problems(stage) -> list[str]:
         for d in defs:
             for attr in prim.GetAuthoredAttributes():
                 want = _attr_def_type(d, attr.GetName())
-                if want is not None and str(attr.GetTypeName()) != want:
-                    problems.append(
-                        f"{prim.GetPath()}: {attr.GetName()} is {attr.GetTypeName()}, the schema says {want}"
-                    )
+                if want is None:
+                    continue
+                # USD reports the schema's type for a builtin: look at what the layers hold
+                authored = {str(spec.typeName) for spec in attr.GetPropertyStack(Usd.TimeCode.Default())}
+                for got in sorted(authored - {want}):
+                    problems.append(f"{prim.GetPath()}: {attr.GetName()} is authored as {got}, the schema says {want}")
     return problems
 
 
@@ -418,7 +420,7 @@ def _structure_problems(gltf) -> list[str]:
 
 def _minmax_problems(gltf, index, read_accessor, where) -> list[str]:
     acc = gltf.accessors[index]
-    if acc.min is None or acc.max is None:
+    if not acc.min or not acc.max:  # pygltflib reads a missing min/max as []
         return [f"{where}: POSITION accessor {index} has no min/max"]
     data = read_accessor(gltf, index).astype(np.float32)
     lo, hi = data.min(axis=0), data.max(axis=0)
