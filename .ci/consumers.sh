@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install the external consumers the test suite drives, all under $REPO/.tools/
 # (gitignored). Idempotent: a second run only checks what is there.
-#   - tinygltf (Debian libtinygltf-dev)       -> system headers, used by tests/test_consumers.py
+#   - tinygltf (Debian libtinygltf-dev + nlohmann-json3-dev) -> system headers and library
 #   - Khronos glTF-Validator (npm)            -> .tools/node/node_modules/gltf-validator
 #   - Blender as a Python module (PyPI bpy)   -> .tools/bpy-venv (needs numpy<2, so its own venv)
 set -euo pipefail
@@ -10,10 +10,12 @@ TOOLS="$REPO/.tools"
 mkdir -p "$TOOLS"
 
 # --- tinygltf ---------------------------------------------------------------
-if ! pkg-config --exists tinygltf 2>/dev/null && [ ! -f /usr/include/tiny_gltf.h ]; then
+# (tiny_gltf.h includes nlohmann/json.hpp; the implementation is in libtinygltf)
+if [ ! -f /usr/include/tiny_gltf.h ] || [ ! -f /usr/include/nlohmann/json.hpp ]; then
     if command -v apt-get >/dev/null; then
         export DEBIAN_FRONTEND=noninteractive
-        apt-get install -y libtinygltf-dev || { apt-get update && apt-get install -y libtinygltf-dev; }
+        apt-get install -y libtinygltf-dev nlohmann-json3-dev || \
+            { apt-get update && apt-get install -y libtinygltf-dev nlohmann-json3-dev; }
     else
         echo "consumers.sh: no apt-get; install tinygltf headers yourself" >&2
     fi
