@@ -177,6 +177,53 @@ class ShapeDeltas:
         return tuple(i for i, shapes in enumerate(self.meshes) if any(d.count for d in shapes))
 
 
+class _Normals:
+    """Rest normals of one mesh, and deformed normals recomputed only around moved points."""
+
+    def __init__(self, points: NDArray[np.float64], counts: NDArray, fvi: NDArray):
+        self.points = np.asarray(points, dtype=np.float64)
+        self.fvi = np.asarray(fvi, dtype=np.int64)
+        self.n_poly = len(counts)
+        corners, self.tri_poly = fan_triangles(counts, self.fvi)
+        self.tri = self.fvi[corners]
+        self.corner_poly = np.repeat(np.arange(self.n_poly, dtype=np.int64), np.asarray(counts, dtype=np.int64))
+        a, b, c = (self.points[self.tri[:, k]] for k in range(3))
+        self.cross = np.cross(b - a, c - a)
+        poly_n = self._per_polygon(self.tri_poly, self.cross)
+        self.acc = self._per_point(self.fvi, poly_n[self.corner_poly])
+        self.rest = _unit(self.acc, np.tile([0.0, 0.0, 1.0], (len(self.points), 1)))
+
+    def _per_polygon(self, poly, values):
+        return np.stack([np.bincount(poly, weights=values[:, k], minlength=self.n_poly) for k in range(3)], axis=1)
+
+    def _per_point(self, points, values):
+        n = len(self.points)
+        return np.stack([np.bincount(points, weights=values[:, k], minlength=n) for k in range(3)], axis=1)
+
+    def deformed(self, moved: NDArray[np.bool_], offsets: NDArray[np.float64]):
+        """(affected points, their deformed unit normals) for points moved by ``offsets`` (zero where not ``moved``)."""
+        hit_tri = moved[self.tri].any(axis=1)
+        hit_poly = np.zeros(self.n_poly, dtype=bool)
+        hit_poly[self.tri_poly[hit_tri]] = True
+        tris = np.flatnonzero(hit_poly[self.tri_poly])
+        corner = self.tri[tris]
+        a, b, c = (self.points[corner[:, k]] + offsets[corner[:, k]] for k in range(3))
+        d_poly = self._per_polygon(self.tri_poly[tris], np.cross(b - a, c - a) - self.cross[tris])
+        corners = np.flatnonzero(hit_poly[self.corner_poly])
+        pts = self.fvi[corners]
+        d_acc = self._per_point(pts, d_poly[self.corner_poly[corners]])
+        affected = np.unique(pts)
+        return affected, _unit(self.acc[affected] + d_acc[affected], self.rest[affected])
+
+
+def _unit(v: NDArray[np.float64], fallback: NDArray[np.float64]) -> NDArray[np.float64]:
+    length = np.linalg.norm(v, axis=1)
+    good = length > 1e-300
+    out = np.array(fallback, dtype=np.float64, copy=True)
+    out[good] = v[good] / length[good, None]
+    return out
+
+
 def _mesh_points(head: Head, mesh: SourceMesh, space: str) -> NDArray[np.float64]:
     if space == "local":
         return np.asarray(mesh.points, dtype=np.float64)
@@ -220,12 +267,7 @@ def shape_deltas(
         raise ValueError(f"duplicate shape names in {names}")
     diag = float(np.linalg.norm(np.ptp(head.vertices, axis=0))) if head.n_vertices else 1.0
     tol = point_tolerance * max(diag, 1e-300)
-    rests = []
-    points_of = []
-    for m in head.meshes:
-        pts = _mesh_points(head, m, space)
-        points_of.append(pts)
-        rests.append(vertex_normals(pts, m.face_vertex_counts, m.face_vertex_indices))
+    normals = [_Normals(_mesh_points(head, m, space), m.face_vertex_counts, m.face_vertex_indices) for m in head.meshes]
     per_mesh: list[list[MeshDelta]] = [[] for _ in head.meshes]
     for name, field in items:
         field = np.asarray(field, dtype=np.float64)
@@ -243,16 +285,16 @@ def shape_deltas(
                 per_mesh[i].append(MeshDelta(np.zeros(0, np.int32), empty, empty))
                 continue
             dense = np.where(moved[:, None], part, 0.0)
-            deformed = vertex_normals(
-                points_of[i] + dense, m.face_vertex_counts, m.face_vertex_indices, fallback=rests[i]
-            )
-            dn = deformed - rests[i]
-            keep = moved | (np.linalg.norm(dn, axis=1) > normal_tolerance)
+            affected, turned = normals[i].deformed(moved, dense)
+            dn = np.zeros((m.n_points, 3))
+            dn[affected] = turned - normals[i].rest[affected]
+            keep = moved.copy()
+            keep[affected] |= np.linalg.norm(dn[affected], axis=1) > normal_tolerance
             idx = np.flatnonzero(keep).astype(np.int32)
             per_mesh[i].append(MeshDelta(idx, dense[idx], dn[idx]))
     return ShapeDeltas(
         names=names,
         space=space,
         meshes=tuple(tuple(s) for s in per_mesh),
-        rest_normals=tuple(rests),
+        rest_normals=tuple(n.rest for n in normals),
     )
