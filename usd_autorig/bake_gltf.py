@@ -179,10 +179,13 @@ class _Writer:
         import pygltflib
 
         n = len(dense)
-        dense = np.ascontiguousarray(dense, dtype=np.float32)
-        lo = [float(x) for x in dense.min(axis=0)] if n else [0.0] * 3
-        hi = [float(x) for x in dense.max(axis=0)] if n else [0.0] * 3
         k = len(keep)
+        # min/max after sparse substitution: over the kept values, and 0 when anything is left out
+        values = np.ascontiguousarray(dense[keep], dtype=np.float32)
+        if k < n:
+            values = np.concatenate([values, np.zeros((1, 3), np.float32)])
+        lo = [float(x) for x in values.min(axis=0)] if len(values) else [0.0] * 3
+        hi = [float(x) for x in values.max(axis=0)] if len(values) else [0.0] * 3
         if k == 0:
             acc = pygltflib.Accessor(componentType=_FLOAT, count=n, type="VEC3", min=lo, max=hi, byteOffset=None)
             self.gltf.accessors.append(acc)
@@ -195,7 +198,7 @@ class _Writer:
             if new:
                 shared_indices[key] = (self.view(np.asarray(keep, dtype=_NUMPY[itype]).tobytes()), keep)
             iview = shared_indices[key][0]
-            vview = self.view(dense[keep].tobytes())
+            vview = self.view(np.ascontiguousarray(dense[keep], dtype=np.float32).tobytes())
             acc = pygltflib.Accessor(
                 componentType=_FLOAT, count=n, type="VEC3", min=lo, max=hi, byteOffset=None,
                 sparse=pygltflib.Sparse(
