@@ -129,3 +129,76 @@ def test_root_node_converts_units_and_up_axis(head, shapes):
     g = pygltflib.GLTF2().load_from_bytes(bake_gltf(zup, {"jawOpen": shapes["jawOpen"]}).glb)
     root = g.nodes[g.scenes[0].nodes[0]]
     assert np.allclose(root.rotation, [-np.sqrt(0.5), 0, 0, np.sqrt(0.5)]) and root.scale == [0.01] * 3
+
+
+def _single(points, counts, idx, xf, uv=None, uvi=None, colors=None):
+    from _synth import make_head
+
+    head = make_head([("Part", points, counts, idx, uv if uv is not None else np.zeros((1, 2)),
+                       uvi if uvi is not None else np.zeros(len(idx), np.int32), xf, None)])
+    if uv is None or colors is not None:
+        import dataclasses
+
+        m = dataclasses.replace(head.meshes[0], uv=None if uv is None else head.meshes[0].uv,
+                                uv_indices=None if uv is None else head.meshes[0].uv_indices, colors=colors)
+        head = dataclasses.replace(head, meshes=(m,))
+    return head
+
+
+def test_mirrored_transform_keeps_normals_outward_and_validates(tmp_path):
+    from _synth import _sphere, require_gltf_validator
+
+    from usd_autorig.validate import validate_gltf
+
+    pts, counts, idx, uv, uvi = _sphere(8, 10)
+    xf = np.diag([-1.0, 1.0, 1.0, 1.0])  # a mirror
+    head = _single(pts, counts, idx, xf, uv, uvi)
+    field = np.zeros((head.n_vertices, 3))
+    field[:5] = (0, 0.1, 0)
+    out = tmp_path / "mirror.glb"
+    r = bake_gltf(head, {"jawOpen": field}, out)
+    g = pygltflib.GLTF2().load(str(out))
+    prim = g.meshes[0].primitives[0]
+    pos = read_accessor(g, prim.attributes.POSITION)
+    nrm = read_accessor(g, prim.attributes.NORMAL)
+    assert np.min(np.sum(pos * nrm, axis=1)) > 0.9  # outward on the mirrored sphere
+    tri = read_accessor(g, prim.indices).reshape(-1, 3)
+    a, b, c = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
+    face_n = np.cross(b - a, c - a)
+    assert np.all(np.sum(face_n * (a + b + c), axis=1) > 0)  # counter-clockwise from outside
+    require_gltf_validator()
+    report = validate_gltf(out)
+    assert report.ok, report.problems
+    assert r.names == ("jawOpen",)
+
+
+def test_mesh_without_uvs_with_colors(tmp_path):
+    from _synth import _grid
+
+    pts, counts, idx, _, _ = _grid(5, 4)
+    colors = np.tile(np.array([[1.0, 0.5, 0.25, 1.0]], np.float32), (len(pts), 1))
+    head = _single(pts, counts, idx, np.eye(4), colors=colors)
+    field = np.zeros((head.n_vertices, 3))
+    field[3] = (0, 0, 0.2)
+    r = bake_gltf(head, {"jawOpen": field})
+    g = pygltflib.GLTF2().load_from_bytes(r.glb)
+    prim = g.meshes[0].primitives[0]
+    assert prim.attributes.TEXCOORD_0 is None and prim.attributes.COLOR_0 is not None
+    assert np.allclose(read_accessor(g, prim.attributes.COLOR_0), colors)
+    assert np.array_equal(r.source_points[0], np.arange(len(pts)))
+
+
+def test_large_mesh_uses_32_bit_indices(tmp_path):
+    from _synth import _grid
+
+    pts, counts, idx, uv, uvi = _grid(300, 240)  # 72,000 points
+    head = _single(pts, counts, idx, np.eye(4), uv, uvi)
+    field = np.zeros((head.n_vertices, 3))
+    field[70_000:70_050] = (0, 0, 0.01)
+    r = bake_gltf(head, {"jawOpen": field})
+    g = pygltflib.GLTF2().load_from_bytes(r.glb)
+    prim = g.meshes[0].primitives[0]
+    assert g.accessors[prim.indices].componentType == 5125
+    jaw = g.accessors[prim.targets[0]["POSITION"]]
+    assert jaw.sparse.indices.componentType == 5125
+    assert np.allclose(read_accessor(g, prim.targets[0]["POSITION"])[70_000:70_050], (0, 0, 0.01))

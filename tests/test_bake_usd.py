@@ -197,3 +197,27 @@ def test_bake_onto_lead_asset_of_a_shared_head(heads, tmp_path):
     save_asset(asset, tmp_path / "rig.usda")
     report = validate_usd(tmp_path / "rig.usda")
     assert report.ok, report.problems
+
+
+def test_left_handed_meshes_get_flipped_normal_offsets(head, shapes):
+    right_stage, paths = head_stage(head)
+    bake_usd(right_stage, head, paths, {"joy": shapes["joy"]})
+    left_stage, paths = head_stage(head)
+    UsdGeom.Mesh(left_stage.GetPrimAtPath(paths[0])).CreateOrientationAttr(UsdGeom.Tokens.leftHanded)
+    bake_usd(left_stage, head, paths, {"joy": shapes["joy"]})
+    get = lambda st: np.array(st.GetPrimAtPath(f"{paths[0]}/joy").GetAttribute("normalOffsets").Get())  # noqa: E731
+    right, left = get(right_stage), get(left_stage)
+    assert np.abs(right).max() > 1e-3 and np.allclose(left, -right)
+
+
+def test_skel_root_may_be_given_and_must_hold_the_meshes(head, shapes):
+    stage, paths = head_stage(head)
+    r = bake_usd(stage, head, paths, {"joy": shapes["joy"]}, skel_root="/Head/Geo")
+    assert r.skel_root == "/Head/Geo" and stage.GetPrimAtPath("/Head/Geo").IsA(UsdSkel.Root)
+    stage, paths = head_stage(head)
+    with pytest.raises(StageError, match="not inside"):
+        bake_usd(stage, head, paths, {"joy": shapes["joy"]}, skel_root="/Other")
+    stage, paths = head_stage(head)
+    stage.GetPrimAtPath("/Head/Geo").SetTypeName("Cube")
+    with pytest.raises(StageError, match="cannot become a SkelRoot"):
+        bake_usd(stage, head, paths, {"joy": shapes["joy"]}, skel_root="/Head/Geo")
