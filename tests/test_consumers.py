@@ -109,3 +109,34 @@ def test_tinygltf_reads_every_target(rig, tmp_path):
         for name, got in zip(shapes, prim["targets"]):
             want = shapes[name][m.vertex_offset + glb.source_points[i]]
             assert np.abs(np.asarray(got).reshape(-1, 3) - want).max() < 1e-5 * diag, (i, name)
+
+
+def test_blender_reads_a_real_textured_head(heads, tmp_path):
+    from usd_autorig.asset import create_asset, save_asset
+    from usd_autorig.load import load
+
+    head = load(heads["lee_perry_smith"])
+    size = float(np.ptp(head.vertices[:, 0]))
+    shapes = bump_shapes(head, ("jawOpen",) + EMOTIONS, radius=0.1 * size, amplitude=0.03 * size)
+    glb = bake_gltf(head, shapes, tmp_path / "lps.glb")
+    out = tmp_path / "lps.usda"
+    asset = create_asset(head, out)
+    bake_usd(asset.stage, head, [str(p) for p in asset.mesh_paths], shapes)
+    save_asset(asset, out)
+    diag = np.linalg.norm(np.ptp(head.vertices, axis=0))
+
+    result = _blender(tmp_path / "lps.glb", tmp_path / "glb.json")
+    (obj,) = result["objects"].values()
+    assert list(obj["keys"]) == list(shapes) and obj["animated"]
+    swap = lambda a: np.stack([a[:, 0], -a[:, 2], a[:, 1]], axis=1)  # noqa: E731
+    pts = np.concatenate([head.vertices[m.vertex_offset + s] for m, s in zip(head.meshes, glb.source_points)])
+    deltas = {n: swap(np.concatenate([f[m.vertex_offset + s] for m, s in zip(head.meshes, glb.source_points)]))
+              for n, f in shapes.items()}
+    _compare(obj["basis"], obj["keys"], swap(pts), deltas, 1e-5 * diag)
+
+    result = _blender(out, tmp_path / "usd.json")
+    for i, (m, path) in enumerate(zip(head.meshes, asset.mesh_paths)):
+        obj = result["objects"][str(path).rsplit("/", 1)[-1]]
+        assert list(obj["keys"]) == list(shapes) and obj["animated"]
+        local = {n: head.split_offsets(f)[i] for n, f in shapes.items()}
+        _compare(obj["basis"], obj["keys"], m.points, local, 1e-5 * diag)

@@ -234,3 +234,27 @@ def test_cli_exit_codes(usd_file, head, shapes, tmp_path, capsys):
 def test_unreadable_raises_input_error(tmp_path):
     with pytest.raises(InputError):
         validate(tmp_path / "nothing.glb")
+
+
+# ---- real heads --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("source", ["lee_perry_smith", "ict_facekit", "makehuman", "meshmonk_template"])
+def test_shared_heads_bake_and_validate(heads, source, tmp_path):
+    from usd_autorig.asset import create_asset, save_asset
+    from usd_autorig.load import load
+
+    head = load(heads[source])
+    size = float(np.ptp(head.vertices[:, 0]))
+    shapes = bump_shapes(head, ("jawOpen", "mouthSmileLeft") + EMOTIONS, radius=0.1 * size, amplitude=0.03 * size)
+    out = tmp_path / f"{source}.usdc"
+    asset = create_asset(head, out)
+    bake_usd(asset.stage, head, [str(p) for p in asset.mesh_paths], shapes)
+    save_asset(asset, out)
+    glb = tmp_path / f"{source}.glb"
+    bake_gltf(head, shapes, glb)
+    report = validate_usd(out)
+    assert report.ok, report.problems
+    require_gltf_validator()
+    report = validate_gltf(glb)
+    assert report.ok, report.problems
