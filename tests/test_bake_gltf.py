@@ -202,3 +202,23 @@ def test_large_mesh_uses_32_bit_indices(tmp_path):
     jaw = g.accessors[prim.targets[0]["POSITION"]]
     assert jaw.sparse.indices.componentType == 5125
     assert np.allclose(read_accessor(g, prim.targets[0]["POSITION"])[70_000:70_050], (0, 0, 0.01))
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(0, 29), min_size=1, max_size=12, unique=True),
+       st.floats(-1.0, 1.0, allow_nan=False).filter(lambda x: abs(x) > 1e-3))
+def test_any_sparse_field_round_trips(points, amount):
+    from _synth import _grid, make_head
+
+    pts, counts, idx, uv, uvi = _grid(6, 5)
+    head = make_head([("G", pts, counts, idx, uv, uvi, np.eye(4), None)])
+    field = np.zeros((head.n_vertices, 3))
+    field[points] = (amount, -amount, 0.5 * amount)
+    g = pygltflib.GLTF2().load_from_bytes(bake_gltf(head, {"jawOpen": field}).glb)
+    prim = g.meshes[0].primitives[0]
+    got = read_accessor(g, prim.targets[0]["POSITION"])
+    assert np.allclose(got, field, atol=1e-6)

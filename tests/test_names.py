@@ -118,3 +118,15 @@ def test_parse_groups_and_names():
 def test_parse_rejects(bad):
     with pytest.raises(UnknownNameError):
         parse_shapes(bad)
+
+
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@given(st.sampled_from(ARKIT_52 + EMOTIONS + MUSCLE_SHAPES), st.sampled_from(["", "blendShape1.", "a.b."]),
+       st.sampled_from(["lower", "upper", "same"]))
+def test_canonical_is_idempotent_and_case_blind(name, prefix, case):
+    spelled = prefix + {"lower": name.lower(), "upper": name.upper(), "same": name}[case]
+    assert canonical_name(spelled) == name
+    assert canonical_name(canonical_name(spelled)) == name

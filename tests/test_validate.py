@@ -258,3 +258,30 @@ def test_shared_heads_bake_and_validate(heads, source, tmp_path):
     require_gltf_validator()
     report = validate_gltf(glb)
     assert report.ok, report.problems
+
+
+def test_gltf_with_external_buffer(glb_file, tmp_path):
+    import json
+    import struct
+
+    data = glb_file.read_bytes()
+    json_len = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20 : 20 + json_len])
+    bin_len = struct.unpack_from("<I", data, 20 + json_len)[0]
+    blob = data[28 + json_len : 28 + json_len + bin_len]
+    (tmp_path / "split.bin").write_bytes(blob)
+    doc["buffers"][0]["uri"] = "split.bin"
+    (tmp_path / "split.gltf").write_text(json.dumps(doc))
+    report = validate_gltf(tmp_path / "split.gltf", khronos=False)
+    assert report.ok, report.problems
+    require_gltf_validator()
+    report = validate_gltf(tmp_path / "split.gltf")
+    assert report.ok, report.problems
+
+
+def test_cli_missing_validator_exit_1_with_hint(glb_file, monkeypatch, capsys):
+    monkeypatch.setattr(validate_module, "find_gltf_validator", lambda: (None, None))
+    assert main(["validate", str(glb_file)]) == 1
+    err = capsys.readouterr().err
+    assert str(glb_file) in err and "Node.js" in err and "consumers.sh" in err
+    assert main(["validate", "--no-khronos", str(glb_file)]) == 0

@@ -35,6 +35,7 @@ import logging
 import os
 import shutil
 import subprocess
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -351,7 +352,10 @@ def validate_gltf(path, *, khronos: bool = True) -> Report:
         gltf = pygltflib.GLTF2().load(str(path))
         if gltf is None:
             raise ValueError("not glTF")
-        gltf.convert_buffers(pygltflib.BufferFormat.BINARYBLOB) if path.suffix.lower() == ".gltf" else None
+        if path.suffix.lower() == ".gltf":
+            with warnings.catch_warnings():  # "file orphaned": we only read it into memory
+                warnings.simplefilter("ignore", UserWarning)
+                gltf.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)
     except Exception as error:  # pygltflib raises many types on bad bytes
         raise InputError(f"cannot be read as glTF: {error}", path) from None
     problems = _khronos_problems(path) if khronos else []
