@@ -1,0 +1,523 @@
+"""
+skull.py
+--------
+
+Fit a skull surface inside a head: the face skin offset inward by soft-tissue
+depths taken at landmarks and interpolated over the face, then smoothed; plus
+its quality figures and the projection of muscle origins onto it.
+
+Depths come from a 21-landmark forensic table (``MUSCLES.md`` §5.2; see
+:data:`DEPTH_SOURCE`). Landmark positions are MediaPipe's 478 points on the
+skin, in the head's file space. Lengths are converted from millimetres with a
+scale measured on the face itself (the outer-canthus distance), so inputs in
+any units work.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.interpolate import RBFInterpolator
+from scipy.spatial import cKDTree
+
+from .errors import InputError
+from .muscles import Skull
+
+__all__ = [
+    "DEPTH_TABLE",
+    "DEPTH_SOURCE",
+    "BIOCULAR_WIDTH_MM",
+    "FACE_OVAL_MP",
+    "SkullQuality",
+    "units_per_mm",
+    "vertex_normals",
+    "face_frame",
+    "face_region",
+    "tissue_depths",
+    "fit_skull",
+    "fit_skull_mesh",
+    "skull_quality",
+    "project_onto_skull",
+]
+
+log = logging.getLogger(__name__)
+
+#: Soft-tissue depth table: (landmark, MediaPipe anchors (right, left) or (midline,),
+#: depth male mm, depth female mm). Layout and values of the classic Rhine & Moore (1984)
+#: Caucasoid "normal build" columns as listed in MUSCLES.md §5.2 (there marked recalled,
+#: not re-verified against the primary table; +-2 mm is immaterial for a skull guide).
+DEPTH_TABLE: tuple[tuple[str, tuple[int, ...], float, float], ...] = (
+    ("supraglabella", (151,), 4.25, 3.5),
+    ("glabella", (9,), 5.25, 4.75),
+    ("nasion", (168,), 6.5, 5.5),
+    ("rhinion", (197,), 3.0, 2.75),
+    ("mid_philtrum", (164,), 10.0, 8.5),
+    ("upper_lip_margin", (0,), 9.75, 9.0),
+    ("lower_lip_margin", (17,), 10.0, 10.0),
+    ("chin_lip_fold", (18,), 10.75, 9.5),
+    ("mental_eminence", (199,), 11.25, 10.0),
+    ("beneath_chin", (152,), 7.25, 5.75),
+    ("frontal_eminence", (69, 299), 4.25, 3.5),
+    ("supraorbital", (105, 334), 8.25, 7.0),
+    ("suborbital", (119, 348), 5.75, 6.0),
+    ("inferior_malar", (50, 280), 13.25, 12.75),
+    ("lateral_orbit", (143, 372), 10.0, 10.75),
+    ("zygomatic_arch", (227, 447), 7.5, 7.5),
+    ("supraglenoid", (127, 356), 8.75, 8.0),
+    ("gonion", (172, 397), 11.5, 12.0),
+    ("supra_m2", (187, 411), 20.0, 19.0),
+    ("occlusal_line", (192, 416), 18.0, 17.0),
+    ("sub_m2", (135, 364), 17.0, 15.5),
+)
+DEPTH_SOURCE = (
+    "Rhine & Moore 1984 layout (21 landmarks, Caucasoid normal build, mean of male and female columns) "
+    "as tabulated in usd_autorig MUSCLES.md s5.2; values not re-verified against the primary table "
+    "(De Greef et al. 2006, Forensic Sci. Int. 159:S126-S146, is the modern reference)"
+)
+
+#: Mean adult outer-canthus (exocanthion) distance, mm: mean of the male 98.2 and female 94.4
+#: of Table 9 of Maxillofac. Plast. Reconstr. Surg. 41 (2019), doi:10.1186/s40902-019-0191-7.
+BIOCULAR_WIDTH_MM = 96.3
+
+#: MediaPipe FACEMESH face oval, in order around the face (from forehead top 10, subject-left first).
+FACE_OVAL_MP: tuple[int, ...] = (
+    10, 338, 297, 332, 284, 251, 389, 356, 454, 323, 361, 288, 397, 365, 379, 378, 400, 377,
+    152, 148, 176, 149, 150, 136, 172, 58, 132, 93, 234, 127, 162, 21, 54, 103, 67, 109,
+)
+_EYES_MP = {"R": (33, 133, 159, 145), "L": (263, 362, 386, 374)}
+_NOSE_TIP_MP, _RHINION_MP, _SUBNASALE_MP = 4, 197, 2
+_ALAR_MP = (129, 358)
+_ALAR_CREASE_MP = (98, 327)
+_LIPS_MP = (61, 291, 0, 17)
+
+
+def units_per_mm(dense478: NDArray[np.float64]) -> float:
+    """File units per millimetre, measured as outer-canthus distance / :data:`BIOCULAR_WIDTH_MM`.
+
+    Parameters
+    ----------
+    dense478 : (478, 3) float
+        MediaPipe landmarks on the skin (file space); NaN rows are missing points.
+    """
+    d = float(np.linalg.norm(np.asarray(dense478)[263] - np.asarray(dense478)[33]))
+    if not np.isfinite(d) or d <= 0:
+        raise InputError("<landmarks>: outer eye corners (MediaPipe 33, 263) are missing; cannot measure the face scale")
+    return d / BIOCULAR_WIDTH_MM
+
+
+def vertex_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
+    """(n, 3) area-weighted unit vertex normals (zero for unused vertices)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, f[:, k], fn)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def _adjacency(n: int, faces: NDArray[np.int64]) -> sp.csr_matrix:
+    f = np.asarray(faces, dtype=np.int64)
+    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    a = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)).tocsr()
+    a.data[:] = 1.0
+    return a
+
+
+def _smooth(values: NDArray[np.float64], adjacency: sp.csr_matrix, iterations: int, mask=None) -> NDArray[np.float64]:
+    """Uniform Laplacian smoothing of per-vertex values (half step per iteration)."""
+    deg = np.asarray(adjacency.sum(axis=1)).ravel()
+    deg[deg == 0] = 1.0
+    inv = sp.diags(1.0 / deg)
+    avg = inv @ adjacency
+    out = np.array(values, dtype=np.float64, copy=True)
+    for _ in range(iterations):
+        new = 0.5 * out + 0.5 * (avg @ out)
+        if mask is not None:
+            new[~mask] = out[~mask]
+        out = new
+    return out
+
+
+def face_frame(dense478: NDArray[np.float64]) -> NDArray[np.float64]:
+    """4x4 file -> face-frame matrix (origin between the eyes, +x subject left, +y up, +z out of the face)."""
+    p = np.asarray(dense478, dtype=np.float64)
+    x = p[454] - p[234]
+    y = p[10] - p[152]
+    x = x / np.linalg.norm(x)
+    y = y - x * (y @ x)
+    y = y / np.linalg.norm(y)
+    z = np.cross(x, y)
+    centre = 0.5 * (p[33] + p[263])
+    m = np.eye(4)
+    m[:3, :3] = np.stack([x, y, z])
+    m[:3, 3] = -m[:3, :3] @ centre
+    return m
+
+
+def _ellipse_inside(q: NDArray[np.float64], pts: NDArray[np.float64], scale_x: float, scale_y: float) -> NDArray[np.bool_]:
+    c = pts.mean(axis=0)
+    ax = max(np.ptp(pts[:, 0]) / 2 * scale_x, 1e-12)
+    ay = max(np.ptp(pts[:, 1]) / 2 * scale_y, 1e-12)
+    return ((q[:, 0] - c[0]) / ax) ** 2 + ((q[:, 1] - c[1]) / ay) ** 2 < 1.0
+
+
+def _in_polygon(points: NDArray[np.float64], polygon: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Even-odd point-in-polygon test for (k, 2) points against a closed (p, 2) polygon."""
+    x, y = points[:, 0:1], points[:, 1:2]
+    x0, y0 = polygon[:, 0], polygon[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    straddle = (y0 > y) != (y1 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+    return (straddle & (x < xc)).sum(axis=1) % 2 == 1
+
+
+def face_region(vertices, faces, dense478, *, margin: float = 0.08) -> NDArray[np.bool_]:
+    """Skin vertices backed by bone: inside the face oval (grown by ``margin`` of the face width,
+    forehead extended up), front-facing, and outside the orbits and the cartilaginous nose.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+        Skin vertices, file space.
+    faces : (m, 3) int
+        Triangles.
+    dense478 : (478, 3) float
+        MediaPipe landmarks on that skin.
+
+    Returns
+    -------
+    (n,) bool
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    p = np.asarray(dense478, dtype=np.float64)
+    frame = face_frame(p)
+    q = v @ frame[:3, :3].T + frame[:3, 3]
+    lm = p @ frame[:3, :3].T + frame[:3, 3]
+    oval_ids = [i for i in FACE_OVAL_MP if np.all(np.isfinite(lm[i]))]
+    width = np.ptp(lm[oval_ids, 0])
+    oval = lm[oval_ids, :2].copy()
+    centre = oval.mean(axis=0)
+    grown = centre + (oval - centre) * (1.0 + margin * width / np.linalg.norm(oval - centre, axis=1, keepdims=True).clip(1e-12))
+    inside = _in_polygon(q[:, :2], grown)
+    n = vertex_normals(v, faces) @ frame[:3, :3].T
+    depth_ok = q[:, 2] > lm[[234, 454], 2].mean() - 0.1 * width
+    front = n[:, 2] > -0.2
+    orbit = np.zeros(len(v), dtype=bool)
+    for ids in _EYES_MP.values():
+        orbit |= _ellipse_inside(q[:, :2], lm[list(ids), :2], 1.45, 2.6) & (q[:, 2] > lm[list(ids), 2].mean() - 0.08 * width)
+    nose_pts = lm[[_RHINION_MP, _SUBNASALE_MP, _ALAR_MP[0], _ALAR_MP[1], _NOSE_TIP_MP]]
+    below_rhinion = q[:, 1] < lm[_RHINION_MP, 1]
+    nose_x = np.abs(q[:, 0] - lm[_NOSE_TIP_MP, 0]) < 0.55 * np.ptp(nose_pts[:, 0])
+    nose_y = q[:, 1] > lm[_SUBNASALE_MP, 1] - 0.02 * width
+    nose_z = q[:, 2] > lm[list(_ALAR_CREASE_MP), 2].mean() - 0.03 * width
+    nose = below_rhinion & nose_x & nose_y & nose_z
+    # the lips are not bone-backed (teeth behind): cut inside the outer lip contour
+    lips = _ellipse_inside(q[:, :2], lm[list(_LIPS_MP), :2], 1.3, 1.45)
+    return inside & depth_ok & front & ~orbit & ~nose & ~lips
+
+
+def tissue_depths(points, dense478, *, scale: float | None = None, sex: str = "mean") -> NDArray[np.float64]:
+    """Soft-tissue depth at arbitrary skin points, interpolated from the depth table.
+
+    A thin-plate-spline RBF (with a little smoothing) through the table's landmark depths,
+    clamped to the table's range.
+
+    Parameters
+    ----------
+    points : (k, 3) float
+        Skin points, file space.
+    dense478 : (478, 3) float
+        MediaPipe landmarks on the same skin.
+    scale : float, optional
+        File units per millimetre (default: :func:`units_per_mm`).
+    sex : {"mean", "male", "female"}
+        Which column of the table.
+
+    Returns
+    -------
+    (k,) float64
+        Depths in file units.
+    """
+    p = np.asarray(dense478, dtype=np.float64)
+    s = units_per_mm(p) if scale is None else float(scale)
+    ctrl, vals = [], []
+    for _name, ids, male, female in DEPTH_TABLE:
+        d = {"male": male, "female": female}.get(sex, 0.5 * (male + female))
+        for i in ids:
+            if np.all(np.isfinite(p[i])):
+                ctrl.append(p[i])
+                vals.append(d)
+    if len(ctrl) < 10:
+        raise InputError("<landmarks>: too few depth landmarks were placed to fit a skull")
+    ctrl = np.asarray(ctrl)
+    vals = np.asarray(vals)
+    lo, hi = vals.min(), vals.max()
+    rbf = RBFInterpolator(ctrl / s, vals, kernel="thin_plate_spline", smoothing=1.0, degree=1)
+    d = rbf(np.asarray(points, dtype=np.float64) / s)
+    return np.clip(d, lo, hi) * s
+
+
+@dataclass(frozen=True, slots=True)
+class SkullQuality:
+    """Quality figures of a fitted skull (lengths in file units and in mm).
+
+    Attributes
+    ----------
+    self_intersections : int
+        Skull edges crossing a non-adjacent skull triangle.
+    min_thickness, mean_thickness : float
+        Closest distance from skull vertices to the skin (file units).
+    min_thickness_mm : float
+        The same, in millimetres of the face's measured scale.
+    outside : int
+        Skull vertices on the outer side of the skin.
+    max_dihedral_deg, mean_dihedral_deg : float
+        Angles between the normals of adjacent skull triangles (smoothness).
+    depth_residual_mm : float
+        Mean |closest skin distance - target depth| over skull vertices.
+    """
+
+    self_intersections: int
+    min_thickness: float
+    mean_thickness: float
+    min_thickness_mm: float
+    outside: int
+    max_dihedral_deg: float
+    mean_dihedral_deg: float
+    depth_residual_mm: float
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__slots__}
+
+
+def _offset_and_smooth(v, normals, depth, adj, used, iterations):
+    """Offset skin points inward by depth, then Taubin-smooth (lambda 0.5, mu -0.53) over the region."""
+    offset = v - depth[:, None] * normals
+    sub_adj = adj[used][:, used]
+    pts = offset[used]
+    deg = np.asarray(sub_adj.sum(axis=1)).ravel().clip(1)
+    avg = sp.diags(1.0 / deg) @ sub_adj
+    for _ in range(iterations):
+        pts = pts + 0.5 * (avg @ pts - pts)
+        pts = pts - 0.53 * (avg @ pts - pts)
+    return pts
+
+
+def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str = "mean") -> Skull:
+    """Fit the offset-skin skull on a bare triangle mesh (see :func:`fit_skull`)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    p = np.asarray(dense478, dtype=np.float64)
+    scale = units_per_mm(p)
+    region = face_region(v, f, p)
+    keep = region[f].all(axis=1)
+    if keep.sum() < 50:
+        raise InputError("<head>: the face region is too small to fit a skull (landmarks off the mesh?)")
+    used = np.unique(f[keep])
+    adj = _adjacency(len(v), f)
+    mask = np.zeros(len(v), dtype=bool)
+    mask[used] = True
+    depth = np.zeros(len(v))
+    depth[used] = tissue_depths(v[used], p, scale=scale, sex=sex)
+    depth = _smooth(depth, adj, 10, mask)
+    normals = vertex_normals(v, f)
+    # smooth the offset direction heavily: offsets along raw normals cross in concave folds
+    n_s = _smooth(normals, adj, smoothing)
+    n_s /= np.linalg.norm(n_s, axis=1, keepdims=True).clip(1e-12)
+    import trimesh
+
+    skin = trimesh.Trimesh(v, f, process=False, validate=False)
+    target = depth.copy()
+    for _attempt in range(6):
+        pts = _offset_and_smooth(v, n_s, depth, adj, used, smoothing)
+        closest, dist, tri = trimesh.proximity.closest_point(skin, pts)
+        side = np.einsum("ij,ij->i", pts - closest, skin.face_normals[tri])
+        bad = (side > 0) | (dist < 0.5 * depth[used])
+        if not bad.any():
+            break
+        # not enough room under the skin here (open mouth/eye sockets): thin the tissue locally
+        shrink = np.ones(len(v))
+        shrink[used[bad]] = 0.6
+        shrink = _smooth(shrink, adj, 3, mask)
+        depth = depth * shrink
+    else:
+        # still no room: cut those points out of the skull
+        keep_pts = np.ones(len(v), dtype=bool)
+        keep_pts[used[bad]] = False
+        keep &= keep_pts[f].all(axis=1)
+        old = used
+        used = np.unique(f[keep])
+        pts = pts[np.searchsorted(old, used)]
+    remap = -np.ones(len(v), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    sf = remap[f[keep]]
+    depth = target
+    achieved = np.linalg.norm(v[used] - pts, axis=1)
+    return Skull(
+        vertices=pts,
+        faces=sf,
+        tissue_depth=achieved,
+        skin_vertex=used.astype(np.int64),
+        method="offsetSkin",
+        source=DEPTH_SOURCE,
+        extra={"units_per_mm": scale, "target_depth": depth[used]},
+    )
+
+
+def _dense_points(landmarks) -> NDArray[np.float64]:
+    """(478, 3) MediaPipe points from an array or a landmarks result object."""
+    if isinstance(landmarks, np.ndarray) or isinstance(landmarks, (list, tuple)):
+        arr = np.asarray(landmarks, dtype=np.float64)
+    else:
+        arr = None
+        for attr in ("dense478", "dense", "mediapipe478", "points478", "mediapipe"):
+            if hasattr(landmarks, attr):
+                arr = np.asarray(getattr(landmarks, attr), dtype=np.float64)
+                break
+        if arr is None:
+            raise TypeError(f"cannot read MediaPipe points from {type(landmarks).__name__}")
+    if arr.shape != (478, 3) and arr.shape != (468, 3):
+        raise InputError(f"<landmarks>: expected (478, 3) MediaPipe points, got {arr.shape}")
+    return arr
+
+
+def fit_skull(head, landmarks, *, sex: str = "mean") -> Skull:
+    """Fit a skull surface inside ``head``.
+
+    The face skin (bone-backed region, :func:`face_region`) is offset inward along
+    heavily smoothed normals by the soft-tissue depth field (:func:`tissue_depths`),
+    then Taubin-smoothed. Only the head's skin meshes matter; eyes, teeth and other
+    meshes beside the skin are ignored by the region test (they are rarely front-facing
+    skin inside the face oval; pass a skin-only head when they are).
+
+    Parameters
+    ----------
+    head : Head
+        The loaded head (file space).
+    landmarks : (478, 3) float or landmarks result
+        MediaPipe's points on the head's skin, file space.
+    sex : {"mean", "male", "female"}
+
+    Returns
+    -------
+    Skull
+        File space; ``skin_vertex`` indexes ``head.vertices``.
+    """
+    return fit_skull_mesh(head.vertices, head.faces, _dense_points(landmarks), sex=sex)
+
+
+def _dihedral(vertices, faces) -> NDArray[np.float64]:
+    import trimesh
+
+    m = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    return np.degrees(m.face_adjacency_angles)
+
+
+def _self_intersections(vertices, faces) -> int:
+    """Count skull edges that pass through a skull triangle not sharing their endpoints."""
+    import trimesh
+
+    m = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    edges = m.edges_unique
+    a, b = vertices[edges[:, 0]], vertices[edges[:, 1]]
+    d = b - a
+    length = np.linalg.norm(d, axis=1)
+    ok = length > 0
+    a, d, length, edges = a[ok], d[ok] / length[ok, None], length[ok], edges[ok]
+    loc, ri, ti = m.ray.intersects_location(a, d, multiple_hits=True)
+    if len(ri) == 0:
+        return 0
+    dist = np.einsum("ij,ij->i", loc - a[ri], d[ri])
+    tri = faces[ti]
+    shares = (tri == edges[ri, 0:1]).any(axis=1) | (tri == edges[ri, 1:2]).any(axis=1)
+    crossing = (~shares) & (dist > 1e-9 * length[ri]) & (dist < length[ri] * (1 - 1e-9))
+    return int(len(np.unique(ri[crossing])))
+
+
+def skull_quality(skull: Skull, skin_vertices, skin_faces) -> SkullQuality:
+    """Measure a skull against its skin: self-intersections, thickness, smoothness, depth residual.
+
+    Parameters
+    ----------
+    skull : Skull
+    skin_vertices : (n, 3) float
+    skin_faces : (m, 3) int
+    """
+    import trimesh
+
+    skin = trimesh.Trimesh(skin_vertices, skin_faces, process=False, validate=False)
+    closest, dist, tri = trimesh.proximity.closest_point(skin, skull.vertices)
+    # inside test: the skull point lies behind the skin at its closest point
+    fn = skin.face_normals[tri]
+    side = np.einsum("ij,ij->i", skull.vertices - closest, fn)
+    outside = int(np.sum(side > 1e-9))
+    scale = float(skull.extra.get("units_per_mm", 1.0))
+    ang = _dihedral(skull.vertices, skull.faces)
+    target = skull.extra.get("target_depth")
+    resid = float(np.mean(np.abs(dist - target)) / scale) if target is not None else float("nan")
+    return SkullQuality(
+        self_intersections=_self_intersections(skull.vertices, skull.faces),
+        min_thickness=float(dist.min()),
+        mean_thickness=float(dist.mean()),
+        min_thickness_mm=float(dist.min() / scale),
+        outside=outside,
+        max_dihedral_deg=float(ang.max()) if len(ang) else 0.0,
+        mean_dihedral_deg=float(ang.mean()) if len(ang) else 0.0,
+        depth_residual_mm=resid,
+    )
+
+
+def project_onto_skull(skull: Skull, points, directions=None):
+    """Project points onto the skull: along ``directions`` (e.g. inward skin normals) where the
+    ray hits it, else to the closest skull point.
+
+    Parameters
+    ----------
+    skull : Skull
+    points : (k, 3) float
+        File space.
+    directions : (k, 3) float, optional
+        Unit ray directions; rays are cast both ways along them.
+
+    Returns
+    -------
+    projected : (k, 3) float64
+    face : (k,) int64
+        Skull triangle of each projected point.
+    barycentric : (k, 3) float64
+    """
+    import trimesh
+
+    m = trimesh.Trimesh(skull.vertices, skull.faces, process=False, validate=False)
+    pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    out = np.full_like(pts, np.nan)
+    face = -np.ones(len(pts), dtype=np.int64)
+    if directions is not None:
+        dirs = np.atleast_2d(np.asarray(directions, dtype=np.float64))
+        best = np.full(len(pts), np.inf)
+        for sign in (1.0, -1.0):
+            loc, ri, ti = m.ray.intersects_location(pts, sign * dirs, multiple_hits=True)
+            if len(ri):
+                dist = np.linalg.norm(loc - pts[ri], axis=1)
+                order = np.lexsort((dist, ri))
+                for j in order:
+                    r = ri[j]
+                    if dist[j] < best[r]:
+                        best[r] = dist[j]
+                        out[r] = loc[j]
+                        face[r] = ti[j]
+    miss = face < 0
+    if miss.any():
+        c, _d, t = trimesh.proximity.closest_point(m, pts[miss])
+        out[miss] = c
+        face[miss] = t
+    bary = trimesh.triangles.points_to_barycentric(m.triangles[face], out)
+    return out, face, bary
