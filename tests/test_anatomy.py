@@ -140,8 +140,16 @@ def test_orbicularis_oculi_per_eye():
     l = A.orbicularis_oculi(left, up, "L")
     assert r.major_axis[0] > 0 and l.major_axis[0] > 0  # both run toward the subject's left
     assert np.allclose(r.semi_axes, l.semi_axes)
+    x = (right[1] - right[0]) / np.linalg.norm(right[1] - right[0])
+    y = up - x * (up @ x)
+    y /= np.linalg.norm(y)
+    assert np.allclose(r.major_axis, x) and np.allclose(r.minor_axis, y)
     assert r.semi_axes[0] == pytest.approx(0.5 * np.linalg.norm(right[0] - right[1]) * 1.6)
-    assert r.semi_axes[1] == pytest.approx(0.5 * np.linalg.norm(right[2] - right[3]) * 2.2)
+    assert r.semi_axes[1] == pytest.approx(0.5 * abs((right[2] - right[3]) @ y) * 2.2)
+    # a lid landmark sunk behind the lid margin (an open socket) does not change the ellipse
+    sunk = right.copy()
+    sunk[2] = sunk[2] - 0.5 * np.cross(x, y)
+    assert np.allclose(A.orbicularis_oculi(sunk, up, "R").semi_axes, r.semi_axes)
     with pytest.raises(ValueError):
         A.orbicularis_oculi(right, right[0] - right[1], "R")  # up parallel to the major axis
 

@@ -303,9 +303,9 @@ def orbicularis_oris(mouth, up, *, influence_scale: float = 1.6, stiffness=(1.0,
 
 def orbicularis_oculi(eye, up, side: str, *, width_factor: float = 1.6, height_factor: float = 2.2,
                       influence_scale: float = 1.0, stiffness=(0.6, 1.0, 0.1), contraction_limit: float = 0.3) -> Muscle:
-    """Orbicularis oculi of one eye (``MUSCLES.md`` §1.3): centred at the mean of the four eyelid
-    extremes, a = half eye width x 1.6, b = half eye height x 2.2, in the plane of the corner axis
-    and the face's up vector.
+    """Orbicularis oculi of one eye (``MUSCLES.md`` §1.3): a = half eye width x 1.6, b = half eye
+    height x 2.2, in the plane of the corner axis and the face's up vector. Width, height and centre
+    (corner midpoint moved up to the lids' mid-height) are measured in that plane.
 
     Parameters
     ----------
@@ -319,11 +319,13 @@ def orbicularis_oculi(eye, up, side: str, *, width_factor: float = 1.6, height_f
         raise ValueError(f"eye must be (4, 3), got {e.shape}")
     if side not in ("R", "L"):
         raise ValueError("side must be 'R' or 'L'")
-    c = e.mean(axis=0)
     right, left = (e[0], e[1]) if side == "R" else (e[1], e[0])
-    a = 0.5 * np.linalg.norm(e[0] - e[1]) * width_factor
-    b = 0.5 * np.linalg.norm(e[2] - e[3]) * height_factor
     x, y, _z = _plane_axes(right, left, up)
+    # measured in the eye's plane: lid landmarks of open sockets often sit deep behind the lid margin
+    corners = 0.5 * (e[0] + e[1])
+    c = corners + y * float((0.5 * (e[2] + e[3]) - corners) @ y)
+    a = 0.5 * abs(float((e[0] - e[1]) @ x)) * width_factor
+    b = 0.5 * abs(float((e[2] - e[3]) @ y)) * height_factor
     name = f"orb_oculi_{side}"
     return Muscle(
         name=name, kind="sphincter", side="right" if side == "R" else "left", action_units=_SPHINCTER_AUS[name],

@@ -39,8 +39,10 @@ def view_frame(muscles, vertices) -> NDArray[np.float64]:
     return np.eye(3)
 
 
-def render_head(vertices, faces, rotation, size: int = 1024, *, margin: float = 0.15):
-    """Orthographic frontal render of a mesh seen along -z of ``rotation``.
+def render_head(vertices, faces, rotation, size: int = 1024, *, margin: float = 0.15, focus=None):
+    """Orthographic frontal render of a mesh seen along -z of ``rotation``, on white.
+
+    ``focus`` ((k, 3) points, optional) frames the view on those points instead of the whole mesh.
 
     Returns
     -------
@@ -54,9 +56,11 @@ def render_head(vertices, faces, rotation, size: int = 1024, *, margin: float = 
 
     r = np.asarray(rotation, dtype=np.float64)
     v = np.asarray(vertices, dtype=np.float64) @ r.T
-    lo, hi = v.min(axis=0), v.max(axis=0)
+    framed = v if focus is None else np.asarray(focus, dtype=np.float64) @ r.T
+    lo, hi = framed.min(axis=0), framed.max(axis=0)
     centre = 0.5 * (lo + hi)
     half = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1]) * (1 + margin)
+    hi = np.maximum(hi, v.max(axis=0))
     mesh = trimesh.Trimesh(v, np.asarray(faces), process=False, validate=False)
     scene = pyrender.Scene(bg_color=[1, 1, 1, 1], ambient_light=[0.35, 0.35, 0.35])
     material = pyrender.MetallicRoughnessMaterial(baseColorFactor=[0.85, 0.8, 0.76, 1.0], metallicFactor=0.0, roughnessFactor=1.0)
@@ -67,9 +71,11 @@ def render_head(vertices, faces, rotation, size: int = 1024, *, margin: float = 
     scene.add(pyrender.DirectionalLight(intensity=3.0), pose=pose)
     renderer = pyrender.OffscreenRenderer(size, size)
     try:
-        colour, _depth = renderer.render(scene)
+        colour, depth = renderer.render(scene)
     finally:
         renderer.delete()
+    colour = np.array(colour[:, :, :3])
+    colour[depth <= 0] = 255
 
     def project(points):
         q = np.atleast_2d(np.asarray(points, dtype=np.float64)) @ r.T
@@ -110,7 +116,11 @@ def draw_muscles(vertices, faces, muscles: tuple[Muscle, ...], skull: Skull | No
     from PIL import Image, ImageDraw
 
     rot = view_frame(muscles, vertices)
-    image, project = render_head(vertices, faces, rot, size)
+    focus = [m.origin for m in muscles] + [m.insertion for m in muscles]
+    for m in muscles:
+        if m.kind == "sphincter" and m.center is not None:
+            focus += [m.center + m.influence_scale * s * m.semi_axes[1] * m.minor_axis for s in (-1, 1)]
+    image, project = render_head(vertices, faces, rot, size, margin=0.5, focus=np.stack(focus))
     img = Image.fromarray(image)
     draw = ImageDraw.Draw(img)
     w = max(1, size // 400)

@@ -298,6 +298,26 @@ class SkullQuality:
         return {k: getattr(self, k) for k in self.__slots__}
 
 
+def _largest_component(faces: NDArray[np.int64], keep: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Restrict a face mask to its largest vertex-connected component (drops islands in nostrils, ears)."""
+    from scipy.sparse.csgraph import connected_components
+
+    idx = np.nonzero(keep)[0]
+    if len(idx) == 0:
+        return keep
+    sub = faces[idx]
+    n = int(faces.max()) + 1
+    rows = np.concatenate([sub[:, 0], sub[:, 1]])
+    cols = np.concatenate([sub[:, 1], sub[:, 2]])
+    graph = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _count, labels = connected_components(graph, directed=False)
+    face_label = labels[sub[:, 0]]
+    best = np.bincount(face_label).argmax()
+    out = np.zeros_like(keep)
+    out[idx[face_label == best]] = True
+    return out
+
+
 def _offset_and_smooth(v, normals, depth, adj, used, iterations):
     """Offset skin points inward by depth, then Taubin-smooth (lambda 0.5, mu -0.53) over the region."""
     offset = v - depth[:, None] * normals
@@ -318,7 +338,7 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
     p = np.asarray(dense478, dtype=np.float64)
     scale = units_per_mm(p)
     region = face_region(v, f, p)
-    keep = region[f].all(axis=1)
+    keep = _largest_component(f, region[f].all(axis=1))
     if keep.sum() < 50:
         raise InputError("<head>: the face region is too small to fit a skull (landmarks off the mesh?)")
     used = np.unique(f[keep])
