@@ -460,8 +460,8 @@ class MusclePredictor(RegressorMixin, BaseEstimator):
 
         check_is_fitted(self, "model_")
         meta = json.dumps(self._metadata(), sort_keys=True, allow_nan=False)
-        arrays = {"meta": np.array(meta), "mean_shape": np.ascontiguousarray(self.mean_shape_, np.float64)}
-        arrays.update({f"model.{k}": np.ascontiguousarray(v, np.float64) for k, v in sorted(self.model_.items())})
+        arrays = {"meta": np.array(meta), "mean_shape": np.array(self.mean_shape_, dtype=np.float64, order="C")}
+        arrays.update({f"model.{k}": np.array(v, dtype=np.float64, order="C") for k, v in sorted(self.model_.items())})
         with staged(path) as tmp, open(tmp, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
             for name in sorted(arrays):
                 info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
