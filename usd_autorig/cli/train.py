@@ -1,0 +1,81 @@
+"""``usdautorig train DATASET... -o PREDICTOR.npz [--method kcca|cca]``: fit a muscle predictor."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+
+NAME = "train"
+HELP = "train a muscle predictor (CCA or kernel CCA) on rigged training heads"
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("datasets", nargs="+", metavar="DATASET",
+                        help="dataset folder(s) written by `usdautorig dataset`; several are pooled")
+    parser.add_argument("-o", "--output", required=True, help="predictor file to write (.npz)")
+    parser.add_argument("--method", choices=("kcca", "cca"), default="kcca", help="learning method (default kcca)")
+    parser.add_argument("--cv", type=int, default=5, help="cross-validation folds for the hyper-parameters")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary instead of a line")
+
+
+def pool(datasets):
+    """One TrainingSet from several, checking that their muscles and landmarks agree."""
+    import numpy as np
+
+    from ..errors import InputError
+    from ..evaluate import TrainingSet
+
+    first = datasets[0]
+    for path, d in datasets[1:]:
+        if d.muscle_names != first[1].muscle_names:
+            raise InputError(f"its muscles differ from those of {first[0]}", path)
+        if d.landmarks.shape[1:] != first[1].landmarks.shape[1:]:
+            raise InputError(f"its landmark count differs from that of {first[0]}", path)
+    sets = [d for _, d in datasets]
+    dense = None
+    if all(d.dense_landmarks is not None for d in sets):
+        dense = np.concatenate([d.dense_landmarks for d in sets])
+    return TrainingSet(
+        landmarks=np.concatenate([d.landmarks for d in sets]),
+        endpoints=np.concatenate([d.endpoints for d in sets]),
+        muscle_names=first[1].muscle_names,
+        head_names=tuple(n for d in sets for n in d.head_names),
+        landmark_names=first[1].landmark_names,
+        dense_landmarks=dense,
+        description={"datasets": [d.description for d in sets], "n_heads": int(sum(len(d) for d in sets))},
+    )
+
+
+def run(args) -> int:
+    import time
+    from pathlib import Path
+
+    from ..atomic import check_writable
+    from ..errors import InputError
+    from ..evaluate import load_training_set
+    from ..predict import MIN_HEADS, MusclePredictor
+
+    check_writable(args.output)
+    data = pool([(p, load_training_set(p)) for p in args.datasets])
+    if len(data) < MIN_HEADS:
+        raise InputError(f"only {len(data)} heads: training needs at least {MIN_HEADS}", args.datasets[0])
+    log.info("training %s on %d heads", args.method, len(data))
+    t0 = time.perf_counter()
+    model = MusclePredictor(args.method, cv=args.cv).fit(
+        data.landmarks, data.endpoints.reshape(len(data), -1, 3),
+        muscle_names=data.muscle_names, landmark_names=data.landmark_names,
+        training_set={**data.description, "datasets_paths": [Path(p).name for p in args.datasets]},
+    )
+    seconds = time.perf_counter() - t0
+    model.save(args.output)
+    summary = {"output": str(args.output), "method": args.method, "n_heads": len(data),
+               "hyperparameters": model.hyperparameters_, "cv_error": model.cv_error_, "seconds": seconds}
+    if args.json:
+        sys.stdout.write(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    else:
+        sys.stdout.write(f"{args.output}: {args.method} on {len(data)} heads in {seconds:.1f} s, "
+                         f"cv error {model.cv_error_:.4g}, {model.hyperparameters_}\n")
+    return 0
