@@ -1,0 +1,155 @@
+"""Muscle prediction accuracy and speed, end to end from head meshes (detected landmarks).
+
+Builds (or reuses) training sets of rigged ICT-FaceKit and MakeHuman heads with
+``usdautorig dataset ict|makehuman --seeds A:B -o DIR`` from ``../shared/data``
+(development seeds 0-999; the landmarks of every head are detected by the
+pipeline on its mesh), then measures the relative error of Gao et al. Eqs. 7-9:
+
+* leave-one-out on each source for CCA, kernel CCA and the mean template at
+  n = 10, 30, 50 training heads (and all heads but one when there are more);
+* the reference that places the muscles straight from the 478 detected
+  landmarks (``usd_autorig.anatomy.mediapipe_endpoints``);
+* cross-source: trained on every ICT head, scored on every MakeHuman head, and
+  the reverse;
+* seconds to train (mean over the leave-one-out fits) and to predict one head.
+
+Targets (issue 4): KCCA mean RE <= 0.10 at n = 50 on ICT leave-one-out, KCCA
+better than CCA, both better than the two references.
+
+    python benchmarks/muscles.py [--ict DIR] [--makehuman DIR] [--seeds 0:61]
+                                 [--work DIR] [--json OUT.json] [--plot-dir DIR]
+
+``--ict`` / ``--makehuman`` reuse dataset folders; otherwise they are built
+under ``--work`` (default ``benchmarks/.cache/muscles``, kept between runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from usd_autorig.cli import main as cli_main  # noqa: E402
+from usd_autorig.evaluate import (  # noqa: E402
+    evaluate_predictor,
+    leave_one_out,
+    load_training_set,
+    plot_results,
+    reference_landmarks478,
+)
+from usd_autorig.predict import MusclePredictor  # noqa: E402
+
+TARGET_RE = 0.10
+
+
+def _dataset(source: str, given: str | None, seeds: str, work: Path) -> Path:
+    if given:
+        return Path(given)
+    folder = work / f"{source}_{seeds.replace(':', '-')}"
+    if not (folder / ".complete").exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        rc = cli_main(["-q", "dataset", source, "--seeds", seeds, "-o", str(folder)])
+        if rc != 0:
+            raise SystemExit(f"usdautorig dataset {source} --seeds {seeds} failed with exit code {rc}")
+        (folder / ".complete").write_text(f"{time.perf_counter() - t0:.1f} s\n")
+    return folder
+
+
+def _cross(train, test, method: str) -> tuple[dict, float, float]:
+    t0 = time.perf_counter()
+    model = MusclePredictor(method).fit(train.landmarks, train.endpoints.reshape(len(train), -1, 3),
+                                        muscle_names=train.muscle_names)
+    t1 = time.perf_counter()
+    result = evaluate_predictor(model, test)
+    t2 = time.perf_counter()
+    return result, t1 - t0, (t2 - t1) / len(test)
+
+
+def run(args) -> dict:
+    work = Path(args.work)
+    folders = {"ict": _dataset("ict", args.ict, args.seeds, work),
+               "makehuman": _dataset("makehuman", args.makehuman, args.seeds, work)}
+    data = {name: load_training_set(folder) for name, folder in folders.items()}
+    runs = []
+    for name, d in data.items():
+        timings: dict = {}
+        t0 = time.perf_counter()
+        results = leave_one_out(d, methods=("cca", "kcca", "mean"), sizes=(10, 30, 50), timings=timings)
+        ref = reference_landmarks478(d)
+        if ref is not None:
+            results.append(ref)
+        runs.append({"train": name, "test": name, "heads": len(d), "results": results,
+                     "seconds": {f"{m}@{n}": t for (m, n), t in sorted(timings.items())},
+                     "wall_seconds": time.perf_counter() - t0,
+                     "missing_references": [] if ref is not None else ["landmarks478"]})
+        if args.plot_dir:
+            plot_results(results, Path(args.plot_dir) / f"muscles_loo_{name}.png", title=f"leave-one-out, {name}")
+    for train, test in (("ict", "makehuman"), ("makehuman", "ict")):
+        results, seconds = [], {}
+        for method in ("cca", "kcca", "mean"):
+            result, fit_s, predict_s = _cross(data[train], data[test], method)
+            results.append(result)
+            seconds[f"{method}@{len(data[train])}"] = {"fit": fit_s, "predict": predict_s}
+        runs.append({"train": train, "test": test, "heads": len(data[test]), "results": results, "seconds": seconds})
+    return {"datasets": {k: str(v) for k, v in folders.items()}, "runs": runs, "checks": _checks(runs)}
+
+
+def _checks(runs) -> dict:
+    ict = next(r for r in runs if r["train"] == r["test"] == "ict")
+    at = {(r["method"], r["n_train"]): r["mean_re"] for r in ict["results"]}
+    n = 50 if ("kcca", 50) in at else max((k[1] for k in at if k[0] == "kcca"), default=None)
+    if n is None:
+        return {}
+    kcca, cca, mean = at[("kcca", n)], at[("cca", n)], at[("mean", n)]
+    refs = {"mean": mean}
+    if ("landmarks478", 0) in at:
+        refs["landmarks478"] = at[("landmarks478", 0)]
+    return {
+        "n": n,
+        f"kcca_re_le_{TARGET_RE}": kcca <= TARGET_RE,
+        "kcca_better_than_cca": kcca < cca,
+        "both_better_than_references": all(kcca < v and cca < v for v in refs.values()),
+        "references_checked": sorted(refs),
+    }
+
+
+def _print(doc) -> None:
+    print(f"{'train':<10}{'test':<10}{'method':<14}{'mode':<9}{'n':>4}{'mean RE':>9}{'std':>8}"
+          f"{'fit s':>8}{'predict ms':>11}")
+    for run in doc["runs"]:
+        for r in run["results"]:
+            t = run["seconds"].get(f"{r['method']}@{r['n_train']}", {})
+            fit = f"{t['fit']:.2f}" if t else "-"
+            pred = f"{t['predict'] * 1000:.2f}" if t else "-"
+            print(f"{run['train']:<10}{run['test']:<10}{r['method']:<14}{r['mode']:<9}{r['n_train']:>4}"
+                  f"{r['mean_re']:>9.4f}{r['std_re']:>8.4f}{fit:>8}{pred:>11}")
+    for run in doc["runs"]:
+        if run.get("missing_references"):
+            print(f"missing reference on {run['train']}: {', '.join(run['missing_references'])}")
+    print("checks:", json.dumps(doc["checks"], sort_keys=True))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ict", help="an existing ICT dataset folder")
+    parser.add_argument("--makehuman", help="an existing MakeHuman dataset folder")
+    parser.add_argument("--seeds", default="0:61", help="seeds A:B of the datasets to build (default 0:61)")
+    parser.add_argument("--work", default=str(ROOT / "benchmarks" / ".cache" / "muscles"))
+    parser.add_argument("--json", help="write the results here")
+    parser.add_argument("--plot-dir", help="write Fig. 7-style plots of the leave-one-out runs here")
+    args = parser.parse_args()
+    doc = run(args)
+    _print(doc)
+    if args.json:
+        Path(args.json).write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
