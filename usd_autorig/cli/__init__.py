@@ -31,6 +31,8 @@ log = logging.getLogger("usd_autorig")
 _COMMANDS = (
     "info",
     "validate",
+    "train",
+    "evaluate",
 )
 
 
