@@ -1,0 +1,178 @@
+"""Tests of the muscle-driven skin model (usd_autorig.simulate, actuators, controls)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from usd_autorig.actuators import muscle_field, vertex_normals
+from usd_autorig.controls import controls_from_multipie68, face_controls
+from usd_autorig.expressions import Recipe, mirror_recipe
+from usd_autorig.muscles import Muscle
+from usd_autorig.simulate import build_model, simulate_expressions
+
+
+def _sheet(n: int = 41, size: float = 2.0):
+    """A flat square sheet in z = 0, normals +z, n x n vertices."""
+    xs = np.linspace(-size / 2, size / 2, n)
+    gx, gy = np.meshgrid(xs, xs, indexing="xy")
+    v = np.c_[gx.ravel(), gy.ravel(), np.zeros(n * n)]
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    f = np.r_[np.c_[a, b, c], np.c_[a, c, d]]
+    return v, f
+
+
+def _waters_muscle():
+    return Muscle(
+        "test_linear", "linear", "midline", (12,), origin=np.array([-0.6, 0.0, -0.05]),
+        insertion=np.array([0.2, 0.0, 0.0]), contraction_limit=0.1, influence_angle=40.0,
+        start_radius=0.72, falloff_radius=1.12,
+    )
+
+
+def test_waters_field_profile_on_flat_sheet():
+    v, f = _sheet()
+    m = _waters_muscle()
+    fld = muscle_field(m, v, vertex_normals(v, f), faces=f)
+    o = m.origin
+    rel = v[fld.index] - o
+    dist = np.linalg.norm(rel, axis=1)
+    axis = (m.insertion - o) / m.length
+    mu = np.arccos(np.clip(rel @ axis / dist, -1, 1))
+    omega = np.radians(m.influence_angle)
+    ang = np.cos(mu / omega * np.pi / 2)
+    rs, rf = m.start_radius, m.falloff_radius
+    rad = np.where(dist <= rs, np.cos((1 - dist / rs) * np.pi / 2), np.cos((dist - rs) / (rf - rs) * np.pi / 2))
+    np.testing.assert_allclose(fld.weight, ang * rad, atol=1e-9)
+    # every moved vertex is inside the cone and the fall-off radius; it moves toward the origin in the sheet
+    assert np.all(mu <= omega + 1e-9) and np.all(dist <= rf + 1e-9)
+    to_origin = (o - v[fld.index])[:, :2]
+    cos = np.sum(fld.displacement[:, :2] * to_origin, axis=1) / (
+        np.linalg.norm(fld.displacement[:, :2], axis=1) * np.linalg.norm(to_origin, axis=1) + 1e-30)
+    assert np.all(cos[fld.weight > 1e-3] > 0.999)
+    assert np.allclose(fld.displacement[:, 2], 0.0)
+
+
+def test_linear_muscle_solve_pulls_toward_origin_with_falloff():
+    v, f = _sheet()
+    m = _waters_muscle()
+    model = build_model(v, f, [m], None, None)
+    (d,) = model.solve([Recipe("pull", "muscle", ("test_linear",), (1.0,))])
+    # along the muscle axis: motion toward the origin (-x), largest near Rs, nothing past Rf or behind the origin
+    on_axis = np.flatnonzero(np.abs(v[:, 1]) < 1e-9)
+    x = v[on_axis, 0]
+    dx = d[on_axis, 0]
+    dist = x - m.origin[0]
+    core = (dist > 0.3) & (dist < 0.9)
+    assert np.all(dx[core] < 0)
+    peak = dist[np.argmin(dx)]
+    assert 0.45 < peak < 0.95
+    assert np.abs(d[on_axis][dist > 1.35]).max() < 0.1 * np.abs(dx).max()
+    assert np.abs(d[on_axis][dist < -0.2]).max() < 0.1 * np.abs(dx).max()
+    # far from the muscle nothing moves at all
+    far = np.linalg.norm(v - m.origin, axis=1) > 1.5
+    assert np.abs(d[far]).max() == 0.0
+
+
+def test_zero_activation_gives_zero_motion():
+    v, f = _sheet(21)
+    model = build_model(v, f, [_waters_muscle()], None, None)
+    (d,) = model.solve([Recipe("rest", "muscle", ("test_linear",), (0.0,))])
+    assert np.abs(d).max() < 1e-9
+
+
+def _sphere_head():
+    """A symmetric sphere 'head' (radius 1, face toward +z) with mirrored face points and muscles."""
+    s = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
+    v = np.asarray(s.vertices, float)
+    f = np.asarray(s.faces, np.int64)
+    # make it exactly mirror-symmetric in x: snap to the mirror of a KD partner
+    def on(p):
+        p = np.asarray(p, float)
+        return p / np.linalg.norm(p)
+    def pair(p):
+        p = np.asarray(p, float)
+        return [on(p * [-1, 1, 1]), on(p)]
+    c = face_controls(
+        eye_corners=[pair([0.12, 0.3, 0.95])[::-1][::-1], pair([0.45, 0.3, 0.85])][0:1] * 0 + [
+            [on([-0.12, 0.3, 0.95]), on([-0.45, 0.3, 0.85])], [on([0.12, 0.3, 0.95]), on([0.45, 0.3, 0.85])]],
+        lid_upper=[on([-0.28, 0.36, 0.9]), on([0.28, 0.36, 0.9])],
+        lid_lower=[on([-0.28, 0.25, 0.92]), on([0.28, 0.25, 0.92])],
+        mouth_corners=[on([-0.25, -0.45, 0.86]), on([0.25, -0.45, 0.86])],
+        lip_upper=on([0.0, -0.42, 0.9]), lip_lower=on([0.0, -0.48, 0.88]), chin=on([0.0, -0.85, 0.5]),
+        jaw_joints=[on([-0.95, 0.1, 0.2]), on([0.95, 0.1, 0.2])],
+    )
+    ms = []
+    for sfx, sx in (("_R", -1.0), ("_L", 1.0)):
+        o = on([0.6 * sx, 0.05, 0.8]) * 0.9
+        i = on([0.3 * sx, -0.45, 0.86])
+        ms.append(Muscle("zyg_major" + sfx, "linear", "left" if sx > 0 else "right", (12,), o, i,
+                         contraction_limit=0.3, influence_angle=40, start_radius=0.9 * np.linalg.norm(i - o),
+                         falloff_radius=1.4 * np.linalg.norm(i - o)))
+    return v, f, ms, c
+
+
+def _mirror_map(v):
+    from scipy.spatial import cKDTree
+
+    d, j = cKDTree(v).query(v * [-1, 1, 1])
+    return j, d
+
+
+def test_symmetric_head_mirrored_recipes_give_mirrored_shapes():
+    v, f, ms, c = _sphere_head()
+    j, d = _mirror_map(v)
+    assert d.max() < 1e-6  # the icosphere is mirror symmetric
+    smile = Recipe("smileL", "arkit", ("zyg_major_L",), (1.0,), jaw_sideways=0.05, eyelid_upper=(0.0, 0.7))
+    shapes, _ = simulate_expressions(v, f, ms, None, c, [smile, mirror_recipe(smile, "smileR")])
+    a, b = shapes["smileL"], shapes["smileR"]
+    assert np.abs(a).max() > 0.01
+    mirrored = b[j] * [-1, 1, 1]
+    assert np.abs(mirrored - a).max() < 1e-3 * np.abs(a).max() + 1e-6
+
+
+def test_jaw_rotation_keeps_upper_face_still():
+    v, f, ms, c = _sphere_head()
+    shapes, rep = simulate_expressions(v, f, ms, None, c, [Recipe("jawOpen", "arkit", jaw_open=20.0)])
+    d = shapes["jawOpen"]
+    upper_face = (v - c.eye_centres.mean(axis=0)) @ c.up > -0.1 * c.face_size
+    chin = ((v - c.chin) @ c.up < 0.05) & (v @ c.forward > 0.3)
+    size = np.linalg.norm(d, axis=1)
+    assert size[upper_face].max() < 0.01 * size.max()
+    assert size[chin].min() > 0.05
+
+
+def _ict_head(path):
+    mesh = trimesh.load(path, process=False)
+    meta = json.loads(path.with_suffix(".json").read_text())
+    v = np.asarray(mesh.vertices, float)
+    return v, np.asarray(mesh.faces, np.int64), np.asarray(meta["landmarks_multipie68_xyz"], float)
+
+
+def _inverted(v, f, d):
+    n0 = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    w = v + d
+    n1 = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
+    ok = np.linalg.norm(n0, axis=1) > 1e-12
+    return int(np.sum(np.einsum("ij,ij->i", n0, n1)[ok] <= 0))
+
+
+def test_no_inverted_triangles_on_shared_ict_head(heads):
+    v, f, lm = _ict_head(heads["ict_facekit"])
+    c = controls_from_multipie68(lm)
+    recipes = [
+        Recipe("jawOpen", "arkit", jaw_open=20.0),
+        Recipe("blink", "arkit", eyelid_upper=(1.0, 1.0)),
+        Recipe("puff", "arkit", ("pseudo:puff_L", "pseudo:puff_R"), (1.0, 1.0)),
+        Recipe("roll", "arkit", ("pseudo:lip_roll_lower",), (1.0,)),
+    ]
+    shapes, rep = simulate_expressions(v, f, [], None, c, recipes)
+    assert rep.lips_separate  # ICT's lips are separate surfaces
+    for name, d in shapes.items():
+        assert np.isfinite(d).all()
+        assert _inverted(v, f, d) == 0, name
+        assert np.abs(d).max() > 0.05, name

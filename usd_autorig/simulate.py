@@ -1,0 +1,605 @@
+"""
+simulate.py
+-----------
+
+Muscle-driven deformation: a quasi-static multi-layer skin model solved by
+projective-dynamics local/global iterations with one sparse factorisation.
+
+Layers (``MUSCLES.md`` §1.5-1.6):
+
+* **skin** — a co-rotational membrane per triangle with a biphasic strain
+  limit: a soft as-rigid-as-possible term everywhere plus a stiff term that
+  only acts once a principal stretch leaves ``[1 - c, 1 + c]`` (the J-shaped
+  stress-strain curve of skin);
+* **muscles** — each actuator's Waters field (:mod:`usd_autorig.actuators`)
+  is a soft positional target on the skin it reaches;
+* **skull** — attachment springs to the (jaw- or lid-moved) rest position,
+  stiffer where the tissue is thin (k ∝ 1/depth), a thickness-preservation
+  constraint along the skull normal and a hard non-penetration projection;
+* **controls** — jaw and eyelids move the attachment targets with smooth
+  weights (:mod:`usd_autorig.controls`); eyeballs and lower teeth follow
+  rigidly; other parts follow the nearest skin.
+
+Every constraint's weight is fixed when the model is built, so the global
+matrix is factored once (``scipy.sparse.linalg.splu``) and every shape and
+iteration costs only triangular solves. The solve runs on the face region
+(vertices an actuator or control reaches, plus a margin) in a working frame
+centred on the face and scaled by the face size; everything else stays still.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix, csgraph, diags
+from scipy.sparse.linalg import splu
+from scipy.spatial import cKDTree
+
+from .actuators import PSEUDO_ACTUATORS, ActuatorField, edge_graph, muscle_field, parse_token, vertex_normals
+from .controls import (
+    FaceControls,
+    LipAnalysis,
+    Parts,
+    analyse_lips,
+    eyelid_weights,
+    find_parts,
+    jaw_weights,
+    pseudo_field,
+    rotate_about,
+)
+from .expressions import Recipe
+from .muscles import Muscle, Skull
+
+__all__ = ["SolverSettings", "SkinModel", "SimulationReport", "build_model", "simulate_expressions"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class SolverSettings:
+    """Stiffnesses (working frame: face size 1) and iteration counts.
+
+    Attributes
+    ----------
+    membrane : float
+        Soft co-rotational membrane weight (per unit area).
+    strain_limit : float
+        Principal stretch band ``[1 - c, 1 + c]`` beyond which skin stiffens.
+    stiffening : float
+        Weight of the stiff phase relative to ``membrane``.
+    attachment : float
+        Skull attachment weight per unit area at the reference depth.
+    muscle : float
+        Muscle-target weight per unit area at full influence.
+    thickness : float
+        Thickness-preservation weight per unit area.
+    lid : float
+        Extra attachment weight on eyelid vertices (the lids follow the control).
+    iterations : int
+        Most local/global iterations per shape.
+    tolerance : float
+        A shape stops iterating once no vertex moves more than this (face sizes).
+    margin : float
+        Region grown around actuated vertices, fraction of the face size.
+    """
+
+    membrane: float = 1.0
+    strain_limit: float = 0.12
+    stiffening: float = 6.0
+    attachment: float = 400.0
+    muscle: float = 2000.0
+    thickness: float = 50.0
+    lid: float = 4000.0
+    iterations: int = 6
+    tolerance: float = 1e-3
+    margin: float = 0.08
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SimulationReport:
+    """What the solve found and did, for the command's report.
+
+    Attributes
+    ----------
+    lips_separate : bool
+        True when the upper and lower lips are separate surfaces (they can part).
+    eyes_separate : (bool, bool)
+        Per eye (right, left): whether the lids are separate surfaces.
+    has_eyeballs : bool
+    parts : tuple of str
+    region_vertices, region_triangles : int
+    factor_seconds, solve_seconds : float
+    support : dict[str, str]
+        Per shape ``full`` / ``approximated`` / ``unsupported``.
+    notes : dict[str, str]
+    """
+
+    lips_separate: bool
+    eyes_separate: tuple[bool, bool]
+    has_eyeballs: bool
+    parts: tuple[str, ...]
+    region_vertices: int
+    region_triangles: int
+    factor_seconds: float
+    solve_seconds: float = 0.0
+    support: dict = field(default_factory=dict)
+    notes: dict = field(default_factory=dict)
+
+
+def _polar_2(f: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """Batched SVD of (..., 3, 2) matrices via the 2x2 eigenproblem: U (...,3,2), s (...,2), V (...,2,2)."""
+    c = np.matmul(np.swapaxes(f, -1, -2), f)
+    a, b, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 1]
+    tr, det = a + d, a * d - b * b
+    disc = np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0))
+    l1 = np.maximum(0.5 * tr + disc, 0.0)
+    l2 = np.maximum(0.5 * tr - disc, 0.0)
+    # eigenvector of l1
+    vx = np.where(np.abs(b) > 1e-14, l1 - d, np.where(a >= d, 1.0, 0.0))
+    vy = np.where(np.abs(b) > 1e-14, b, np.where(a >= d, 0.0, 1.0))
+    nv = np.sqrt(vx * vx + vy * vy)
+    vx, vy = vx / nv, vy / nv
+    v = np.stack([np.stack([vx, -vy], -1), np.stack([vy, vx], -1)], -2)  # columns: v1, v2
+    s = np.stack([np.sqrt(l1), np.sqrt(l2)], -1)
+    fv = np.matmul(f, v)
+    u = fv / np.maximum(s[..., None, :], 1e-12)
+    # repair a degenerate second column: orthogonal to the first in the triangle's plane
+    bad = s[..., 1] < 1e-9
+    if np.any(bad):
+        u1 = u[..., :, 0]
+        alt = np.cross(u1, np.cross(fv[..., :, 0], fv[..., :, 1]) + 1e-30)
+        alt = np.cross(alt, u1)
+        alt /= np.maximum(np.linalg.norm(alt, axis=-1, keepdims=True), 1e-12)
+        u[..., :, 1] = np.where(bad[..., None], alt, u[..., :, 1])
+    return u, s, v
+
+
+class SkinModel:
+    """The factored skin model of one head for a fixed set of actuators.
+
+    Build it with :func:`build_model`; call :meth:`solve` with recipes.
+    """
+
+    def __init__(self, vertices, faces, muscles, skull, controls, settings, tokens):
+        t0 = time.perf_counter()
+        self.settings = s = settings
+        self.controls = c = controls
+        v_file = np.asarray(vertices, dtype=np.float64)
+        f_all = np.asarray(faces, dtype=np.int64)
+        self.n = n = len(v_file)
+        if c is not None:
+            self.centre, self.scale = c.centre, float(c.face_size)
+        else:  # a bare surface: centre of the bounding box, scale its diagonal
+            lo, hi = v_file.min(axis=0), v_file.max(axis=0)
+            self.centre, self.scale = 0.5 * (lo + hi), float(np.linalg.norm(hi - lo))
+        self.v0 = (v_file - self.centre) / self.scale  # working frame
+        if c is not None:
+            self.parts: Parts = find_parts(v_file, f_all, c)
+        else:
+            used = np.zeros(n, bool)
+            used[f_all.ravel()] = True
+            none = np.zeros(n, bool)
+            self.parts = Parts(used, (none, none), none, np.full(n, -1, np.int64), ())
+        skin = self.parts.skin
+        fs = f_all[skin[f_all].all(axis=1)]
+        self.skin_faces = fs
+        v0 = self.v0
+        self.normals = vertex_normals(v0, fs)
+        graph = edge_graph(v0, fs)
+        self.graph = graph
+        self.cw = cw = self._working_controls() if c is not None else None
+        zero = np.zeros(n)
+        self.lips, self.lids = None, (None, None)
+        self.w_jaw, self.w_lid = zero, [(zero, zero), (zero, zero)]
+        self.close_angle = [np.radians(30.0)] * 2
+        if cw is not None:
+            self.lips = analyse_lips(v0, fs, graph, cw.lip_upper, cw.lip_lower, cw.mouth_width, 0.8 * cw.mouth_width)
+            self.lids = tuple(
+                analyse_lips(v0, fs, graph, cw.lid_upper[i], cw.lid_lower[i], cw.eye_width, 0.9 * cw.eye_width)
+                for i in range(2)
+            )
+            self.w_jaw = jaw_weights(v0, cw, self.lips) * skin
+            self.w_lid = [eyelid_weights(v0, cw, i, self.lids[i]) for i in range(2)]
+            self.w_lid = [(wu * skin, wl * skin) for wu, wl in self.w_lid]
+            # eye closing angles: rotate the upper margin down onto the lower one about the eyeball centre
+            for i in range(2):
+                a = [np.arctan2((p - cw.eye_centres[i]) @ cw.up, (p - cw.eye_centres[i]) @ cw.forward)
+                     for p in (cw.lid_upper[i], cw.lid_lower[i])]
+                self.close_angle[i] = max(a[0] - a[1], np.radians(10.0))
+        # actuator fields
+        tree = cKDTree(v0)
+        self.muscles = {m.name: m for m in (muscles or ())}
+        self.fields: dict[str, ActuatorField] = {}
+        wm = [self._muscle_working(m) for m in self.muscles.values()]
+        wm = {m.name: m for m in wm}
+        self._tree, self._wm = tree, wm
+        # the matrix uses the fields of whole muscles and pseudo-actuators; qualified tokens
+        # (modes, sectors) reach a subset of their muscle's skin and are evaluated on demand
+        base = {parse_token(t)[0] for t in tokens} | set(wm) | (set(PSEUDO_ACTUATORS) if cw is not None else set())
+        for tok in sorted(base):
+            self.field(tok)
+        support = np.zeros(n)
+        for fld in self.fields.values():
+            np.maximum.at(support, fld.index, fld.weight)
+        self.support = support
+        # region: everything an actuator or control reaches, grown by a margin along the surface
+        lid_any = np.maximum.reduce([w for pair in self.w_lid for w in pair])
+        seed = (support > 1e-4) | (self.w_jaw > 1e-4) | (lid_any > 1e-4)
+        seeds = np.flatnonzero(seed & skin)
+        if len(seeds) == 0:
+            raise ValueError("no skin vertex is reached by any actuator or control")
+        dist = csgraph.dijkstra(graph, indices=seeds, limit=s.margin, min_only=True)
+        region = np.isfinite(dist) & skin
+        self.region = region
+        self._skull_setup(skull)
+        self._build_system(region, fs)
+        self.factor_seconds = time.perf_counter() - t0
+        log.debug("skin model: %d region vertices, %d triangles, %.2fs", int(region.sum()), len(self.tri), self.factor_seconds)
+
+    # ------------------------------------------------------------------ setup
+
+    def _working_controls(self) -> FaceControls:
+        c, o, k = self.controls, self.centre, self.scale
+        def w(p):
+            return (np.asarray(p) - o) / k
+        return FaceControls(
+            left=c.left, up=c.up, forward=c.forward, face_size=1.0, face_width=c.face_width / k,
+            jaw_pivot=w(c.jaw_pivot), mouth_corners=w(c.mouth_corners), lip_upper=w(c.lip_upper),
+            lip_lower=w(c.lip_lower), chin=w(c.chin), eye_centres=w(c.eye_centres), eye_corners=w(c.eye_corners),
+            lid_upper=w(c.lid_upper), lid_lower=w(c.lid_lower), cheeks=w(c.cheeks),
+        )
+
+    def _muscle_working(self, m: Muscle) -> Muscle:
+        from dataclasses import replace
+
+        o, k = self.centre, self.scale
+        def pt(p):
+            return None if p is None else (np.asarray(p, float) - o) / k
+        def ln(x):
+            return float(x) / k
+        return replace(
+            m, origin=pt(m.origin), insertion=pt(m.insertion), center=pt(m.center),
+            start_radius=ln(m.start_radius), falloff_radius=ln(m.falloff_radius), zone_length=ln(m.zone_length),
+            zone_width=ln(m.zone_width), zone_margin=ln(m.zone_margin), depth=ln(m.depth),
+            semi_axes=None if m.semi_axes is None else np.asarray(m.semi_axes, float) / k,
+        )
+
+    def _skull_setup(self, skull: Skull | None) -> None:
+        n = self.n
+        self.has_skull = skull is not None and len(skull.vertices) > 0
+        self.stiff = np.ones(n)
+        if not self.has_skull:
+            return
+        sv = (np.asarray(skull.vertices, float) - self.centre) / self.scale
+        sn = vertex_normals(sv, np.asarray(skull.faces, np.int64))
+        idx = np.flatnonzero(self.region)
+        _, j = cKDTree(sv).query(self.v0[idx])
+        anchor, normal = sv[j], sn[j]
+        depth = np.einsum("ij,ij->i", self.v0[idx] - anchor, normal)
+        ok = depth > 1e-4
+        # a vertex is bone-backed when its closest skull point faces it and is near (not across the mouth/orbit)
+        dist = np.linalg.norm(self.v0[idx] - anchor, axis=1)
+        ok &= dist < 0.12
+        ok &= depth > 0.6 * dist
+        self.skull_idx = idx[ok]
+        self.skull_anchor, self.skull_normal, self.skull_depth = anchor[ok], normal[ok], depth[ok]
+        ref = np.median(self.skull_depth) if ok.any() else 1.0
+        self.stiff[self.skull_idx] = np.clip(ref / self.skull_depth, 0.3, 3.0)
+
+    def _build_system(self, region: NDArray, fs: NDArray) -> None:
+        s = self.settings
+        v0 = self.v0
+        tri = fs[region[fs].any(axis=1)]
+        self.tri = tri
+        free = np.flatnonzero(region)
+        self.free = free
+        used = np.unique(tri.ravel())
+        self.fixed = np.setdiff1d(used, free)
+        e1, e2 = v0[tri[:, 1]] - v0[tri[:, 0]], v0[tri[:, 2]] - v0[tri[:, 0]]
+        nt = np.cross(e1, e2)
+        area2 = np.linalg.norm(nt, axis=1)
+        good = area2 > 1e-14
+        tri, e1, e2, nt, area2 = tri[good], e1[good], e2[good], nt[good], area2[good]
+        self.tri = tri
+        area = 0.5 * area2
+        b1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
+        b2 = np.cross(nt / area2[:, None], b1)
+        dm = np.stack([np.stack([np.einsum("ij,ij->i", e1, b1), np.einsum("ij,ij->i", e2, b1)], -1),
+                       np.stack([np.einsum("ij,ij->i", e1, b2), np.einsum("ij,ij->i", e2, b2)], -1)], -2)
+        dinv = np.linalg.inv(dm)  # (m, 2, 2): F = [e1 e2] @ dinv
+        m = len(tri)
+        rows = np.repeat(np.arange(2 * m), 3)
+        cols = np.empty((m, 2, 3), np.int64)
+        vals = np.empty((m, 2, 3))
+        for col in range(2):
+            cols[:, col] = tri
+            vals[:, col, 0] = -(dinv[:, 0, col] + dinv[:, 1, col])
+            vals[:, col, 1] = dinv[:, 0, col]
+            vals[:, col, 2] = dinv[:, 1, col]
+        self.gop = coo_matrix((vals.ravel(), (rows, cols.ravel())), shape=(2 * m, self.n)).tocsr()
+        k_mem = s.membrane * (1.0 + s.stiffening)
+        self.tri_w = np.repeat(area * k_mem, 2)
+        self.tri_area = area
+        vert_area = np.zeros(self.n)
+        for k in range(3):
+            np.add.at(vert_area, tri[:, k], area / 3)
+        lid_w = np.maximum.reduce([w for pair in self.w_lid for w in pair])
+        self.c_att = vert_area * (s.attachment * self.stiff + s.lid * lid_w)
+        self.c_mus = vert_area * s.muscle * np.minimum(self.support, 1.0)
+        self.c_th = np.zeros(self.n)
+        if self.has_skull:
+            self.c_th[self.skull_idx] = vert_area[self.skull_idx] * s.thickness
+        gtw = self.gop.T @ diags(self.tri_w)
+        kmat = (gtw @ self.gop).tocsr()
+        diag = self.c_att + self.c_mus + self.c_th
+        kmat = kmat + diags(diag)
+        kff = kmat[free][:, free].tocsc()
+        self.kfx = kmat[free][:, self.fixed].tocsr()
+        self.gtw = gtw.tocsr()[free]
+        self.lu = splu(kff, permc_spec="MMD_AT_PLUS_A")
+
+    # ------------------------------------------------------------------ solve
+
+    def _bone_targets(self, r: Recipe) -> NDArray:
+        """(n, 3) rest positions moved by the jaw and eyelid controls (working frame)."""
+        cw = self.cw
+        v0 = self.v0
+        out = v0.copy()
+        wj = self.w_jaw
+        jaw_idx = np.flatnonzero(wj > 0)
+        if len(jaw_idx) and (r.jaw_open or r.jaw_forward or r.jaw_sideways):
+            w = wj[jaw_idx]
+            p = rotate_about(v0[jaw_idx], cw.jaw_pivot, cw.left, np.radians(r.jaw_open) * w)
+            p += (w * r.jaw_forward * cw.face_width)[:, None] * cw.forward
+            p += (w * r.jaw_sideways * cw.face_width)[:, None] * cw.left
+            out[jaw_idx] = p
+        for i in range(2):
+            wu, wl = self.w_lid[i]
+            up_angle = r.eyelid_upper[i] * self.close_angle[i] * (1.0 if r.eyelid_upper[i] > 0 else 0.35)
+            lo_angle = -r.eyelid_lower[i] * self.close_angle[i] * 0.4
+            pitch = np.radians(r.eye_pitch[i])
+            yaw = np.radians(r.eye_yaw[i])
+            for w, ang in ((wu, up_angle - 0.5 * pitch), (wl, lo_angle - 0.35 * pitch)):
+                idx = np.flatnonzero(w > 0)
+                if len(idx) == 0 or (ang == 0 and yaw == 0):
+                    continue
+                p = rotate_about(out[idx], cw.eye_centres[i], cw.left, ang * w[idx])
+                if yaw:
+                    p = rotate_about(p, cw.eye_centres[i], cw.up, 0.15 * yaw * w[idx])
+                out[idx] = p
+        return out
+
+    def field(self, token: str) -> ActuatorField | None:
+        """The actuator field of a token (working frame), or None when the rig lacks its muscle."""
+        if token in self.fields:
+            return self.fields[token]
+        skin = self.parts.skin
+        if token.startswith("pseudo:"):
+            if self.cw is None:
+                return None
+            idx, w, d = pseudo_field(token, self.v0, self.normals, self.cw, self.lips)
+        else:
+            name, mode, sector = parse_token(token)
+            if name not in self._wm:
+                return None
+            fld = muscle_field(self._wm[name], self.v0, self.normals, mode=mode, sector=sector, tree=self._tree,
+                               graph=self.graph, token=token)
+            idx, w, d = fld.index, fld.weight, fld.displacement
+        keep = skin[idx]
+        if hasattr(self, "region"):
+            keep &= self.region[idx]
+        self.fields[token] = ActuatorField(token, idx[keep], w[keep], d[keep])
+        return self.fields[token]
+
+    def _muscle_offsets(self, r: Recipe) -> NDArray:
+        d = np.zeros((self.n, 3))
+        for tok, a in r.activation_dict().items():
+            fld = self.field(tok)
+            if fld is None or a == 0:
+                continue
+            d[fld.index] += a * fld.displacement
+        return d
+
+    def missing_tokens(self, recipes) -> list[str]:
+        """Actuator tokens the recipes use that this model has no field for."""
+        used = {t for r in recipes for t in r.muscles}
+        return sorted(t for t in used if self.field(t) is None)
+
+    def solve(self, recipes, chunk: int = 12) -> list[NDArray[np.float64]]:
+        """Solve recipes; returns per recipe the (n, 3) file-space displacement of every head vertex."""
+        recipes = list(recipes)
+        out = []
+        for start in range(0, len(recipes), chunk):
+            out += self._solve_batch(recipes[start : start + chunk])
+        return out
+
+    def _solve_batch(self, recipes) -> list[NDArray]:
+        s = self.settings
+        v0, free, fixed = self.v0, self.free, self.fixed
+        nb = len(recipes)
+        bones = np.stack([self._bone_targets(r) for r in recipes], -1)  # (n, 3, S)
+        offs = np.stack([self._muscle_offsets(r) for r in recipes], -1)
+        c_pt = self.c_att + self.c_mus
+        target = bones + (self.c_mus / np.maximum(c_pt, 1e-30))[:, None, None] * offs
+        pt_rhs = c_pt[:, None, None] * target  # (n, 3, S)
+        x = bones + offs
+        x_fixed = x[fixed]
+        # thickness planes move with their vertex's control transform (anchor displacement ~ bone displacement)
+        if self.has_skull:
+            si = self.skull_idx
+            anchor = self.skull_anchor[:, :, None] + (bones[si] - v0[si][:, :, None])
+            nrm = self.skull_normal[:, :, None]
+            depth = self.skull_depth[:, None]
+        k1 = s.membrane
+        k2 = s.membrane * s.stiffening
+        lo, hi = 1.0 - s.strain_limit, 1.0 + s.strain_limit
+        m = len(self.tri)
+        active = np.arange(nb)
+        for it in range(max(s.iterations, 1)):
+            na = len(active)
+            xa = x[:, :, active]
+            # local step: membrane projections (rotation blended with the strain-limited stretch)
+            fcur = (self.gop @ xa.reshape(self.n, 3 * na)).reshape(m, 2, 3, na)
+            fcur = np.moveaxis(fcur, (1, 2, 3), (3, 2, 1))  # (m, S, 3, 2)
+            u, sv, vv = _polar_2(fcur)
+            scale = (k1 + k2 * np.clip(sv, lo, hi)) / (k1 + k2)
+            proj = np.matmul(u * scale[..., None, :], np.swapaxes(vv, -1, -2))
+            proj = np.moveaxis(proj, (1, 2, 3), (3, 2, 1)).reshape(2 * m, 3 * na)
+            rhs = (self.gtw @ proj).reshape(len(free), 3, na) + pt_rhs[free][:, :, active]
+            if self.has_skull:
+                xs = xa[si]
+                d = np.einsum("ijs,ijs->is", xs - anchor[:, :, active], nrm)
+                plane = xs - (d - depth)[:, None, :] * nrm
+                th = np.zeros((self.n, 3, na))
+                th[si] = self.c_th[si][:, None, None] * plane
+                rhs = rhs + th[free]
+            rf = rhs.reshape(len(free), 3 * na) - self.kfx @ x_fixed[:, :, active].reshape(len(fixed), 3 * na)
+            sol = self.lu.solve(np.asfortranarray(rf)).reshape(len(free), 3, na)
+            change = np.abs(sol - xa[free]).max(axis=(0, 1))
+            x[np.ix_(free, np.arange(3), active)] = sol
+            log.debug("iteration %d: largest change %s", it, np.round(change, 5))
+            active = active[change > s.tolerance]
+            if len(active) == 0:
+                break
+        if self.has_skull:
+            xs = x[si]
+            d = np.einsum("ijs,ijs->is", xs - anchor, nrm)
+            floor = 0.3 * depth
+            push = np.maximum(floor - d, 0.0)
+            x[si] = xs + push[:, None, :] * nrm
+        disp = (x - v0[:, :, None]) * self.scale
+        disp[~self.region] = 0.0
+        results = []
+        for k, r in enumerate(recipes):
+            results.append(self._parts(disp[:, :, k], r))
+        return results
+
+    def _parts(self, disp: NDArray, r: Recipe) -> NDArray:
+        """Move eyeballs, lower teeth and follower parts (file space)."""
+        c = self.controls
+        p = self.parts
+        if c is None:
+            return disp
+        v = self.v0 * self.scale + self.centre
+        for i in range(2):
+            idx = np.flatnonzero(p.eyes[i])
+            if len(idx) and (r.eye_yaw[i] or r.eye_pitch[i]):
+                q = rotate_about(v[idx], c.eye_centres[i], c.up, np.full(len(idx), np.radians(r.eye_yaw[i])))
+                q = rotate_about(q, c.eye_centres[i], c.left, np.full(len(idx), -np.radians(r.eye_pitch[i])))
+                disp[idx] = q - v[idx]
+        idx = np.flatnonzero(p.jaw_rigid)
+        if len(idx) and (r.jaw_open or r.jaw_forward or r.jaw_sideways):
+            q = rotate_about(v[idx], c.jaw_pivot, c.left, np.full(len(idx), np.radians(r.jaw_open)))
+            q += r.jaw_forward * c.face_width * c.forward + r.jaw_sideways * c.face_width * c.left
+            disp[idx] = q - v[idx]
+        fol = np.flatnonzero(p.follow >= 0)
+        if len(fol):
+            disp[fol] = disp[p.follow[fol]]
+        return disp
+
+    def report(self) -> SimulationReport:
+        has_eyes = bool(self.parts.eyes[0].any() and self.parts.eyes[1].any())
+        return SimulationReport(
+            lips_separate=bool(self.lips is not None and self.lips.separate),
+            eyes_separate=tuple(bool(x is not None and x.separate) for x in self.lids),
+            has_eyeballs=has_eyes,
+            parts=self.parts.descriptions,
+            region_vertices=int(self.region.sum()),
+            region_triangles=int(len(self.tri)),
+            factor_seconds=self.factor_seconds,
+        )
+
+
+def build_model(
+    vertices: NDArray,
+    faces: NDArray,
+    muscles,
+    skull: Skull | None,
+    controls: FaceControls,
+    tokens=None,
+    settings: SolverSettings | None = None,
+) -> SkinModel:
+    """Build and factor the skin model of a head.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+        Head vertices, file space (``Head.vertices``).
+    faces : (m, 3) int
+        Triangles (``Head.faces``); several parts and open boundaries are fine.
+    muscles : iterable of Muscle
+        File space.
+    skull : Skull or None
+        Fitted skull (file space); without one the attachment is uniform and
+        there is no non-penetration constraint.
+    controls : FaceControls or None
+        Jaw, eye and mouth points (file space); None for a bare surface
+        (muscles only: no jaw, lids, parts or pseudo-actuators).
+    tokens : iterable of str, optional
+        Actuator tokens to prepare fields for (default: every muscle plus
+        every pseudo-actuator); recipes using other tokens have to rebuild.
+    settings : SolverSettings, optional
+    """
+    muscles = list(muscles or ())
+    if tokens is None:
+        tokens = [m.name for m in muscles] + list(PSEUDO_ACTUATORS)
+    return SkinModel(vertices, faces, muscles, skull, controls, settings or SolverSettings(), tokens)
+
+
+def simulate_expressions(
+    vertices: NDArray,
+    faces: NDArray,
+    muscles,
+    skull: Skull | None,
+    controls: FaceControls,
+    recipes,
+    settings: SolverSettings | None = None,
+) -> tuple[dict[str, NDArray[np.float64]], SimulationReport]:
+    """Solve every recipe on a head.
+
+    Parameters
+    ----------
+    vertices, faces : (n, 3) float, (m, 3) int
+        ``Head.vertices`` / ``Head.faces`` (file space).
+    muscles : iterable of Muscle
+    skull : Skull or None
+    controls : FaceControls
+    recipes : iterable of Recipe
+    settings : SolverSettings, optional
+
+    Returns
+    -------
+    shapes : dict[str, (n, 3) float64]
+        Per recipe name, the file-space displacement of every head vertex.
+    report : SimulationReport
+        Lips/eyes analysis, parts, timings, per-shape support and notes
+        (shapes whose actuators the rig lacks are flagged ``approximated``).
+    """
+    recipes = list(recipes)
+    muscles = list(muscles or ())
+    tokens = sorted({t for r in recipes for t in r.muscles} | {m.name for m in muscles})
+    model = build_model(vertices, faces, muscles, skull, controls, tokens, settings)
+    t0 = time.perf_counter()
+    fields = model.solve(recipes)
+    solve_s = time.perf_counter() - t0
+    rep = model.report()
+    support, notes = {}, {}
+    has_eyes = rep.has_eyeballs
+    for r in recipes:
+        sup, note = r.support, r.note
+        miss = [t for t in r.muscles if model.field(t) is None]
+        if r.extra.get("needs") == "eyes" and has_eyes:
+            sup, note = "full", ""
+        if miss:
+            sup = "approximated" if sup == "full" else sup
+            note = (note + "; " if note else "") + "the rig lacks " + ", ".join(miss)
+        support[r.name], notes[r.name] = sup, note
+    shapes = {r.name: f for r, f in zip(recipes, fields)}
+    from dataclasses import replace
+
+    rep = replace(rep, solve_seconds=solve_s, support=support, notes=notes)
+    return shapes, rep
