@@ -342,7 +342,8 @@ def _relative_asset_paths(layer, folder: Path) -> None:
     UsdUtils.ModifyAssetPaths(layer, relative)
 
 
-def save_asset(asset: Asset, output_path: str | Path, *, extra: dict | None = None) -> list[Path]:
+def save_asset(asset: Asset, output_path: str | Path, *, extra: dict | None = None,
+               late: dict | None = None) -> list[Path]:
     """Write the asset (and its sidecars) atomically.
 
     Parameters
@@ -353,6 +354,10 @@ def save_asset(asset: Asset, output_path: str | Path, *, extra: dict | None = No
         the layer, the referenced source and the textures).
     extra : dict, optional
         More files to write in the same transaction: path -> bytes.
+    late : dict, optional
+        Files made last, once every other file exists under its temporary
+        name (e.g. a report that gives file sizes): path -> callable taking
+        ``{final path: temporary path}`` and returning bytes.
 
     Returns
     -------
@@ -378,7 +383,7 @@ def save_asset(asset: Asset, output_path: str | Path, *, extra: dict | None = No
             finals.append(folder / rel)
             payloads.append(data)
     try:
-        _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra)
+        _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra, late)
     except BaseException:
         for sub in reversed(made_dirs):
             if sub.is_dir() and not any(sub.iterdir()):
@@ -387,14 +392,18 @@ def save_asset(asset: Asset, output_path: str | Path, *, extra: dict | None = No
     return finals
 
 
-def _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra) -> None:
+def _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra, late) -> None:
     from pxr import Sdf, UsdUtils
 
-    for path, data in sorted((extra or {}).items()):
+    for path, data in sorted((extra or {}).items(), key=lambda kv: str(kv[0])):
         finals.append(Path(path).absolute())
         payloads.append(data)
+    n_early = len(finals)
+    late_items = sorted((late or {}).items(), key=lambda kv: str(kv[0]))
+    for path, _ in late_items:
+        finals.append(Path(path).absolute())
     with staged_many(finals) as temps:
-        for tmp, data in zip(temps[1:], payloads[1:]):
+        for tmp, data in zip(temps[1:n_early], payloads[1:]):
             tmp.write_bytes(data)
         out = Sdf.Layer.CreateAnonymous(".usda")
         out.TransferContent(layer)
@@ -418,3 +427,6 @@ def _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra) 
             fmt = "usdc" if ext in (".usdc", ".usd") else "usda"
             if not out.Export(str(temps[0]), args={"format": fmt}):
                 raise OutputError("the USD layer could not be written", output_path)
+        written = dict(zip(finals[:n_early], temps[:n_early]))
+        for (path, make), tmp in zip(late_items, temps[n_early:]):
+            tmp.write_bytes(make(written))
