@@ -1,0 +1,102 @@
+"""``usdautorig rig`` end to end: seconds per stage, peak memory and output sizes.
+
+Runs on every shared head source and on about 10k, 50k and 200k-triangle versions of the ICT-FaceKit
+identity 0 head (subdivided or decimated with trimesh / fast-simplification when available), each in a
+fresh process so the peak resident memory is that run's own. Target: <= 10 s total for a 50k-triangle
+head on 2 cores.
+
+    python benchmarks/rig.py [--json OUT.json] [--data ../shared/data] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_RUN = r"""
+import json, os, resource, sys, time
+from usd_autorig.pipeline import rig
+src, out = sys.argv[1], sys.argv[2]
+t = time.perf_counter()
+result = rig(src, out + ".usdc", gltf=out + ".glb")
+total = time.perf_counter() - t
+rep = result.report
+print(json.dumps({"seconds": rep["seconds"], "total": total,
+                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "usdc_bytes": os.path.getsize(out + ".usdc"), "glb_bytes": os.path.getsize(out + ".glb"),
+                  "triangles": rep["head"]["triangles"], "points": rep["head"]["points"],
+                  "shapes": rep["shapes"]["count"]}))
+"""
+
+
+def _resized(data: Path, folder: Path, target: int) -> Path:
+    """The ICT identity-0 skin at about ``target`` triangles, as OBJ."""
+    import numpy as np
+    import trimesh
+
+    src = data / "heads" / "ict_facekit" / "samples_public" / "ict_id_seed0000.obj"
+    mesh = trimesh.load(src, process=False, force="mesh")
+    while len(mesh.faces) < target * 0.7:
+        mesh = mesh.subdivide()
+    if len(mesh.faces) > target * 1.3:
+        try:
+            mesh = mesh.simplify_quadric_decimation(face_count=target)
+        except Exception as error:  # no decimation backend: keep the nearest subdivision level
+            print(f"note: decimation unavailable ({error}); using {len(mesh.faces)} triangles", file=sys.stderr)
+    path = folder / f"ict_{target // 1000}k.obj"
+    with open(path, "w") as f:
+        np.savetxt(f, mesh.vertices, fmt="v %.6f %.6f %.6f")
+        np.savetxt(f, mesh.faces + 1, fmt="f %d %d %d")
+    return path
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", type=Path)
+    parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    parser.add_argument("--quick", action="store_true", help="shared heads only, no resized heads")
+    args = parser.parse_args(argv)
+    heads = args.data / "heads"
+    cases = {
+        "lee_perry_smith": heads / "lee_perry_smith" / "LeePerrySmith_textured.glb",
+        "ict_facekit": heads / "ict_facekit" / "samples_public" / "ict_id_seed0000.obj",
+        "makehuman": heads / "makehuman" / "samples_public" / "mh_head_seed0000_neutral.obj",
+        "meshmonk_template": heads / "meshmonk_template" / "template.ply",
+    }
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        if not args.quick:
+            for target in (10_000, 50_000, 200_000):
+                cases[f"ict_{target // 1000}k"] = _resized(args.data, tmp, target)
+        for name, path in cases.items():
+            proc = subprocess.run([sys.executable, "-c", _RUN, str(path), str(tmp / name)],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                rows.append({"case": name, "error": proc.stderr.strip().splitlines()[-1:]})
+                continue
+            row = json.loads(proc.stdout.strip().splitlines()[-1])
+            row["case"] = name
+            rows.append(row)
+    stages = ("load", "landmarks", "muscles", "expressions", "bake", "write")
+    print(f"{'case':20} {'tris':>8} " + " ".join(f"{s:>11}" for s in stages)
+          + f" {'total s':>8} {'peak MB':>8} {'usdc MB':>8} {'glb MB':>7}")
+    for r in rows:
+        if "error" in r:
+            print(f"{r['case']:20} FAILED: {r['error']}")
+            continue
+        print(f"{r['case']:20} {r['triangles']:>8} " + " ".join(f"{r['seconds'].get(s, 0):>11.2f}" for s in stages)
+              + f" {r['total']:>8.2f} {r['peak_rss_mb']:>8.0f} {r['usdc_bytes'] / 1e6:>8.2f} {r['glb_bytes'] / 1e6:>7.2f}")
+    if args.json:
+        args.json.write_text(json.dumps({"benchmark": "rig", "results": rows}, indent=2) + "\n")
+    return 0 if all("error" not in r for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

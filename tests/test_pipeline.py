@@ -1,0 +1,90 @@
+"""``usdautorig rig`` end to end: valid outputs on every shared head source, determinism, failures."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from usd_autorig.cli import main
+from usd_autorig.validate import validate
+
+from meshes import quad_grid, write_obj
+
+SOURCES = ["lee_perry_smith", "ict_facekit", "makehuman", "meshmonk_template"]
+
+
+@pytest.fixture(scope="module")
+def rigged(heads, tmp_path_factory):
+    """Each shared head rigged once, to USD and glTF, with a report."""
+    out = {}
+    for name in SOURCES:
+        folder = tmp_path_factory.mktemp(name)
+        usd, glb, rep = folder / "rig.usdc", folder / "rig.glb", folder / "report.json"
+        code = main(["-q", "rig", str(heads[name]), "-o", str(usd), "--gltf", str(glb), "--report", str(rep)])
+        assert code == 0, name
+        out[name] = (usd, glb, json.loads(rep.read_text()))
+    return out
+
+
+@pytest.mark.parametrize("name", SOURCES)
+def test_rig_validates_on_each_source(rigged, name):
+    usd, glb, report = rigged[name]
+    usd_report = validate(usd)
+    assert usd_report.ok, usd_report.problems
+    gltf_report = validate(glb, khronos=False)  # the Khronos validator runs in test_consumers
+    assert gltf_report.ok, gltf_report.problems
+    assert report["shapes"]["count"] == 52 + 6 + 23
+    assert set(report["seconds"]) >= {"load", "landmarks", "muscles", "expressions", "bake"}
+    assert report["detector"]["confidence"] > 0.5
+    assert "tongueOut" in report["shapes"]["approximated"] or "tongueOut" in report["shapes"]["unsupported"]
+    sizes = report["sizes"]["files"]
+    assert sizes[str(usd)] == usd.stat().st_size and sizes[str(glb)] == glb.stat().st_size
+
+
+def test_rig_shapes_move_the_face(rigged):
+    from pxr import Usd, UsdSkel
+
+    usd, _, _ = rigged["ict_facekit"]
+    stage = Usd.Stage.Open(str(usd))
+    shapes = [p for p in stage.Traverse() if p.IsA(UsdSkel.BlendShape)]
+    by_name = {p.GetName(): np.asarray(UsdSkel.BlendShape(p).GetOffsetsAttr().Get()) for p in shapes}
+    for name in ("jawOpen", "mouthSmileLeft", "eyeBlinkRight", "browInnerUp", "joy"):
+        assert np.linalg.norm(by_name[name], axis=1).max() > 0.05, name  # cm: visibly moves
+
+
+def test_same_input_same_bytes(heads, tmp_path):
+    outs = []
+    for i in range(2):
+        usd, glb = tmp_path / f"a{i}.usda", tmp_path / f"a{i}.glb"
+        assert main(["-q", "rig", str(heads["meshmonk_template"]), "-o", str(usd), "--gltf", str(glb),
+                     "--shapes", "emotions,jawOpen"]) == 0
+        outs.append((usd.read_text().replace(f"a{i}", "a"), glb.read_bytes()))
+    assert outs[0] == outs[1]
+
+
+def test_no_face_writes_nothing(tmp_path, capsys):
+    points, counts, indices = quad_grid(8, 8)
+    src = write_obj(tmp_path / "plane.obj", points, counts, indices)
+    out = tmp_path / "out"
+    out.mkdir()
+    code = main(["rig", str(src), "-o", str(out / "r.usda"), "--gltf", str(out / "r.glb"),
+                 "--report", str(out / "r.json")])
+    assert code == 3
+    assert "no face" in capsys.readouterr().err
+    assert list(out.iterdir()) == []
+
+
+def test_bad_input_and_unwritable_output(tmp_path, heads, capsys):
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v 0 0 0\nf 1 2 3\n")
+    assert main(["rig", str(bad), "-o", str(tmp_path / "r.usda")]) == 2
+    assert str(bad) in capsys.readouterr().err
+    # an unwritable output is reported before any work starts
+    assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "nodir" / "r.usda")]) == 4
+    assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "r.usda"),
+                 "--gltf", str(tmp_path / "r.gltf")]) == 4
+    assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "r.usda"),
+                 "--shapes", "arkit,notAShape"]) != 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.obj"]
