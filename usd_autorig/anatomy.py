@@ -34,6 +34,7 @@ __all__ = [
     "EYE_MP",
     "load_template",
     "template_muscles",
+    "template_mediapipe",
     "ict_muscles",
     "makehuman_muscles",
     "orbicularis_oris",
@@ -231,6 +232,17 @@ def template_muscles(vertices, template: dict, *, units_per_mm: float | None = N
         eye = np.stack([_anchor_point(v, a) for a in sph[f"orb_oculi_{side}"]["points"]])
         out.append(orbicularis_oculi(eye, up, side))
     return tuple(out)
+
+
+def template_mediapipe(vertices, template: dict) -> NDArray[np.float64]:
+    """(478, 3) MediaPipe points on a mesh of the template's topology, from the template's fixed
+    correspondence table (where the detector put each point on the template's neutral head).
+
+    This is a correspondence, not a detection: use it for references and tests on heads of that
+    topology; use the landmark stage on anything else.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    return np.stack([_anchor_point(v, a) for a in template["mediapipe478"]])
 
 
 def ict_muscles(vertices, *, units_per_mm: float = 0.1) -> tuple[Muscle, ...]:

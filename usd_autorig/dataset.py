@@ -93,6 +93,9 @@ class Dataset:
         ``landmark_detector``, ``n_points`` (skin mesh points).
     path : str
         The folder.
+
+    Also: ``names``/``head_names`` (head file stems), ``dense_landmarks`` (= ``dense``),
+    ``metadata`` (dataset.json plus the name lists), ``lengths`` (n, 23), ``n_heads``.
     """
 
     landmarks: NDArray[np.float64]
@@ -109,6 +112,23 @@ class Dataset:
     @property
     def n_heads(self) -> int:
         return int(len(self.landmarks))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Head names (file stems), in order."""
+        return tuple(h["name"] for h in self.heads)
+
+    head_names = names
+
+    @property
+    def dense_landmarks(self) -> NDArray[np.float64] | None:
+        """Alias of :attr:`dense`."""
+        return self.dense
+
+    @property
+    def metadata(self) -> dict:
+        """``dataset.json`` content (without per-head entries) plus ``muscle_names`` and ``landmark_names``."""
+        return {**self.extra.get("meta", {}), "muscle_names": self.muscle_names, "landmark_names": self.landmark_names}
 
     @property
     def lengths(self) -> NDArray[np.float64]:

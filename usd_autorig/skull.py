@@ -213,12 +213,18 @@ def face_region(vertices, faces, dense478, *, margin: float = 0.08) -> NDArray[n
     orbit = np.zeros(len(v), dtype=bool)
     for ids in _EYES_MP.values():
         orbit |= _ellipse_inside(q[:, :2], lm[list(ids), :2], 1.45, 2.6) & (q[:, 2] > lm[list(ids), 2].mean() - 0.08 * width)
-    nose_pts = lm[[_RHINION_MP, _SUBNASALE_MP, _ALAR_MP[0], _ALAR_MP[1], _NOSE_TIP_MP]]
-    below_rhinion = q[:, 1] < lm[_RHINION_MP, 1]
-    nose_x = np.abs(q[:, 0] - lm[_NOSE_TIP_MP, 0]) < 0.55 * np.ptp(nose_pts[:, 0])
-    nose_y = q[:, 1] > lm[_SUBNASALE_MP, 1] - 0.02 * width
-    nose_z = q[:, 2] > lm[list(_ALAR_CREASE_MP), 2].mean() - 0.03 * width
-    nose = below_rhinion & nose_x & nose_y & nose_z
+    # cartilaginous nose: the dorsum below the nasal bones (a third of the way from rhinion to
+    # tip) and the alae; the nasal sidewalls beside them are maxilla and stay
+    tip, rhin = lm[_NOSE_TIP_MP], lm[_RHINION_MP]
+    half_alar = 0.5 * abs(lm[_ALAR_MP[1], 0] - lm[_ALAR_MP[0], 0])
+    y_cut = rhin[1] - 0.3 * (rhin[1] - tip[1])
+    in_front = q[:, 2] > lm[list(_ALAR_CREASE_MP), 2].mean() - 0.03 * width
+    above_base = q[:, 1] > lm[_SUBNASALE_MP, 1] - 0.02 * width
+    dorsum = (q[:, 1] < y_cut) & (np.abs(q[:, 0] - tip[0]) < 0.75 * half_alar)
+    alae = np.zeros(len(v), dtype=bool)
+    for i in _ALAR_MP:
+        alae |= np.linalg.norm(q[:, :2] - lm[i, :2], axis=1) < 0.45 * half_alar
+    nose = in_front & above_base & (dorsum | alae)
     # the lips are not bone-backed (teeth behind): cut inside the outer lip contour
     lips = _ellipse_inside(q[:, :2], lm[list(_LIPS_MP), :2], 1.3, 1.45)
     return inside & depth_ok & front & ~orbit & ~nose & ~lips

@@ -1,0 +1,101 @@
+"""``usdautorig muscles INPUT -o RIG.usda [--overlay OUT.png] [--predictor PATH|default] [--landmarks JSON]``."""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+NAME = "muscles"
+HELP = "landmarks, muscles, skull and sphincters of a head, written as Autorig prims on a USD asset"
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("input", help="head file (OBJ, PLY, glTF/GLB, USD)")
+    parser.add_argument("-o", "--output", required=True, help="output .usda, .usdc, .usd or .usdz")
+    parser.add_argument("--overlay", help="also draw the muscles and skull outline on a render into this PNG")
+    parser.add_argument("--predictor", help="a trained predictor (.npz from `usdautorig train`) or 'default' "
+                        "(the packaged one); without it muscles are placed from MediaPipe anchors")
+    parser.add_argument("--landmarks", help="reuse landmarks from `usdautorig landmarks --json` instead of detecting them")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+
+
+def read_landmarks_json(path):
+    """(478, 3) MediaPipe points and the 37 named landmarks from a ``usdautorig landmarks --json`` file."""
+    import numpy as np
+
+    from ..errors import InputError
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as error:
+        raise InputError(f"cannot read landmarks JSON: {error}", path) from error
+    dense = data.get("dense478")
+    if not isinstance(dense, list) or len(dense) < 468:
+        raise InputError("landmarks JSON has no dense478 list of 478 points", path)
+    pts = np.array([[np.nan] * 3 if p is None else p for p in dense], dtype=np.float64)
+    named = data.get("named") or {}
+    arrays = {"dense478": pts, "detector": str(data.get("detector", "usdautorig landmarks"))}
+    if len(named) == 37:
+        arrays["gao37_names"] = tuple(named)
+        arrays["gao37"] = np.array([named[k] for k in named], dtype=np.float64)
+    return arrays
+
+
+def load_predictor(spec):
+    """A predictor from a path or ``"default"`` (``usd_autorig.predict.MusclePredictor``)."""
+    from ..errors import InputError
+
+    try:
+        from ..predict import MusclePredictor
+    except ImportError as error:
+        raise InputError(f"the muscle predictor is not available in this build ({error})", spec) from error
+    if spec == "default":
+        return MusclePredictor.load_default()
+    return MusclePredictor.load(spec)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from ..load import load
+    from ..muscle_layer import build_muscles, write_muscle_rig
+    from ..skull import skull_quality
+
+    from ..atomic import check_writable
+
+    check_writable(args.output)
+    if args.overlay:
+        check_writable(args.overlay)
+    t0 = time.perf_counter()
+    head = load(args.input)
+    predictor = load_predictor(args.predictor) if args.predictor else None
+    landmarks = None
+    if args.landmarks:
+        arrays = read_landmarks_json(args.landmarks)
+        landmarks = arrays if "gao37" in arrays else arrays["dense478"]
+    t1 = time.perf_counter()
+    layer = build_muscles(head, landmarks, predictor)
+    t2 = time.perf_counter()
+    written = write_muscle_rig(head, layer, args.output, overlay=args.overlay,
+                               landmark_detector=(arrays["detector"] if args.landmarks else "usd_autorig.landmarks"))
+    t3 = time.perf_counter()
+    skin = layer.extra["skin_mesh"]
+    q = skull_quality(layer.skull, head.vertices, head.faces[head.face_mesh == skin])
+    summary = {
+        "input": str(args.input), "output": [str(p) for p in written], "placement": layer.placement,
+        "muscles": [m.name for m in layer.muscles], "units_per_mm": layer.units_per_mm,
+        "skull": {**q.as_dict(), "points": int(len(layer.skull.vertices)), "triangles": int(len(layer.skull.faces))},
+        "seconds": {"load": round(t1 - t0, 3), "muscles": round(t2 - t1, 3), "write": round(t3 - t2, 3)},
+    }
+    if args.json:
+        print(json.dumps(summary, indent=1, default=float))
+    else:
+        print(f"{len(layer.muscles)} muscles ({layer.placement}), skull {len(layer.skull.vertices)} points, "
+              f"min thickness {q.min_thickness_mm:.1f} mm, {q.self_intersections} self-intersections -> "
+              + ", ".join(str(p) for p in written))
+    del np
+    return 0

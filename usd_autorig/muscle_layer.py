@@ -1,0 +1,243 @@
+"""
+muscle_layer.py
+---------------
+
+The muscle layer of any head: from its landmarks, place the 23 linear and
+sheet muscles (by a trained predictor, or straight from MediaPipe anchors),
+fit the skull, project origins onto it, anchor insertions on the skin, add
+the sphincters and the per-muscle properties.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import anatomy
+from .errors import InputError
+from .muscles import Muscle, Skull
+from .skull import fit_skull_mesh, units_per_mm, vertex_normals
+
+__all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "write_muscle_rig", "place_endpoints", "anchor_on_skin", "gao37_from_dense"]
+
+log = logging.getLogger(__name__)
+
+#: MediaPipe ids of Gao's 37 landmarks (MUSCLES.md s3.2): FP1-FP22 then CP1-CP15
+GAO37_MP: tuple[int, ...] = (
+    468, 473, 168, 4, 0, 17, 61, 291, 133, 362, 33, 263, 37, 267, 84, 314, 105, 334, 98, 327, 107, 336,
+    127, 234, 132, 58, 136, 150, 176, 152, 400, 379, 365, 288, 361, 454, 356,
+)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class MuscleLayer:
+    """Everything the muscle stage produces for one head (file space).
+
+    Attributes
+    ----------
+    muscles : tuple of Muscle
+        The 23 of :data:`usd_autorig.anatomy.MUSCLE_NAMES`, then the three sphincters.
+    skull : Skull
+    placement : str
+        ``"predictor: <name>"`` or ``"mediapipe anchors"``.
+    units_per_mm : float
+        The face's measured scale.
+    dense : (478, 3) float64
+        The MediaPipe points used.
+    """
+
+    muscles: tuple[Muscle, ...]
+    skull: Skull
+    placement: str
+    units_per_mm: float
+    dense: NDArray[np.float64]
+    extra: dict = field(default_factory=dict)
+
+
+def gao37_from_dense(dense478) -> NDArray[np.float64]:
+    """(37, 3) Gao landmarks read from MediaPipe's 478 points (pupils fall back on the lid midpoints)."""
+    p = np.asarray(dense478, dtype=np.float64)
+    out = p[list(GAO37_MP)].copy()
+    if len(p) < 478 or not np.all(np.isfinite(out[:2])):
+        out[0] = 0.5 * (p[159] + p[145])
+        out[1] = 0.5 * (p[386] + p[374])
+    return out
+
+
+def anchor_on_skin(vertices, faces, points):
+    """Closest skin points: (k, 3) points, (k,) triangle ids, (k, 3) barycentrics."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    c, _d, t = trimesh.proximity.closest_point(mesh, np.atleast_2d(points))
+    b = trimesh.triangles.points_to_barycentric(mesh.triangles[t], c)
+    b = np.clip(b, 0.0, 1.0)
+    b /= b.sum(axis=1, keepdims=True)
+    return np.einsum("ij,ijk->ik", b, mesh.triangles[t]), t.astype(np.int64), b
+
+
+def place_endpoints(dense478, gao37=None, predictor=None) -> tuple[NDArray[np.float64], str]:
+    """(23, 2, 3) endpoints: the predictor's from the 37 landmarks, else MediaPipe anchors (skin origins)."""
+    if predictor is not None:
+        lm = gao37 if gao37 is not None else gao37_from_dense(dense478)
+        pred = np.asarray(predictor.predict(np.asarray(lm, dtype=np.float64)[None]), dtype=np.float64)
+        pred = pred.reshape(-1, len(anatomy.MUSCLE_NAMES), 2, 3)[0]
+        name = getattr(predictor, "name", None) or type(predictor).__name__
+        return pred, f"predictor: {name}"
+    return anatomy.mediapipe_endpoints(dense478), "mediapipe anchors"
+
+
+def _dense(landmarks) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    if landmarks is None:
+        return None, None
+    if isinstance(landmarks, np.ndarray):
+        return np.asarray(landmarks, dtype=np.float64), None
+    from .dataset import landmark_arrays
+
+    arrays = landmark_arrays(landmarks)
+    if "dense478" not in arrays:
+        raise InputError("<landmarks>: the muscle layer needs MediaPipe's 478 points")
+    return np.asarray(arrays["dense478"], dtype=np.float64), np.asarray(arrays["gao37"], dtype=np.float64)
+
+
+def skin_mesh_index(head) -> int:
+    """The head's skin mesh: the one with most triangles (as :mod:`usd_autorig.asset` picks it)."""
+    return int(np.argmax(np.bincount(head.face_mesh, minlength=len(head.meshes))))
+
+
+def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None = None) -> MuscleLayer:
+    """Muscles, skull and sphincters for ``head``.
+
+    Parameters
+    ----------
+    head : Head
+    landmarks : (478, 3) float, landmark result, or None
+        MediaPipe's points on the head's skin (file space), or a result of the landmark stage;
+        None runs :func:`usd_autorig.landmarks.detect_landmarks`.
+    predictor : object with ``predict((1, 37, 3)) -> (1, 23, 2, 3)``, optional
+        A trained muscle predictor; None places muscles from MediaPipe anchors (``MUSCLES.md`` §2).
+    skin_mesh : int, optional
+        The mesh of ``head.meshes`` that is the skin (default :func:`skin_mesh_index`): the skull
+        is fitted and insertions are anchored on it only. Anchors index ``head.faces``; the
+        skull's ``skin_vertex`` indexes ``head.vertices``.
+
+    Returns
+    -------
+    MuscleLayer
+    """
+    if landmarks is None:
+        try:
+            from .landmarks import detect_landmarks
+        except ImportError as error:
+            raise InputError(f"{head.path}: no landmarks given and the landmark stage is not available ({error})") from error
+        landmarks = detect_landmarks(head)
+    dense, gao37 = _dense(landmarks)
+    if dense.shape[0] < 468 or dense.shape[1] != 3:
+        raise InputError(f"{head.path}: expected (478, 3) MediaPipe points, got {dense.shape}")
+    v = head.vertices
+    skin = skin_mesh_index(head) if skin_mesh is None else int(skin_mesh)
+    face_ids = np.nonzero(head.face_mesh == skin)[0]
+    f = head.faces[face_ids]
+    scale = units_per_mm(dense)
+    skull = fit_skull_mesh(v, f, dense)
+    ends, placement = place_endpoints(dense, gao37, predictor)
+    # insertions: on the skin
+    ins, ins_face, ins_bary = anchor_on_skin(v, f, ends[:, 1])
+    # origins: from their skin anchor along the inward skin normal onto the skull
+    skin_o, o_face, o_bary = anchor_on_skin(v, f, ends[:, 0])
+    n = vertex_normals(v, f)
+    normals = np.einsum("ij,ijk->ik", o_bary, n[f[o_face]])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True).clip(1e-12)
+    from .skull import project_onto_skull
+
+    origins, s_face, s_bary = project_onto_skull(skull, ends[:, 0], -normals)
+    endpoints = np.stack([origins, ins], axis=1)
+    muscles = anatomy.muscle_properties(endpoints, units_per_mm=scale, insertion_faces=face_ids[ins_face], insertion_barycentrics=ins_bary,
+                                        origin_faces=s_face, origin_barycentrics=s_bary)
+    sph = anatomy.sphincters_from_mediapipe(dense)
+    return MuscleLayer(muscles=tuple(muscles) + tuple(sph), skull=skull, placement=placement, units_per_mm=scale,
+                       dense=dense, extra={"skin_origins": skin_o, "skin_mesh": skin, "gao37": gao37})
+
+
+def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark_detector: str = "") -> list:
+    """Write ``head`` with its muscle layer as a USD component asset (atomically, with the overlay PNG).
+
+    Prims under ``<root>/Rig``: ``Landmarks37`` (gao37), ``Landmarks478`` (mediapipe478),
+    ``Muscles/<name>``, ``Skull``; the skin mesh gets ``AutorigRigAPI`` linking them.
+
+    Parameters
+    ----------
+    head : Head
+    layer : MuscleLayer
+    output : str or Path
+        ``.usda``, ``.usdc``, ``.usd`` or ``.usdz``.
+    overlay : str or Path, optional
+        Also draw the rig on a render into this PNG.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    import io
+    from dataclasses import replace
+
+    from .asset import apply_rig_api, create_asset, save_asset
+    from .atomic import check_writable
+    from .dataset import author_landmarks
+    from .muscle_prims import author_muscles, author_skull
+
+    if overlay is not None:
+        check_writable(overlay)
+    asset = create_asset(head, output)
+    skin = asset.skin_index
+    mesh = head.meshes[skin]
+    n_skin_tris = int(np.sum(head.face_mesh == skin))
+    f2l = asset.file_to_local()
+    # anchors of the USD prims index the skin mesh's own fan triangulation and points
+    local_muscles = []
+    for m in layer.muscles:
+        face = m.insertion_face - mesh.face_offset if m.insertion_face >= 0 else -1
+        if face >= n_skin_tris:
+            face = -1
+        local_muscles.append(replace(m, insertion_face=int(face)))
+    skull = replace(layer.skull, skin_vertex=None if layer.skull.skin_vertex is None else layer.skull.skin_vertex - mesh.vertex_offset)
+    stage = asset.stage
+    rig = asset.rig_path
+    gao37 = layer.extra.get("gao37")
+    if gao37 is None:
+        gao37 = gao37_from_dense(layer.dense)
+    names37 = layer.extra.get("gao37_names") or _GAO37_NAMES
+    lm = [author_landmarks(stage, rig.AppendChild("Landmarks37"), "gao37", names37, gao37, f2l, detector=landmark_detector),
+          author_landmarks(stage, rig.AppendChild("Landmarks478"), "mediapipe478", [f"mp{i:03d}" for i in range(len(layer.dense))],
+                           layer.dense, f2l, detector=landmark_detector)]
+    from .anatomy import property_fits
+
+    paths = author_muscles(stage, rig.AppendChild("Muscles"), local_muscles, f2l,
+                           fits=property_fits(units_per_mm=layer.units_per_mm))
+    skull_path = author_skull(stage, rig.AppendChild("Skull"), skull, f2l)
+    apply_rig_api(asset, landmarks=lm, muscles=paths, skull=skull_path, predictor=layer.placement)
+    extra = {}
+    if overlay is not None:
+        from .muscle_overlay import draw_muscles
+
+        img = draw_muscles(head.vertices, head.faces[head.face_mesh == skin], layer.muscles, layer.skull,
+                           title=f"{Path(head.path).name}: {layer.placement}")
+        buf = io.BytesIO()
+        img.save(buf, format="PNG")
+        extra[str(overlay)] = buf.getvalue()
+    return save_asset(asset, output, extra=extra)
+
+
+#: stable names of the 37 landmarks (MUSCLES.md s3.2), used when the landmark stage gives none
+_GAO37_NAMES: tuple[str, ...] = (
+    "FP01_pupil_right", "FP02_pupil_left", "FP03_nasion", "FP04_nose_tip", "FP05_upper_lip", "FP06_lower_lip",
+    "FP07_mouth_corner_right", "FP08_mouth_corner_left", "FP09_inner_eye_corner_right", "FP10_inner_eye_corner_left",
+    "FP11_outer_eye_corner_right", "FP12_outer_eye_corner_left", "FP13_cupid_bow_right", "FP14_cupid_bow_left",
+    "FP15_lower_lip_right", "FP16_lower_lip_left", "FP17_mid_brow_right", "FP18_mid_brow_left",
+    "FP19_subalare_right", "FP20_subalare_left", "FP21_brow_head_right", "FP22_brow_head_left",
+) + tuple(f"CP{i:02d}_outline" for i in range(1, 16))
