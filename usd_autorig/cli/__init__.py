@@ -30,8 +30,10 @@ log = logging.getLogger("usd_autorig")
 #: subcommand modules, in the order ``--help`` lists them
 _COMMANDS = (
     "info",
+    "muscles",
     "rig",
     "validate",
+    "dataset",
     "train",
     "evaluate",
 )
