@@ -30,6 +30,7 @@ __all__ = [
     "face_controls",
     "controls_from_multipie68",
     "controls_from_mediapipe",
+    "controls_from_gao37",
     "analyse_lips",
     "jaw_weights",
     "eyelid_weights",
@@ -223,6 +224,37 @@ def controls_from_mediapipe(dense: NDArray) -> FaceControls:
         chin=p[152],
         jaw_joints=[p[234], p[454]],
         cheeks=[p[205], p[425]],
+    )
+
+
+def controls_from_gao37(names, points: NDArray) -> FaceControls:
+    """:class:`FaceControls` from the 37 landmarks of Gao et al. (``FP01``-``FP22``, ``CP01``-``CP15``; file space).
+
+    The lid margins are not among the 37: they are placed above and below the
+    pupils (FP01/FP02) by a fraction of the eye width.
+    """
+    p = {str(n): np.asarray(q, float) for n, q in zip(names, np.asarray(points, float).reshape(-1, 3))}
+    need = ["FP01", "FP02", "FP05", "FP06", "FP07", "FP08", "FP09", "FP10", "FP11", "FP12", "CP01", "CP08", "CP15"]
+    missing = [n for n in need if n not in p]
+    if missing:
+        raise ValueError(f"gao37 landmarks lack {', '.join(missing)}")
+    eye_mid = 0.25 * (p["FP09"] + p["FP10"] + p["FP11"] + p["FP12"])
+    up = _unit(eye_mid - 0.5 * (p["FP07"] + p["FP08"]))
+    lid_u, lid_l = [], []
+    for pupil, inner, outer in (("FP01", "FP09", "FP11"), ("FP02", "FP10", "FP12")):
+        w = float(np.linalg.norm(p[outer] - p[inner]))
+        lid_u.append(p[pupil] + 0.17 * w * up)
+        lid_l.append(p[pupil] - 0.13 * w * up)
+    lip_mid = 0.5 * (p["FP05"] + p["FP06"])
+    return face_controls(
+        eye_corners=[[p["FP09"], p["FP11"]], [p["FP10"], p["FP12"]]],
+        lid_upper=lid_u,
+        lid_lower=lid_l,
+        mouth_corners=[p["FP07"], p["FP08"]],
+        lip_upper=0.7 * lip_mid + 0.3 * p["FP05"],
+        lip_lower=0.7 * lip_mid + 0.3 * p["FP06"],
+        chin=p["CP08"],
+        jaw_joints=[p["CP01"], p["CP15"]],
     )
 
 

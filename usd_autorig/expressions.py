@@ -414,8 +414,3 @@ def read_expressions(prim) -> list[Recipe]:
     if prim.GetTypeName() == EXPRESSION:
         return [_read_one(prim)]
     return [_read_one(c) for c in prim.GetChildren() if c.GetTypeName() == EXPRESSION]
-
-
-def as_arrays(recipes) -> dict[str, np.ndarray]:  # pragma: no cover - convenience for notebooks
-    """Recipe controls as arrays keyed by field (for inspection)."""
-    return {f: np.array([getattr(r, f) for r in recipes]) for f in _FIELDS + _PAIRS}

@@ -30,6 +30,7 @@ log = logging.getLogger("usd_autorig")
 #: subcommand modules, in the order ``--help`` lists them
 _COMMANDS = (
     "info",
+    "expressions",
 )
 
 
