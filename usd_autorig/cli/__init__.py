@@ -30,6 +30,9 @@ log = logging.getLogger("usd_autorig")
 #: subcommand modules, in the order ``--help`` lists them
 _COMMANDS = (
     "info",
+    "validate",
+    "train",
+    "evaluate",
     "expressions",
 )
 
