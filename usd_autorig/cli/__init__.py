@@ -36,6 +36,7 @@ _COMMANDS = (
     "dataset",
     "train",
     "evaluate",
+    "expressions",
 )
 
 
