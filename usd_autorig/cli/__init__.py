@@ -31,12 +31,12 @@ log = logging.getLogger("usd_autorig")
 _COMMANDS = (
     "info",
     "muscles",
+    "expressions",
     "rig",
     "validate",
     "dataset",
     "train",
     "evaluate",
-    "expressions",
 )
 
 
