@@ -295,6 +295,9 @@ def leave_one_out(
 
 def evaluate_predictor(model, data: TrainingSet, *, method: str | None = None) -> dict:
     """Held-out RE of a fitted predictor on every head of ``data`` (mode ``"heldout"``)."""
+    if model.n_features_in_ != data.landmarks.shape[1] * 3:
+        raise InputError(
+            f"the predictor reads {model.n_features_in_ // 3} landmarks, the dataset has {data.landmarks.shape[1]}")
     if model.n_outputs_ != data.endpoints.shape[1] * 6:
         raise InputError(
             f"the predictor predicts {model.n_outputs_ // 6} muscles, the dataset has {data.endpoints.shape[1]}")

@@ -1,0 +1,51 @@
+"""Reproduce the packaged default muscle predictor, ``usd_autorig/_data/predictor_default.npz``.
+
+Builds the ICT-FaceKit and MakeHuman training sets from ``../shared/data`` with
+``usdautorig dataset`` (development seeds, landmarks detected on each mesh),
+pools them and trains ``usdautorig train`` on the pool:
+
+    python scripts/train_default_predictor.py [--seeds 0:60] [--method kcca] [--work DIR] [-o PATH]
+
+The datasets are built under ``--work`` (default ``scripts/.cache/default_predictor``)
+and reused when they are complete. Same seeds and method -> the same file, byte for byte.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from usd_autorig.cli import main as cli_main  # noqa: E402
+
+
+def _build(source: str, seeds: str, work: Path) -> Path:
+    folder = work / f"{source}_{seeds.replace(':', '-')}"
+    if not (folder / ".complete").exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        rc = cli_main(["-q", "dataset", source, "--seeds", seeds, "-o", str(folder)])
+        if rc != 0:
+            raise SystemExit(f"usdautorig dataset {source} --seeds {seeds} failed (exit code {rc})")
+        (folder / ".complete").write_text(f"{time.perf_counter() - t0:.1f} s\n")
+    return folder
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", default="0:60", help="seeds A:B per source (default 0:60: 60 + 60 heads)")
+    parser.add_argument("--method", default="kcca", choices=("kcca", "cca"))
+    parser.add_argument("--work", default=str(ROOT / "scripts" / ".cache" / "default_predictor"))
+    parser.add_argument("-o", "--output", default=str(ROOT / "usd_autorig" / "_data" / "predictor_default.npz"))
+    args = parser.parse_args()
+    work = Path(args.work)
+    folders = [_build(source, args.seeds, work) for source in ("ict", "makehuman")]
+    return cli_main(["train", *map(str, folders), "-o", args.output, "--method", args.method])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
