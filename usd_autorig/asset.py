@@ -306,12 +306,19 @@ def apply_rig_api(asset: Asset, *, landmarks=(), muscles=(), skull=None, express
     Parameters
     ----------
     asset : Asset
-    landmarks, muscles, expressions : sequence of Sdf.Path
+    landmarks, muscles, expressions : sequence of Sdf.Path, str or Usd.Prim
         Prims of the rig (in blendshape order for expressions).
-    skull : Sdf.Path, optional
+    skull : Sdf.Path, str or Usd.Prim, optional
     predictor : str
         Name / method / version of the muscle predictor used.
     """
+    from pxr import Sdf
+
+    def paths(items):
+        return [Sdf.Path(str(p.GetPath() if hasattr(p, "GetPath") else p)) for p in items]
+
+    landmarks, muscles, expressions = paths(landmarks), paths(muscles), paths(expressions)
+    skull = None if skull is None else paths([skull])[0]
     prim = asset.stage.GetPrimAtPath(asset.skin_path)
     prim.ApplyAPI(schema.RIG_API)
     prim.GetRelationship("autorig:skin").SetTargets([asset.skin_path])

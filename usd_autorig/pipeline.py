@@ -26,7 +26,7 @@ from . import __version__
 from .atomic import check_writable
 from .errors import AutorigError, OutputError, StageError
 
-__all__ = ["rig", "RigResult", "STAGES", "DEFAULT_SHAPES"]
+__all__ = ["rig", "author_rig_prims", "RigResult", "STAGES", "DEFAULT_SHAPES"]
 
 log = logging.getLogger(__name__)
 
@@ -161,8 +161,8 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     from .expressions import author_expressions, library
     from .landmarks import detect_landmarks
     from .load import load
-    from .muscle_layer import author_muscle_layer, build_muscles
-    from .predict import MusclePredictor
+    from .muscle_layer import build_muscles
+    from .predict import MusclePredictor, default_predictor_path
     from .simulate import simulate_expressions
     from .sizes import size_report
 
@@ -175,7 +175,13 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     progress.done()
 
     progress.start("muscles")
-    model = MusclePredictor.load(predictor_path) if predictor_path else MusclePredictor.load_default()
+    if predictor_path:
+        model = MusclePredictor.load(predictor_path)
+    elif default_predictor_path().is_file():
+        model = MusclePredictor.load_default()
+    else:
+        log.warning("warning: no default muscle predictor is installed: muscles placed from MediaPipe anchors")
+        model = None
     layer = build_muscles(head, landmarks, predictor=model)
     progress.done()
 
@@ -194,7 +200,7 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
 
     progress.start("bake")
     asset = create_asset(head, output)
-    prims = author_muscle_layer(asset, layer, landmarks)
+    prims = author_rig_prims(asset, layer, landmarks)
     expr_paths = author_expressions(asset.stage, asset.rig_path.AppendChild("Expressions"), recipes)
     apply_rig_api(asset, landmarks=prims["landmarks"], muscles=prims["muscles"], skull=prims["skull"],
                   expressions=expr_paths, predictor=layer.placement)
@@ -206,7 +212,7 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     glb = None
     if gltf is not None:
         glb = bake_gltf(head, shapes)
-        extra[str(Path(gltf).absolute())] = glb.data
+        extra[str(Path(gltf).absolute())] = glb.glb
     if preview is not None:
         from PIL import Image
 
@@ -257,6 +263,67 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     body["seconds"] = dict(progress.seconds)
     body["sizes"] = size_report(files)
     return RigResult(files=tuple(files), report=_jsonable(body))
+
+
+def _skin_anchors(asset, faces, barycentrics):
+    """Anchors into ``Head.faces`` -> anchors into the skin mesh's own triangulation (-1 elsewhere)."""
+    head = asset.head
+    mesh = head.meshes[asset.skin_index]
+    n_tris = int(np.count_nonzero(head.face_mesh == asset.skin_index))
+    faces = np.asarray(faces, dtype=np.int64)
+    local = faces - mesh.face_offset
+    off = (faces < 0) | (local < 0) | (local >= n_tris)
+    local[off] = -1
+    bary = np.asarray(barycentrics, dtype=np.float64).copy()
+    bary[off] = 0.0
+    return local, bary
+
+
+def author_rig_prims(asset, layer, landmarks) -> dict:
+    """Author the landmarks (both schemes), muscles and skull of a rig under ``asset.rig_path``.
+
+    Parameters
+    ----------
+    asset : usd_autorig.asset.Asset
+    layer : usd_autorig.muscle_layer.MuscleLayer
+    landmarks : usd_autorig.landmarks.Landmarks
+
+    Returns
+    -------
+    dict
+        ``landmarks`` (two paths), ``muscles`` (paths), ``skull`` (path).
+    """
+    from dataclasses import replace
+
+    from .anatomy import property_fits
+    from .dataset import author_landmarks
+    from .muscle_prims import author_muscles, author_skull
+
+    stage, rig_path, head = asset.stage, asset.rig_path, asset.head
+    f2l = asset.file_to_local()
+    mesh = head.meshes[asset.skin_index]
+    lm = []
+    for name, scheme, names, points, faces, bary, conf in (
+        ("Landmarks37", "gao37", landmarks.names, landmarks.points, landmarks.face_index, landmarks.barycentric,
+         landmarks.confidence),
+        ("Landmarks478", "mediapipe478", tuple(f"mp{i:03d}" for i in range(len(landmarks.dense))), landmarks.dense,
+         landmarks.dense_face_index, landmarks.dense_barycentric, landmarks.dense_confidence),
+    ):
+        local_faces, local_bary = _skin_anchors(asset, faces, bary)
+        lm.append(author_landmarks(stage, rig_path.AppendChild(name), scheme, list(names), points, f2l,
+                                   faces=local_faces, barycentrics=local_bary, confidences=conf,
+                                   detector=landmarks.detector))
+    muscles = []
+    for m in layer.muscles:
+        (face,), _ = _skin_anchors(asset, [m.insertion_face], np.zeros((1, 3)))
+        muscles.append(replace(m, insertion_face=int(face)))
+    skull = layer.skull
+    if skull.skin_vertex is not None:
+        skull = replace(skull, skin_vertex=skull.skin_vertex - mesh.vertex_offset)
+    muscle_paths = author_muscles(stage, rig_path.AppendChild("Muscles"), muscles, f2l,
+                                  fits=property_fits(units_per_mm=layer.units_per_mm))
+    skull_path = author_skull(stage, rig_path.AppendChild("Skull"), skull, f2l)
+    return {"landmarks": lm, "muscles": muscle_paths, "skull": skull_path}
 
 
 def _jsonable(value):
