@@ -24,6 +24,9 @@ consumers:
 demo: setup
 	mkdir -p out
 	$(VENV)/bin/usdautorig info $(SAMPLE)
+	$(VENV)/bin/usdautorig rig $(SAMPLE) -o out/face.usda --gltf out/face.glb \
+		--preview out/face_sheet.png --report out/face_report.json
+	$(VENV)/bin/usdautorig validate out/face.usda
 
 test: setup consumers
 	bash .ci/pytest.sh $(PY)

@@ -35,7 +35,11 @@ def test_rig_validates_on_each_source(rigged, name):
     assert usd_report.ok, usd_report.problems
     gltf_report = validate(glb, khronos=False)  # the Khronos validator runs in test_consumers
     assert gltf_report.ok, gltf_report.problems
-    assert report["shapes"]["count"] == 52 + 6 + 23
+    from usd_autorig.names import ARKIT_52, EMOTIONS
+
+    names = report["shapes"]["names"]
+    assert report["shapes"]["count"] == len(names) >= 52 + 6 + 23  # ARKit, emotions, one per muscle
+    assert names[:52] == list(ARKIT_52) and names[52:58] == list(EMOTIONS)
     assert set(report["seconds"]) >= {"load", "landmarks", "muscles", "expressions", "bake"}
     assert report["detector"]["confidence"] > 0.5
     assert "tongueOut" in report["shapes"]["approximated"] or "tongueOut" in report["shapes"]["unsupported"]
