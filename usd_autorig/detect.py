@@ -14,9 +14,13 @@ came.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import logging
+import os
+import sys
+import tempfile
 import threading
 import zipfile
 from dataclasses import dataclass
@@ -117,6 +121,34 @@ class Detection:
         return self.points[:, :2] * np.array(self.size, dtype=np.float64)
 
 
+@contextlib.contextmanager
+def _native_stderr_to_log():
+    """Send what MediaPipe's C++ layers print on file descriptor 2 to our debug log.
+
+    MediaPipe writes TensorFlow Lite and glog chatter straight to fd 2 while it
+    builds and first runs its graphs; no option silences it, and a pipeline
+    step's stderr must stay readable. ``-v`` shows it again.
+    """
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stderr (e.g. captured): nothing to hide
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), fd)
+        try:
+            yield
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+            sink.seek(0)
+            text = sink.read().decode("utf-8", errors="replace").strip()
+            if text:
+                log.debug("mediapipe: %s", text)
+
+
 class Detector:
     """The Face Landmarker and BlazeFace, loaded once.
 
@@ -141,6 +173,11 @@ class Detector:
         self._mp = mp
         self._lock = threading.Lock()
         self.min_confidence = float(min_confidence)
+        with _native_stderr_to_log():
+            self._build(vision, BaseOptions, data, face_detector)
+        self.closed = False
+
+    def _build(self, vision, BaseOptions, data: bytes, face_detector: bytes) -> None:
         self._landmarker = vision.FaceLandmarker.create_from_options(
             vision.FaceLandmarkerOptions(
                 base_options=BaseOptions(model_asset_buffer=data),
@@ -159,7 +196,6 @@ class Detector:
                 min_detection_confidence=0.05,
             )
         )
-        self.closed = False
 
     def close(self) -> None:
         """Release MediaPipe's graphs."""
@@ -190,7 +226,7 @@ class Detector:
         """
         if self.closed:
             raise StageError("the face detector is closed")
-        with self._lock:
+        with self._lock, _native_stderr_to_log():
             result = self._blazeface.detect(self._image(rgb))
         best, box = 0.0, None
         for d in result.detections:
@@ -223,7 +259,7 @@ class Detector:
         if self.closed:
             raise StageError("the face detector is closed")
         image = self._image(rgb)
-        with self._lock:
+        with self._lock, _native_stderr_to_log():
             result = self._landmarker.detect(image)
         if not result.face_landmarks:
             return None
