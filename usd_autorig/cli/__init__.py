@@ -31,6 +31,13 @@ log = logging.getLogger("usd_autorig")
 _COMMANDS = (
     "info",
     "landmarks",
+    "muscles",
+    "expressions",
+    "rig",
+    "validate",
+    "dataset",
+    "train",
+    "evaluate",
 )
 
 
