@@ -356,6 +356,16 @@ def _renderer(pixels: int):
     return _RENDERER
 
 
+def _drop_renderer() -> None:
+    global _RENDERER
+    if _RENDERER is not None:
+        try:
+            _RENDERER.delete()
+        except Exception:  # noqa: BLE001 - the context is already gone
+            pass
+    _RENDERER = None
+
+
 def render(scene: Scene, view: View) -> Render:
     """Render ``scene`` through ``view``.
 
@@ -376,8 +386,15 @@ def render(scene: Scene, view: View) -> Render:
         )
         pr.add(camera, pose=view.pose())
         try:
-            renderer = _renderer(view.pixels)
-            color, depth = renderer.render(pr, flags=pyrender.RenderFlags.FLAT)
-        except Exception as error:  # GL context or driver failures
-            raise StageError(f"offscreen rendering failed ({gl_platform()}): {error}", scene.head.path) from error
+            color, depth = _renderer(view.pixels).render(pr, flags=pyrender.RenderFlags.FLAT)
+        except Exception:  # noqa: BLE001
+            # another OffscreenRenderer of the process may have terminated the shared EGL
+            # display under ours: start a fresh context once before giving up
+            log.debug("offscreen render failed; retrying with a new GL context", exc_info=True)
+            _drop_renderer()
+            try:
+                color, depth = _renderer(view.pixels).render(pr, flags=pyrender.RenderFlags.FLAT)
+            except Exception as error:  # GL context or driver failures
+                _drop_renderer()
+                raise StageError(f"offscreen rendering failed ({gl_platform()}): {error}", scene.head.path) from error
     return Render(view, np.ascontiguousarray(color[..., :3]), depth > 0)
