@@ -356,6 +356,19 @@ def _renderer(pixels: int):
     return _RENDERER
 
 
+def _pyrender_scene(scene: Scene, view: View):
+    import pyrender
+
+    pr = pyrender.Scene(bg_color=_BACKGROUND, ambient_light=(1.0, 1.0, 1.0))
+    for mesh in scene.meshes(view):
+        pr.add(mesh)
+    camera = pyrender.OrthographicCamera(
+        xmag=view.half_size, ymag=view.half_size, znear=1e-3 * scene.diagonal, zfar=view.depth + 2.0 * scene.diagonal
+    )
+    pr.add(camera, pose=view.pose())
+    return pr
+
+
 def _drop_renderer() -> None:
     global _RENDERER
     if _RENDERER is not None:
@@ -378,13 +391,7 @@ def render(scene: Scene, view: View) -> Render:
     import pyrender
 
     with _GL_LOCK:
-        pr = pyrender.Scene(bg_color=_BACKGROUND, ambient_light=(1.0, 1.0, 1.0))
-        for mesh in scene.meshes(view):
-            pr.add(mesh)
-        camera = pyrender.OrthographicCamera(
-            xmag=view.half_size, ymag=view.half_size, znear=1e-3 * scene.diagonal, zfar=view.depth + 2.0 * scene.diagonal
-        )
-        pr.add(camera, pose=view.pose())
+        pr = _pyrender_scene(scene, view)
         try:
             color, depth = _renderer(view.pixels).render(pr, flags=pyrender.RenderFlags.FLAT)
         except Exception:  # noqa: BLE001
@@ -392,6 +399,8 @@ def render(scene: Scene, view: View) -> Render:
             # display under ours: start a fresh context once before giving up
             log.debug("offscreen render failed; retrying with a new GL context", exc_info=True)
             _drop_renderer()
+            scene._static = None  # meshes bound to the dead context must be rebuilt
+            pr = _pyrender_scene(scene, view)
             try:
                 color, depth = _renderer(view.pixels).render(pr, flags=pyrender.RenderFlags.FLAT)
             except Exception as error:  # GL context or driver failures
