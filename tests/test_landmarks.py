@@ -73,6 +73,10 @@ def test_plausible_on_every_source(found, loaded, name):
     assert np.allclose(np.einsum("nij,ni->nj", dtri, lm.dense_barycentric[ok]), lm.dense[ok])
     frame = lm.frame()
     assert np.allclose(frame.axes @ frame.axes.T, np.eye(3), atol=1e-9)
+    # no ray slipped through an eye socket, the mouth or a neck cut onto the far side of the head
+    depth = frame.to_face(lm.dense[ok])[:, 2]
+    assert depth.min() > -1.0, depth.min()
+    assert (lm.dense_confidence[ok] > 0).all()
     local = frame.to_face(lm.points)
     p = dict(zip(NAMES, local))
     # eye corners above mouth corners, nose tip frontmost of the inner face
@@ -209,6 +213,8 @@ def test_author_usd_prims(found, loaded, tmp_path):
     UsdGeom.Xform.Define(stage, "/Head")
     m = similarity(yaw=30.0, scale=2.0, shift=(1.0, 2.0, 3.0))
     gao, dense = author_landmarks(lm, stage, "/Head/Rig", m)
+    assert lm.author_usd(stage, "/Other", m) == (gao.ReplacePrefix("/Head/Rig", "/Other"),
+                                                 dense.ReplacePrefix("/Head/Rig", "/Other"))
     a, b = stage.GetPrimAtPath(gao), stage.GetPrimAtPath(dense)
     assert a.GetTypeName() == "AutorigLandmarks" and b.GetTypeName() == "AutorigLandmarks"
     assert a.GetAttribute("scheme").Get() == "gao37" and b.GetAttribute("scheme").Get() == "mediapipe478"

@@ -263,6 +263,13 @@ class Landmarks:
         y = np.cross(z, x)
         return FaceFrame((left + right) / 2.0, np.stack([x, y, z]), scale)
 
+    def author_usd(self, stage, path, file_to_local=None, **kwargs) -> tuple:
+        """Author both schemes as ``AutorigLandmarks`` prims under ``path``; see
+        :func:`usd_autorig.landmark_files.author_landmarks`."""
+        from .landmark_files import author_landmarks
+
+        return author_landmarks(self, stage, path, file_to_local, **kwargs)
+
     def group_mask(self, group: str) -> NDArray[np.bool_]:
         """(37,) bool: the landmarks of one of :data:`GROUPS`."""
         if group not in GROUPS:

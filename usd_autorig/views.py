@@ -51,8 +51,11 @@ log = logging.getLogger(__name__)
 
 #: BlazeFace score above which a view counts as showing a face
 FACE_SCORE = 0.5
-#: side of search renders, pixels
-SEARCH_PIXELS = 256
+#: BlazeFace score a squared-up frontal view of a real face reaches (real heads score 0.9+);
+#: weaker candidates are kept only if the whole search finds nothing better
+FRONTAL_SCORE = 0.8
+#: side of search renders, pixels (BlazeFace itself looks at 128 x 128)
+SEARCH_PIXELS = 192
 #: outline points are cast this fraction of the outer-eye distance inside the silhouette
 OUTLINE_INSET = 0.03
 #: confidence of hits and placed points (see the module docstring)
@@ -426,6 +429,7 @@ def find_face(
     best: tuple[float, View | None, NDArray | None] = (0.0, None, None)
     tried = 0
     rejected = 0
+    weak: list = []  # plausible faces whose frontal view scored low, best last resort
 
     def confirm(view, face_box, score, level):
         nonlocal tried, rejected
@@ -438,6 +442,17 @@ def find_face(
         tried += 1
         if shot is None:
             rejected += 1
+            return None
+        if shot.detection.score < FRONTAL_SCORE:
+            # a real face seen frontally scores high; a profile or a face-like pattern may pass
+            # the 3D test on a weak frontal view: square up once more, else keep it as a fallback
+            again = reframe(scene, caster, shot, pixels=pixels, seconds=seconds)
+            tried += 1
+            if again.detection.score > shot.detection.score:
+                shot = again
+        if shot.detection.score < FRONTAL_SCORE:
+            log.debug("weak frontal face (score %.2f) on view %d (%s): searching on", shot.detection.score, tried, level)
+            weak.append((shot.detection.score, found, shot))
             return None
         log.debug("face found on view %d (%s), score %.2f", tried, level, score)
         return found, shot
@@ -468,6 +483,10 @@ def find_face(
         result = confirm(best[1], best[2], best[0], levels[-1])
         if result is not None:
             return result
+    if weak:
+        _, found, shot = max(weak, key=lambda w: w[0])
+        log.debug("no strong frontal face; using the best weak one (score %.2f)", shot.detection.score)
+        return Found(found.view, found.detection, found.method, tried), shot
     extra = f"; {rejected} face-like patterns were not face-shaped in 3D" if rejected else ""
     raise NoFaceError(f"no face found (best face score {best[0]:.2f} over {tried} views{extra})", head.path)
 
