@@ -86,7 +86,7 @@ GROUPS = ("eyes", "brows", "nose", "mouth", "jaw")
 VARIANTS = {
     "frontal": dict(refine=False, iterations=1, search=False),
     "refined": dict(refine=True, iterations=1, search=False),
-    "full": dict(refine=True, iterations=3, search=True),
+    "full": dict(refine=True, iterations=2, search=True),
 }
 
 

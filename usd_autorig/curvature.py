@@ -61,6 +61,9 @@ RADIUS = 0.06
 #: zero thresholds: |H| below EPS_H / iod counts as 0, |K| below (EPS_K / iod)^2
 EPS_H = 0.4
 EPS_K = 0.4
+#: dense meshes: curvature is fitted on a copy clustered to cells of iod / RESOLUTION
+CLUSTER = True
+RESOLUTION = 40.0
 #: fallback region (no window known), in outer-eye-corner distances from the face centre
 REGION = 1.15
 #: margin of the curvature region around each search window, in outer-eye-corner distances
@@ -86,15 +89,34 @@ def curvatures(vertices: NDArray[np.float64], faces: NDArray[np.int64], radius: 
     """
     import igl
 
-    v = np.ascontiguousarray(vertices, dtype=np.float64)
-    f = np.ascontiguousarray(faces, dtype=np.int64)
+    v_all = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    h_all = np.zeros(len(v_all))
+    k_all = np.zeros(len(v_all))
+    # libigl's fit assumes a clean manifold: drop degenerate and repeated triangles and
+    # the vertices no triangle uses (it can crash on them), fit on what is left
+    e1 = v_all[f[:, 1]] - v_all[f[:, 0]]
+    e2 = v_all[f[:, 2]] - v_all[f[:, 0]]
+    area = np.linalg.norm(np.cross(e1, e2), axis=1)
+    scale = float(np.median(area)) if len(area) else 0.0
+    f = f[(area > 1e-8 * scale) & (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    if len(f):
+        _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+        f = f[np.sort(first)]
+    if len(f) < 4:
+        return h_all, k_all
+    used, local = np.unique(f, return_inverse=True)
+    v = np.ascontiguousarray(v_all[used])
+    f = np.ascontiguousarray(local.reshape(-1, 3), dtype=np.int64)
     _, _, k1, k2, bad = igl.principal_curvature(v, f, max(2, int(round(radius))), False)
     h = -(k1 + k2) / 2.0
     k = k1 * k2
     if len(bad):
         h[np.asarray(bad, dtype=np.int64)] = 0.0
         k[np.asarray(bad, dtype=np.int64)] = 0.0
-    return np.nan_to_num(h), np.nan_to_num(k)
+    h_all[used] = np.nan_to_num(h)
+    k_all[used] = np.nan_to_num(k)
+    return h_all, k_all
 
 
 def classify(h: NDArray[np.float64], k: NDArray[np.float64], eps_h: float, eps_k: float) -> NDArray[np.object_]:
@@ -156,7 +178,17 @@ class Curvature:
         verts = head.vertices[ids]
         edges = np.linalg.norm(verts[local[:, [1, 2, 0]]] - verts[local], axis=2)
         mean_edge = float(edges.mean()) if edges.size else 1.0
-        h, k = curvatures(verts, local, RADIUS * iod / mean_edge)
+        cell = iod / RESOLUTION
+        log.debug("curvature region: %d vertices, mean edge %.3g, iod %.3g", len(verts), mean_edge, iod)
+        if CLUSTER and mean_edge < 0.6 * cell and len(verts) > 2000:
+            # a dense mesh: fit on a vertex-clustered copy at the face-relative resolution
+            # (the fit's cost grows with the vertices in its ball), read back per vertex
+            cverts, cfaces, cell_of = _clustered(verts, local, cell)
+            cedges = np.linalg.norm(cverts[cfaces[:, [1, 2, 0]]] - cverts[cfaces], axis=2)
+            ch, ck = curvatures(cverts, cfaces, RADIUS * iod / float(cedges.mean()))
+            h, k = ch[cell_of], ck[cell_of]
+        else:
+            h, k = curvatures(verts, local, RADIUS * iod / mean_edge)
         # orient: winding may be inside-out; H must be negative where skin bulges toward the camera
         normals = _vertex_normals(verts, local)
         facing = np.sign(normals @ shot.view.direction)
@@ -168,6 +200,21 @@ class Curvature:
         face_ids = np.flatnonzero(keep)
         vertex_face[local.ravel()] = np.repeat(face_ids, 3)
         return cls(ids, h, k, types, iod, vertex_face)
+
+
+def _clustered(verts: NDArray, faces: NDArray, cell: float) -> tuple[NDArray, NDArray, NDArray]:
+    """Vertex clustering on a grid of ``cell`` size: (cluster points, surviving faces, cluster of each vertex)."""
+    key = np.floor((verts - verts.min(axis=0)) / cell).astype(np.int64)
+    _, cell_of, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    cell_of = cell_of.ravel()
+    sums = np.zeros((len(counts), 3))
+    np.add.at(sums, cell_of, verts)
+    cverts = sums / counts[:, None]
+    cf = cell_of[faces]
+    keep = (cf[:, 0] != cf[:, 1]) & (cf[:, 1] != cf[:, 2]) & (cf[:, 0] != cf[:, 2])
+    cf = cf[keep]
+    _, first = np.unique(np.sort(cf, axis=1), axis=0, return_index=True)
+    return cverts, cf[np.sort(first)], cell_of
 
 
 def _vertex_normals(verts: NDArray, faces: NDArray) -> NDArray[np.float64]:
@@ -235,7 +282,17 @@ def refine(curv: Curvature, caster, shot, rule: str = "weighted"):
     sides = window_sides(shot.points37)
     region = head.vertices[curv.vertices]
     rel = (region - view.center) @ view.basis.T  # right, up, height
-    visible = _visible(caster, view, region, rel, curv.iod)
+    # visibility (one ray per vertex) only where some window looks
+    wanted = np.zeros(len(region), dtype=bool)
+    for i, d in enumerate(GAO37):
+        if d.refined and d.window is not None and np.isfinite(shot.points37[i]).all():
+            side = sides[d.window] * (WINDOW_SCALE.get(d.group, 1.0) if rule == "weighted" else 1.0)
+            p = (shot.points37[i] - view.center) @ view.basis.T
+            wanted |= (np.abs(rel[:, 0] - p[0]) <= side / 2) & (np.abs(rel[:, 1] - p[1]) <= side / 2)
+    visible = np.zeros(len(region), dtype=bool)
+    if wanted.any():
+        idx = np.flatnonzero(wanted)
+        visible[idx] = _visible(caster, view, region[idx], rel[idx], curv.iod)
     points = shot.points37.copy()
     faces = shot.face37.copy()
     bary = shot.bary37.copy()

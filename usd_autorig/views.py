@@ -431,9 +431,9 @@ def find_face(
     rejected = 0
     weak: list = []  # plausible faces whose frontal view scored low, best last resort
 
-    def confirm(view, face_box, score, level):
+    def confirm(view, face_box, score, level, image=None):
         nonlocal tried, rejected
-        zoomed = _zoom_detect(scene, view, face_box, score)
+        zoomed = _zoom_detect(scene, view, face_box, score, image)
         tried += 1
         if zoomed is None:
             return None
@@ -476,7 +476,7 @@ def find_face(
                 if score > best[0]:
                     best = (score, view, face_box)
                 if score >= FACE_SCORE:
-                    result = confirm(view, face_box, score, level)
+                    result = confirm(view, face_box, score, level, image)
                     if result is not None:
                         return result
     if best[1] is not None and 0.35 < best[0] < FACE_SCORE:
@@ -491,9 +491,19 @@ def find_face(
     raise NoFaceError(f"no face found (best face score {best[0]:.2f} over {tried} views{extra})", head.path)
 
 
-def _zoom_detect(scene: Scene, view: View, box: NDArray | None, score: float) -> tuple[View, Detection] | None:
-    """Zoom on BlazeFace's box (the face filling about half the image) and run the landmarker."""
+def _zoom_detect(
+    scene: Scene, view: View, box: NDArray | None, score: float, image: NDArray | None = None
+) -> tuple[View, Detection] | None:
+    """Zoom on BlazeFace's box (the face filling about half the image) and run the landmarker.
+
+    When the face already fills a good part of the search ``image``, the
+    landmarker runs on it directly (it only seeds the frontal view).
+    """
     det = detector()
+    if image is not None and box is not None and max(box[2] - box[0], box[3] - box[1]) >= 0.35 * view.pixels:
+        detection = det.detect(image, score=False)
+        if detection is not None:
+            return view, replace(detection, score=score)
     candidates = []
     if box is not None:
         centre = np.array([(box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0])

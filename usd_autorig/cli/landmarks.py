@@ -20,7 +20,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--overlay", type=Path, help="write a PNG render of the head with the landmarks and names")
     parser.add_argument("--usd", type=Path, help="write a USD asset (.usda/.usdc/.usdz) with AutorigLandmarks prims")
     parser.add_argument("--no-refine", action="store_true", help="skip the curvature refinement (MediaPipe + ray cast only)")
-    parser.add_argument("--iterations", type=int, default=3, help="cap on detect-cast-refine rounds (default 3)")
+    parser.add_argument("--iterations", type=int, default=2, help="cap on detect-cast-refine rounds (default 2)")
     parser.add_argument("--no-search", action="store_true",
                         help="only try the file's own frame (+Z forward, or -Y forward for Z-up files)")
     parser.add_argument("--pixels", type=int, default=512, help="side of the frontal render, pixels (default 512)")
