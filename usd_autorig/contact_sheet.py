@@ -78,31 +78,30 @@ def render_contact_sheet(
     eye = np.asarray(centre, float) + fwd * 4.2 * face_size
     pose = _look_at(eye, np.asarray(centre, float) - 0.1 * face_size * up, up)
     names = ["neutral"] + list(shapes)
-    renderer = pyrender.OffscreenRenderer(tile, tile)
+    from .render import offscreen_renderer
+
+    renderer = offscreen_renderer(tile, tile)
     material = pyrender.MetallicRoughnessMaterial(baseColorFactor=(0.78, 0.74, 0.7, 1.0), metallicFactor=0.0,
                                                   roughnessFactor=0.9)
     rows = (len(names) + columns - 1) // columns
     label_h = 28
     sheet = Image.new("RGB", (columns * tile, rows * (tile + label_h)), (255, 255, 255))
     draw = ImageDraw.Draw(sheet)
-    try:
-        for k, name in enumerate(names):
-            pts = v if name == "neutral" else v + np.asarray(shapes[name], float)
-            mesh = trimesh.Trimesh(pts, f, process=False)
-            scene = pyrender.Scene(bg_color=(1.0, 1.0, 1.0, 1.0), ambient_light=(0.25, 0.25, 0.25))
-            scene.add(pyrender.Mesh.from_trimesh(mesh, material=material, smooth=True))
-            cam = pyrender.PerspectiveCamera(yfov=np.radians(18.0), aspectRatio=1.0, znear=0.05 * face_size,
-                                             zfar=20 * face_size)
-            scene.add(cam, pose=pose)
-            key = _look_at(eye + 1.5 * face_size * up, np.asarray(centre, float), up)
-            scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=3.0), pose=key)
-            color, _ = renderer.render(scene)
-            r, c = divmod(k, columns)
-            x0, y0 = c * tile, r * (tile + label_h)
-            sheet.paste(Image.fromarray(color[:, :, :3]), (x0, y0))
-            draw.text((x0 + 4, y0 + tile + 2), name, fill=(0, 0, 0))
-            if labels and name in labels and labels[name]:
-                draw.text((x0 + 4, y0 + tile + 14), labels[name], fill=(160, 40, 40))
-    finally:
-        renderer.delete()
+    for k, name in enumerate(names):
+        pts = v if name == "neutral" else v + np.asarray(shapes[name], float)
+        mesh = trimesh.Trimesh(pts, f, process=False)
+        scene = pyrender.Scene(bg_color=(1.0, 1.0, 1.0, 1.0), ambient_light=(0.25, 0.25, 0.25))
+        scene.add(pyrender.Mesh.from_trimesh(mesh, material=material, smooth=True))
+        cam = pyrender.PerspectiveCamera(yfov=np.radians(18.0), aspectRatio=1.0, znear=0.05 * face_size,
+                                         zfar=20 * face_size)
+        scene.add(cam, pose=pose)
+        key = _look_at(eye + 1.5 * face_size * up, np.asarray(centre, float), up)
+        scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=3.0), pose=key)
+        color, _ = renderer.render(scene)
+        r, c = divmod(k, columns)
+        x0, y0 = c * tile, r * (tile + label_h)
+        sheet.paste(Image.fromarray(color[:, :, :3]), (x0, y0))
+        draw.text((x0 + 4, y0 + tile + 2), name, fill=(0, 0, 0))
+        if labels and name in labels and labels[name]:
+            draw.text((x0 + 4, y0 + tile + 14), labels[name], fill=(160, 40, 40))
     return np.asarray(sheet)

@@ -69,11 +69,9 @@ def render_head(vertices, faces, rotation, size: int = 1024, *, margin: float = 
     pose[:3, 3] = [centre[0], centre[1], hi[2] + 10 * half]
     scene.add(pyrender.OrthographicCamera(xmag=half, ymag=half, znear=half, zfar=30 * half), pose=pose)
     scene.add(pyrender.DirectionalLight(intensity=3.0), pose=pose)
-    renderer = pyrender.OffscreenRenderer(size, size)
-    try:
-        colour, depth = renderer.render(scene)
-    finally:
-        renderer.delete()
+    from .render import offscreen_renderer
+
+    colour, depth = offscreen_renderer(size, size).render(scene)
     colour = np.array(colour[:, :, :3])
     colour[depth <= 0] = 255
 

@@ -343,17 +343,28 @@ class Scene:
         return View(d, u, np.asarray(center, dtype=np.float64), float(half_size), int(pixels), 1.5 * self.diagonal)
 
 
-def _renderer(pixels: int):
+def offscreen_renderer(width: int, height: int | None = None):
+    """The process's one ``pyrender.OffscreenRenderer``, resized to ``width`` x ``height``.
+
+    Every module that renders (landmarks, overlays, contact sheets) shares it
+    and never deletes it: deleting an EGL renderer terminates the EGL display
+    that every other renderer in the process uses.
+    """
     global _RENDERER
+    height = width if height is None else height
     gl_platform()
     import pyrender
 
     if _RENDERER is None:
-        _RENDERER = pyrender.OffscreenRenderer(pixels, pixels)
-    elif _RENDERER.viewport_width != pixels:
-        _RENDERER.viewport_width = pixels
-        _RENDERER.viewport_height = pixels
+        _RENDERER = pyrender.OffscreenRenderer(width, height)
+    elif (_RENDERER.viewport_width, _RENDERER.viewport_height) != (width, height):
+        _RENDERER.viewport_width = width
+        _RENDERER.viewport_height = height
     return _RENDERER
+
+
+def _renderer(pixels: int):
+    return offscreen_renderer(pixels, pixels)
 
 
 def render(scene: Scene, view: View) -> Render:
