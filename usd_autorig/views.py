@@ -24,6 +24,9 @@ Casting rule (each of the 478 rays, parallel to the view):
 * a ray with no acceptable hit (a miss just outside the silhouette, or a
   hole) is snapped to the closest surface point to where it was expected
   (the ray at its expected height), confidence 0.3;
+* the 15 outline points are cast 3 % of the eye-corner distance inside the
+  silhouette (toward the nose tip): exactly on it a ray grazes the skin and
+  a pixel of error lands it under the chin or behind the cheek;
 * pupils (no surface of their own on meshes with open eye sockets) that are
   not direct hits take the snapped mean of their eyelid midpoints.
 """
@@ -42,7 +45,7 @@ from .errors import NoFaceError
 from .head import Head
 from .render import Scene, View, look_at, render
 
-__all__ = ["Caster", "Found", "Shot", "find_face", "frontal", "reframe"]
+__all__ = ["Caster", "Found", "Shot", "find_face", "frontal", "merge_shots", "plausible", "reframe"]
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +53,8 @@ log = logging.getLogger(__name__)
 FACE_SCORE = 0.5
 #: side of search renders, pixels
 SEARCH_PIXELS = 256
+#: outline points are cast this fraction of the outer-eye distance inside the silhouette
+OUTLINE_INSET = 0.03
 #: confidence of hits and placed points (see the module docstring)
 CONF_HIT, CONF_LATER_HIT, CONF_SNAPPED = 1.0, 0.6, 0.3
 
@@ -123,18 +128,47 @@ class Caster:
         import trimesh
 
         tri = self.head.vertices[self.head.faces[faces]]
-        bary = trimesh.triangles.points_to_barycentric(tri, points)
-        bary = np.clip(bary, 0.0, None)
+        with np.errstate(all="ignore"):
+            bary = trimesh.triangles.points_to_barycentric(tri, points)
+        bary = np.nan_to_num(np.clip(bary, 0.0, None), nan=1.0 / 3.0)
         return bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
 
     def closest(self, points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        """Closest surface points and their triangles, (n, 3) and (n,)."""
-        from trimesh.proximity import closest_point
+        """Closest surface points and their triangles, (n, 3) and (n,).
 
+        Exact among the triangles around the nearest vertices (a KD-tree on the
+        vertices, far cheaper to build than a triangle R-tree); exact
+        everywhere for the near-surface points it is used on.
+        """
+        import trimesh
+        from scipy.spatial import cKDTree
+
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if len(points) == 0:
             return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-        pts, _, tri = closest_point(self.mesh, np.asarray(points, dtype=np.float64))
-        return np.asarray(pts, dtype=np.float64), np.asarray(tri, dtype=np.int64)
+        if self._nearest is None:
+            faces = self.head.faces
+            order = np.argsort(faces.ravel(), kind="stable")
+            starts = np.searchsorted(faces.ravel()[order], np.arange(self.head.n_vertices + 1))
+            self._nearest = (cKDTree(self.head.vertices), order // 3, starts)
+        tree, vf, starts = self._nearest
+        k = min(8, self.head.n_vertices)
+        _, near = tree.query(points, k=k)
+        near = np.asarray(near).reshape(len(points), k)
+        # candidate triangles: those around the k nearest vertices of each point
+        lo, hi = starts[near], starts[near + 1]
+        sizes = (hi - lo).ravel()
+        owner = np.repeat(np.repeat(np.arange(len(points)), k), sizes)
+        offsets = np.repeat(lo.ravel() - np.concatenate([[0], np.cumsum(sizes)[:-1]]), sizes)
+        cand = vf[np.arange(int(sizes.sum())) + offsets]
+        tri = self.head.vertices[self.head.faces[cand]]
+        with np.errstate(all="ignore"):
+            cp = trimesh.triangles.closest_point(tri, points[owner])
+        dist = np.linalg.norm(cp - points[owner], axis=1)
+        dist[~np.isfinite(dist)] = np.inf
+        order = np.lexsort((dist, owner))
+        first = order[np.searchsorted(owner[order], np.arange(len(points)))]
+        return cp[first], cand[first]
 
     def anchor(self, faces: NDArray[np.int64], bary: NDArray[np.float64]) -> NDArray[np.float64]:
         """(n, 3) surface points from anchors."""
@@ -235,9 +269,22 @@ def _dense_shot(caster: Caster, view: View, detection: Detection) -> Shot:
     from .landmarks import GAO37, MEDIAPIPE_INDEX
 
     pix = detection.pixels
-    pts, faces, bary, conf = caster.cast(view, pix, detection.points[:, 2])
+    z = detection.points[:, 2]
+    # outline points sit on the silhouette, where a ray grazes the skin and a pixel of error
+    # lands it far behind (under the chin, behind the cheek): cast them slightly inside
+    outline = np.array([d.group == "outline" for d in GAO37])
     idx = MEDIAPIPE_INDEX
+    inward = pix[4] - pix[idx[outline]]
+    inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-9)
+    shift = OUTLINE_INSET * float(np.linalg.norm(pix[263] - pix[33]))
+    all_pix = np.concatenate([pix, pix[idx[outline]] + inward * shift])
+    all_z = np.concatenate([z, z[idx[outline]]])
+    pts, faces, bary, conf = caster.cast(view, all_pix, all_z)
+    n = len(pix)
     p37, f37, b37, c37 = pts[idx].copy(), faces[idx].copy(), bary[idx].copy(), conf[idx].copy()
+    where = np.flatnonzero(outline)
+    p37[where], f37[where], b37[where], c37[where] = pts[n:], faces[n:], bary[n:], conf[n:]
+    pts, faces, bary, conf = pts[:n], faces[:n], bary[:n], conf[:n]
     for i, d in enumerate(GAO37):
         if d.fallback and c37[i] < CONF_LATER_HIT:
             target = pts[list(d.fallback)].mean(axis=0, keepdims=True)
@@ -245,6 +292,38 @@ def _dense_shot(caster: Caster, view: View, detection: Detection) -> Shot:
             b = caster.barycentric(sp, st)
             p37[i], f37[i], b37[i], c37[i] = caster.anchor(st, b)[0], st[0], b[0], CONF_SNAPPED
     return Shot(view, detection, pts, faces, bary, conf, p37, f37, b37, c37)
+
+
+def merge_shots(caster: Caster, shots: list[Shot]) -> Shot:
+    """The mean of several passes' landmarks, snapped back to the skin (anchors recomputed).
+
+    Confidence is the lowest over the passes; dense points placed in no pass stay NaN.
+    The view and detection are the last pass's.
+    """
+    last = shots[-1]
+
+    def mean_snap(arrays, confs):
+        stack = np.stack(arrays)
+        ok = np.isfinite(stack).all(axis=2)
+        count = ok.sum(axis=0)
+        total = np.where(ok[..., None], stack, 0.0).sum(axis=0)
+        mean = np.full(stack.shape[1:], np.nan)
+        placed = count > 0
+        mean[placed] = total[placed] / count[placed, None]
+        faces = np.full(len(mean), -1, dtype=np.int64)
+        bary = np.full((len(mean), 3), np.nan)
+        if placed.any():
+            pts, tri = caster.closest(mean[placed])
+            b = caster.barycentric(pts, tri)
+            mean[placed] = caster.anchor(tri, b)
+            faces[placed], bary[placed] = tri, b
+        conf = np.min(np.stack(confs), axis=0)
+        conf[~placed] = 0.0
+        return mean, faces, bary, conf
+
+    p37, f37, b37, c37 = mean_snap([s.points37 for s in shots], [s.conf37 for s in shots])
+    pd, fd, bd, cd = mean_snap([s.dense for s in shots], [s.dense_conf for s in shots])
+    return Shot(last.view, last.detection, pd, fd, bd, cd, p37, f37, b37, c37)
 
 
 def _clusters(scene: Scene, caster: Caster) -> list[tuple[NDArray, NDArray]]:
@@ -256,34 +335,32 @@ def _clusters(scene: Scene, caster: Caster) -> list[tuple[NDArray, NDArray]]:
     """
     import trimesh
 
-    mesh = caster.mesh
-    if len(mesh.faces) > 400_000:
+    mesh = trimesh.Trimesh(caster.mesh.vertices, caster.mesh.faces, process=False, validate=False)
+    mesh.merge_vertices()  # soups (decimated, unwelded exports) connect by position
+    if len(mesh.faces) > 2_000_000:
         return []
     labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
     count = int(labels.max()) + 1 if len(labels) else 0
     if count < 2:
         return []
-    verts = mesh.vertices[mesh.faces[:, 0]]
+    verts = mesh.vertices[mesh.faces].reshape(-1, 3)
+    lab3 = np.repeat(labels, 3)
     lo = np.full((count, 3), np.inf)
     hi = np.full((count, 3), -np.inf)
-    np.minimum.at(lo, labels, verts)
-    np.maximum.at(hi, labels, verts)
-    parent = list(range(count))
+    np.minimum.at(lo, lab3, verts)
+    np.maximum.at(hi, lab3, verts)
+    # specks cannot hide a face: keep the 200 largest components
+    diag = np.linalg.norm(hi - lo, axis=1)
+    keep = np.argsort(-diag, kind="stable")[:200]
+    lo, hi, count = lo[keep], hi[keep], len(keep)
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
 
-    def root(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    order = np.argsort(-np.linalg.norm(hi - lo, axis=1), kind="stable")
-    for a in order:
-        for b in order:
-            if a < b and np.all(lo[a] <= hi[b]) and np.all(lo[b] <= hi[a]):
-                parent[root(a)] = root(b)
+    overlap = np.all((lo[:, None] <= hi[None]) & (lo[None] <= hi[:, None]), axis=2)
+    _, group_of = connected_components(csr_matrix(overlap), directed=False)
     groups: dict[int, list[int]] = {}
     for i in range(count):
-        groups.setdefault(root(i), []).append(i)
+        groups.setdefault(int(group_of[i]), []).append(i)
     boxes = [(lo[g].min(axis=0), hi[g].max(axis=0)) for g in groups.values()]
     boxes.sort(key=lambda b: -float(np.linalg.norm(b[1] - b[0])))
     if len(boxes) < 2:
@@ -344,9 +421,8 @@ def find_face(
     seconds = {} if seconds is None else seconds
     det = detector()
     head = scene.head
-    boxes = [None]
-    if search:
-        boxes += _clusters(scene, caster)
+    boxes: list = [None]
+    clustered = False
     best: tuple[float, View | None, NDArray | None] = (0.0, None, None)
     tried = 0
     rejected = 0
@@ -368,6 +444,9 @@ def find_face(
 
     levels = ("stored", "axes", "sphere") if search else ("stored",)
     for level in levels:
+        if level != "stored" and not clustered:
+            boxes += _clusters(scene, caster)  # separate objects, each framed on its own
+            clustered = True
         for direction, up in _candidates(head, level):
             for box in boxes:
                 if box is None:
