@@ -212,7 +212,12 @@ def face_region(vertices, faces, dense478, *, margin: float = 0.08) -> NDArray[n
     front = n[:, 2] > -0.2
     orbit = np.zeros(len(v), dtype=bool)
     for ids in _EYES_MP.values():
-        orbit |= _ellipse_inside(q[:, :2], lm[list(ids), :2], 1.45, 2.6) & (q[:, 2] > lm[list(ids), 2].mean() - 0.08 * width)
+        e = lm[list(ids)]
+        half_w = 0.5 * np.ptp(e[:, 0])
+        c = e.mean(axis=0)
+        ax, ay = 1.45 * half_w, max(2.6 * 0.5 * np.ptp(e[:, 1]), 0.75 * half_w)  # narrow-eyed heads: keep the socket out
+        in_eye = ((q[:, 0] - c[0]) / ax) ** 2 + ((q[:, 1] - c[1]) / ay) ** 2 < 1.0
+        orbit |= in_eye & (q[:, 2] > c[2] - 0.08 * width)
     # cartilaginous nose: the dorsum below the nasal bones (a third of the way from rhinion to
     # tip) and the alae; the nasal sidewalls beside them are maxilla and stay
     tip, rhin = lm[_NOSE_TIP_MP], lm[_RHINION_MP]
@@ -362,11 +367,21 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
 
     skin = trimesh.Trimesh(v, f, process=False, validate=False)
     target = depth.copy()
-    for _attempt in range(6):
+    skin_fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    remap_used = -np.ones(len(v), dtype=np.int64)
+    remap_used[used] = np.arange(len(used))
+    for _attempt in range(8):
         pts = _offset_and_smooth(v, n_s, depth, adj, used, smoothing)
         closest, dist, tri = trimesh.proximity.closest_point(skin, pts)
         side = np.einsum("ij,ij->i", pts - closest, skin.face_normals[tri])
         bad = (side > 0) | (dist < 0.5 * depth[used])
+        # folds: skull triangles turned over relative to their skin triangles (offset beyond the
+        # local radius of curvature, e.g. under the brow of a coarse mesh)
+        local = remap_used[f[keep]]
+        skull_n = np.cross(pts[local[:, 1]] - pts[local[:, 0]], pts[local[:, 2]] - pts[local[:, 0]])
+        flipped = np.einsum("ij,ij->i", skull_n, skin_fn[keep]) <= 0
+        if flipped.any():
+            bad[np.unique(local[flipped])] = True
         if not bad.any():
             break
         # not enough room under the skin here (open mouth/eye sockets): thin the tissue locally
