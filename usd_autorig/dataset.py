@@ -389,29 +389,29 @@ def landmark_arrays(result) -> dict:
     dict
         ``gao37_names`` (37 str), ``gao37`` (37, 3), optional ``gao37_faces`` (37,),
         ``gao37_barycentrics`` (37, 3), ``gao37_confidences`` (37,), ``dense478`` (478, 3),
-        and ``detector`` (str). File space.
+        ``dense_faces``, ``dense_barycentrics``, ``dense_confidences`` and ``detector`` (str).
+        File space; faces index ``Head.faces``.
     """
     if isinstance(result, dict) and "gao37" in result:
         return result
     out: dict = {}
     named = getattr(result, "named", None)
-    if isinstance(named, dict):
+    if isinstance(named, dict) and getattr(result, "points", None) is None:
         out["gao37_names"] = tuple(named)
         out["gao37"] = np.asarray([named[k] for k in named], dtype=np.float64)
     else:
         out["gao37_names"] = tuple(str(n) for n in getattr(result, "names"))
         out["gao37"] = np.asarray(getattr(result, "points"), dtype=np.float64)
-    for attr, key in (("face_indices", "gao37_faces"), ("faces", "gao37_faces"), ("barycentrics", "gao37_barycentrics"),
-                      ("confidences", "gao37_confidences")):
-        val = getattr(result, attr, None)
-        if val is not None and key not in out:
-            out[key] = np.asarray(val)
-    for attr in ("dense478", "dense", "mediapipe478"):
-        val = getattr(result, attr, None)
-        if val is not None:
-            out["dense478"] = np.asarray(val, dtype=np.float64)
-            break
-    out["detector"] = str(getattr(result, "detector", "usd_autorig.landmarks"))
+    for attrs, key in ((("face_index", "face_indices"), "gao37_faces"), (("barycentric", "barycentrics"), "gao37_barycentrics"),
+                       (("confidence", "confidences"), "gao37_confidences"), (("dense", "dense478"), "dense478"),
+                       (("dense_face_index",), "dense_faces"), (("dense_barycentric",), "dense_barycentrics"),
+                       (("dense_confidence",), "dense_confidences")):
+        for attr in attrs:
+            val = getattr(result, attr, None)
+            if val is not None:
+                out[key] = np.asarray(val, dtype=np.float64 if key == "dense478" else None)
+                break
+    out["detector"] = str(getattr(result, "detector", "") or "usd_autorig.landmarks")
     if out["gao37"].shape != (37, 3):
         raise ValueError(f"expected 37 landmarks, got {out['gao37'].shape}")
     return out
@@ -518,7 +518,8 @@ def build_dataset(source: str, seeds: range, out_dir, *, shared=None, detect=Non
             if "dense478" in lm:
                 lm_paths.append(author_landmarks(stage, rig.AppendChild("Landmarks478"), "mediapipe478",
                                                  [f"mp{i:03d}" for i in range(len(lm["dense478"]))], lm["dense478"], f2l,
-                                                 detector=lm["detector"]))
+                                                 faces=lm.get("dense_faces"), barycentrics=lm.get("dense_barycentrics"),
+                                                 confidences=lm.get("dense_confidences"), detector=lm["detector"]))
             m_paths = author_muscles(stage, rig.AppendChild("Muscles"), muscles, f2l)
             apply_rig_api(asset, landmarks=lm_paths, muscles=m_paths, predictor=f"ground truth: {source} muscle template")
             root = stage.GetPrimAtPath(asset.root_path)

@@ -26,13 +26,6 @@ __all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "write_muscle_rig"
 
 log = logging.getLogger(__name__)
 
-#: MediaPipe ids of Gao's 37 landmarks (MUSCLES.md s3.2): FP1-FP22 then CP1-CP15
-GAO37_MP: tuple[int, ...] = (
-    468, 473, 168, 4, 0, 17, 61, 291, 133, 362, 33, 263, 37, 267, 84, 314, 105, 334, 98, 327, 107, 336,
-    127, 234, 132, 58, 136, 150, 176, 152, 400, 379, 365, 288, 361, 454, 356,
-)
-
-
 @dataclass(frozen=True, slots=True, eq=False)
 class MuscleLayer:
     """Everything the muscle stage produces for one head (file space).
@@ -59,12 +52,18 @@ class MuscleLayer:
 
 
 def gao37_from_dense(dense478) -> NDArray[np.float64]:
-    """(37, 3) Gao landmarks read from MediaPipe's 478 points (pupils fall back on the lid midpoints)."""
+    """(37, 3) Gao landmarks read from MediaPipe's 478 points with the landmark stage's table
+    (:data:`usd_autorig.landmarks.GAO37`; points not placed fall back on their listed means).
+    No curvature refinement: use :func:`usd_autorig.landmarks.detect_landmarks` for that."""
+    from .landmarks import GAO37
+
     p = np.asarray(dense478, dtype=np.float64)
-    out = p[list(GAO37_MP)].copy()
-    if len(p) < 478 or not np.all(np.isfinite(out[:2])):
-        out[0] = 0.5 * (p[159] + p[145])
-        out[1] = 0.5 * (p[386] + p[374])
+    out = np.full((len(GAO37), 3), np.nan)
+    for k, d in enumerate(GAO37):
+        if d.mediapipe < len(p) and np.all(np.isfinite(p[d.mediapipe])):
+            out[k] = p[d.mediapipe]
+        elif d.fallback:
+            out[k] = p[list(d.fallback)].mean(axis=0)
     return out
 
 
@@ -101,7 +100,7 @@ def _dense(landmarks) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
     arrays = landmark_arrays(landmarks)
     if "dense478" not in arrays:
         raise InputError("<landmarks>: the muscle layer needs MediaPipe's 478 points")
-    return np.asarray(arrays["dense478"], dtype=np.float64), np.asarray(arrays["gao37"], dtype=np.float64)
+    return np.asarray(arrays["dense478"], dtype=np.float64), arrays
 
 
 def skin_mesh_index(head) -> int:
@@ -135,7 +134,8 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
         except ImportError as error:
             raise InputError(f"{head.path}: no landmarks given and the landmark stage is not available ({error})") from error
         landmarks = detect_landmarks(head)
-    dense, gao37 = _dense(landmarks)
+    dense, arrays = _dense(landmarks)
+    gao37 = None if arrays is None else np.asarray(arrays["gao37"], dtype=np.float64)
     if dense.shape[0] < 468 or dense.shape[1] != 3:
         raise InputError(f"{head.path}: expected (478, 3) MediaPipe points, got {dense.shape}")
     v = head.vertices
@@ -160,7 +160,7 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
                                         origin_faces=s_face, origin_barycentrics=s_bary)
     sph = anatomy.sphincters_from_mediapipe(dense)
     return MuscleLayer(muscles=tuple(muscles) + tuple(sph), skull=skull, placement=placement, units_per_mm=scale,
-                       dense=dense, extra={"skin_origins": skin_o, "skin_mesh": skin, "gao37": gao37})
+                       dense=dense, extra={"skin_origins": skin_o, "skin_mesh": skin, "landmarks": arrays})
 
 
 def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark_detector: str = "") -> list:
@@ -208,13 +208,27 @@ def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark
     skull = replace(layer.skull, skin_vertex=None if layer.skull.skin_vertex is None else layer.skull.skin_vertex - mesh.vertex_offset)
     stage = asset.stage
     rig = asset.rig_path
-    gao37 = layer.extra.get("gao37")
-    if gao37 is None:
-        gao37 = gao37_from_dense(layer.dense)
-    names37 = layer.extra.get("gao37_names") or _GAO37_NAMES
-    lm = [author_landmarks(stage, rig.AppendChild("Landmarks37"), "gao37", names37, gao37, f2l, detector=landmark_detector),
+    arrays = layer.extra.get("landmarks")
+    if arrays is None:
+        from .landmarks import NAMES
+
+        arrays = {"gao37_names": NAMES, "gao37": gao37_from_dense(layer.dense), "dense478": layer.dense,
+                  "detector": landmark_detector or "MediaPipe points given to build_muscles"}
+    detector = landmark_detector or str(arrays.get("detector", ""))
+
+    def local_faces(faces):
+        if faces is None:
+            return None
+        faces = np.asarray(faces, dtype=np.int64) - mesh.face_offset
+        return np.where((faces >= 0) & (faces < n_skin_tris), faces, -1)
+
+    lm = [author_landmarks(stage, rig.AppendChild("Landmarks37"), "gao37", list(arrays["gao37_names"]), arrays["gao37"], f2l,
+                           faces=local_faces(arrays.get("gao37_faces")), barycentrics=arrays.get("gao37_barycentrics"),
+                           confidences=arrays.get("gao37_confidences"), detector=detector),
           author_landmarks(stage, rig.AppendChild("Landmarks478"), "mediapipe478", [f"mp{i:03d}" for i in range(len(layer.dense))],
-                           layer.dense, f2l, detector=landmark_detector)]
+                           layer.dense, f2l, faces=local_faces(arrays.get("dense_faces")),
+                           barycentrics=arrays.get("dense_barycentrics"), confidences=arrays.get("dense_confidences"),
+                           detector=detector)]
     from .anatomy import property_fits
 
     paths = author_muscles(stage, rig.AppendChild("Muscles"), local_muscles, f2l,
@@ -231,13 +245,3 @@ def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark
         img.save(buf, format="PNG")
         extra[str(overlay)] = buf.getvalue()
     return save_asset(asset, output, extra=extra)
-
-
-#: stable names of the 37 landmarks (MUSCLES.md s3.2), used when the landmark stage gives none
-_GAO37_NAMES: tuple[str, ...] = (
-    "FP01_pupil_right", "FP02_pupil_left", "FP03_nasion", "FP04_nose_tip", "FP05_upper_lip", "FP06_lower_lip",
-    "FP07_mouth_corner_right", "FP08_mouth_corner_left", "FP09_inner_eye_corner_right", "FP10_inner_eye_corner_left",
-    "FP11_outer_eye_corner_right", "FP12_outer_eye_corner_left", "FP13_cupid_bow_right", "FP14_cupid_bow_left",
-    "FP15_lower_lip_right", "FP16_lower_lip_left", "FP17_mid_brow_right", "FP18_mid_brow_left",
-    "FP19_subalare_right", "FP20_subalare_left", "FP21_brow_head_right", "FP22_brow_head_left",
-) + tuple(f"CP{i:02d}_outline" for i in range(1, 16))
