@@ -72,3 +72,44 @@ def test_muscles_command_errors(tmp_path, shared_data):
 def test_dataset_command_rejects_bad_seeds(tmp_path):
     assert main(["-q", "dataset", "ict", "--seeds", "5:5", "-o", str(tmp_path / "d")]) == 2
     assert main(["-q", "dataset", "ict", "--seeds", "a:b", "-o", str(tmp_path / "d")]) == 2
+
+
+class _KnownPredictor:
+    """A stand-in predictor returning fixed endpoints (the template's, slightly off the surfaces)."""
+
+    method = "known"
+
+    def __init__(self, endpoints):
+        self.endpoints = endpoints
+
+    def predict(self, X):
+        X = np.asarray(X)
+        assert X.shape == (1, 37, 3)
+        return self.endpoints.reshape(1, -1)
+
+
+def test_build_muscles_with_a_predictor_projects_its_endpoints(shared_data):
+    import trimesh
+
+    from usd_autorig.load import load
+    from usd_autorig.muscle_layer import build_muscles
+
+    head = load(shared_data / "heads" / "ict_facekit" / "samples_public" / "ict_id_seed0003.obj")
+    truth = A.ict_muscles(head.vertices)[:23]
+    ends = np.stack([[m.origin, m.insertion] for m in truth])
+    ends[:, 1] += 0.05  # insertions 0.5 mm off the skin
+    layer = build_muscles(head, A.template_mediapipe(head.vertices, A.load_template("ict")), _KnownPredictor(ends))
+    assert layer.placement == "predictor: _KnownPredictor(known)"
+    skin = trimesh.Trimesh(head.vertices, head.faces, process=False)
+    skull = trimesh.Trimesh(layer.skull.vertices, layer.skull.faces, process=False)
+    ins = np.stack([m.insertion for m in layer.muscles[:23]])
+    org = np.stack([m.origin for m in layer.muscles[:23]])
+    assert trimesh.proximity.closest_point(skin, ins)[1].max() < 1e-6
+    assert trimesh.proximity.closest_point(skull, org)[1].max() < 1e-6
+    # the template origins lie near the fitted skull (same depth table): projection moves them a few mm
+    assert np.median(np.linalg.norm(org - ends[:, 0], axis=1)) < 0.3  # 3 mm
+    for m in layer.muscles[:23]:
+        if m.kind == "linear":
+            assert 0 < m.start_radius < m.falloff_radius and 0 < m.influence_angle < 90
+        else:
+            assert m.zone_length > 0 and m.zone_width > 0

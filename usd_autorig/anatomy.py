@@ -169,8 +169,9 @@ def template_muscles(vertices, template: dict, *, units_per_mm: float | None = N
     """Place the template's muscles on a mesh of the template's topology.
 
     Insertions are the skin anchors; origins are their skin anchors pushed inward along
-    the local skin normal by the anchored soft-tissue depth (so they lie on the
-    offset-skin skull); properties are measured from the template's property anchors
+    the local skin normal by the anchored soft-tissue depth (the depth table of
+    :mod:`usd_autorig.skull`, so they lie within a few mm of a skull fitted on that
+    head, which is further smoothed and thinned where space is short); properties are measured from the template's property anchors
     (fall-off radii and cone angle of linear muscles, zone length, width and margin of
     sheets); sphincters come from their landmark anchors (Eq. 6).
 

@@ -85,7 +85,8 @@ def place_endpoints(dense478, gao37=None, predictor=None) -> tuple[NDArray[np.fl
         lm = gao37 if gao37 is not None else gao37_from_dense(dense478)
         pred = np.asarray(predictor.predict(np.asarray(lm, dtype=np.float64)[None]), dtype=np.float64)
         pred = pred.reshape(-1, len(anatomy.MUSCLE_NAMES), 2, 3)[0]
-        name = getattr(predictor, "name", None) or type(predictor).__name__
+        method = getattr(predictor, "method", None)
+        name = getattr(predictor, "name", None) or (f"{type(predictor).__name__}({method})" if method else type(predictor).__name__)
         return pred, f"predictor: {name}"
     return anatomy.mediapipe_endpoints(dense478), "mediapipe anchors"
 

@@ -17,8 +17,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("input", help="head file (OBJ, PLY, glTF/GLB, USD)")
     parser.add_argument("-o", "--output", required=True, help="output .usda, .usdc, .usd or .usdz")
     parser.add_argument("--overlay", help="also draw the muscles and skull outline on a render into this PNG")
-    parser.add_argument("--predictor", help="a trained predictor (.npz from `usdautorig train`) or 'default' "
-                        "(the packaged one); without it muscles are placed from MediaPipe anchors")
+    parser.add_argument("--predictor", help="a trained predictor (.npz from `usdautorig train`), 'default' (the packaged "
+                        "one, also used when this is omitted and it is installed) or 'none' (place muscles from "
+                        "MediaPipe anchors)")
     parser.add_argument("--landmarks", help="reuse landmarks from `usdautorig landmarks --json` instead of detecting them")
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
@@ -72,7 +73,18 @@ def run(args) -> int:
         check_writable(args.overlay)
     t0 = time.perf_counter()
     head = load(args.input)
-    predictor = load_predictor(args.predictor) if args.predictor else None
+    if args.predictor == "none":
+        predictor = None
+    elif args.predictor:
+        predictor = load_predictor(args.predictor)
+    else:
+        from ..errors import InputError
+
+        try:
+            predictor = load_predictor("default")
+        except InputError as error:
+            log.warning("warning: %s; muscles placed from MediaPipe anchors", error)
+            predictor = None
     landmarks = None
     if args.landmarks:
         arrays = read_landmarks_json(args.landmarks)

@@ -1,0 +1,61 @@
+"""Draw the muscle template on the ICT-FaceKit neutral head into docs/muscle_template.png.
+
+usage: python scripts/draw_muscle_template.py [--shared ../shared] [-o docs/muscle_template.png] [--makehuman OUT.png]
+
+Red: linear muscles (dot = origin on the skull, ring = insertion on the skin); blue: sheet muscles
+and their zone rectangles; green: sphincters (solid: ellipse of Eq. 6 / MUSCLES.md s1.3, dashed:
+zone of influence); purple: outline of the fitted skull.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+import usd_autorig  # noqa: F401
+from usd_autorig import anatomy as A
+from usd_autorig import dataset as D
+from usd_autorig import skull as S
+from usd_autorig.muscle_overlay import draw_muscles
+
+
+def _ict_neutral(shared: Path):
+    model = np.load(shared / "data" / "heads" / "ict_facekit" / "ict_facekit_model.npz")
+    v = model["neutral"][:11248].astype(np.float64)
+    tris = []
+    for q in model["quads"][:11144]:
+        tris.append(q[:3])
+        if q[3] >= 0:
+            tris.append(q[[0, 2, 3]])
+    return v, np.asarray(tris, dtype=np.int64)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--shared", default=None)
+    ap.add_argument("-o", "--output", default="docs/muscle_template.png")
+    ap.add_argument("--makehuman", default=None, help="also draw the MakeHuman template on its neutral head")
+    a = ap.parse_args(argv)
+    shared = D.shared_root(a.shared)
+    v, f = _ict_neutral(shared)
+    dense = A.template_mediapipe(v, A.load_template("ict"))
+    skull = S.fit_skull_mesh(v, f, dense)
+    img = draw_muscles(v, f, A.ict_muscles(v), skull, size=1200,
+                       title="usd_autorig muscle template on the ICT-FaceKit neutral: red linear (dot origin on skull, ring "
+                             "insertion), blue sheet zones, green sphincters (dashed: influence), purple skull outline")
+    img.save(a.output)
+    if a.makehuman:
+        from usd_autorig.load import load
+
+        head = load(shared / "data" / "heads" / "makehuman" / "samples_public" / "mh_head_seed0000_neutral.obj")
+        dense = A.template_mediapipe(head.vertices, A.load_template("makehuman"))
+        skull = S.fit_skull(head, dense)
+        draw_muscles(head.vertices, head.faces, A.makehuman_muscles(head.vertices), skull, size=1200,
+                     title="usd_autorig muscle template carried onto the MakeHuman neutral").save(a.makehuman)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
