@@ -45,10 +45,11 @@ def synthetic_head(n_vertices: int):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vertices", type=int, default=50_000)
+    ap.add_argument("--arkit-only", action="store_true", help="the 52 ARKit shapes without the 6 emotions")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     head = synthetic_head(args.vertices)
-    names = ARKIT_52 + EMOTIONS
+    names = ARKIT_52 if args.arkit_only else ARKIT_52 + EMOTIONS
     # a face-sized bump per shape: radius 8% of the head, like a local expression
     shapes = bump_shapes(head, names, radius=0.08, amplitude=0.05)
     rows = {}
@@ -78,6 +79,7 @@ def main(argv=None) -> int:
         "vertices": head.n_vertices,
         "shapes": len(names),
         "dense_deltas_bytes_52": dense_delta_bytes(head.n_vertices, 52),
+        "dense_deltas_bytes": dense_delta_bytes(head.n_vertices, len(names)),
         "timings": rows,
         "sizes": sizes,
     }

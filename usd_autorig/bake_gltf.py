@@ -43,7 +43,14 @@ from numpy.typing import NDArray
 
 from . import __version__
 from .clip import Clip, emotion_clip
-from .deltas import DEFAULT_NORMAL_TOLERANCE, DEFAULT_POINT_TOLERANCE, ShapeDeltas, fan_triangles, shape_deltas
+from .deltas import (
+    DEFAULT_NORMAL_TOLERANCE,
+    DEFAULT_POINT_TOLERANCE,
+    ShapeDeltas,
+    fan_triangles,
+    index_ranges,
+    shape_deltas,
+)
 from .head import Head, SourceMesh
 
 __all__ = ["GltfBake", "bake_gltf", "gltf_vertices", "read_accessor", "root_transform"]
@@ -174,41 +181,42 @@ class _Writer:
         self.gltf.accessors.append(acc)
         return len(self.gltf.accessors) - 1
 
-    def morph(self, dense: NDArray[np.float32], keep: NDArray[np.int64], shared_indices: dict) -> tuple[int, int]:
-        """A VEC3 float morph accessor, sparse / empty / dense, whichever is smallest; returns (accessor, bytes)."""
+    def morph(self, n: int, keep: NDArray[np.int64], values: NDArray, shared_indices: dict) -> tuple[int, int]:
+        """A VEC3 float morph accessor of ``n`` deltas, ``values`` at ``keep`` and zero elsewhere.
+
+        Written sparse, empty (no data: all zeros) or dense, whichever is
+        smallest; ``shared_indices`` lets the POSITION and NORMAL accessors of
+        one target share their sparse index view. Returns (accessor, bytes).
+        """
         import pygltflib
 
-        n = len(dense)
         k = len(keep)
+        values = np.ascontiguousarray(values, dtype=np.float32).reshape(k, 3)
         # min/max after sparse substitution: over the kept values, and 0 when anything is left out
-        values = np.ascontiguousarray(dense[keep], dtype=np.float32)
-        if k < n:
-            values = np.concatenate([values, np.zeros((1, 3), np.float32)])
-        lo = [float(x) for x in values.min(axis=0)] if len(values) else [0.0] * 3
-        hi = [float(x) for x in values.max(axis=0)] if len(values) else [0.0] * 3
+        bounds = values if k == n else np.concatenate([values, np.zeros((1, 3), np.float32)])
+        lo = [float(x) for x in bounds.min(axis=0)] if len(bounds) else [0.0] * 3
+        hi = [float(x) for x in bounds.max(axis=0)] if len(bounds) else [0.0] * 3
         if k == 0:
             acc = pygltflib.Accessor(componentType=_FLOAT, count=n, type="VEC3", min=lo, max=hi, byteOffset=None)
             self.gltf.accessors.append(acc)
             return len(self.gltf.accessors) - 1, 0
         itype, isize = (_UINT16, 2) if n <= 65535 else (_UINT32, 4)
-        sparse_size = k * (isize + 12)
-        if sparse_size < n * 12:
-            key = id(keep)
-            new = key not in shared_indices
+        if k * (isize + 12) < n * 12:
+            new = "view" not in shared_indices
             if new:
-                shared_indices[key] = (self.view(np.asarray(keep, dtype=_NUMPY[itype]).tobytes()), keep)
-            iview = shared_indices[key][0]
-            vview = self.view(np.ascontiguousarray(dense[keep], dtype=np.float32).tobytes())
+                shared_indices["view"] = self.view(np.asarray(keep, dtype=_NUMPY[itype]).tobytes())
             acc = pygltflib.Accessor(
                 componentType=_FLOAT, count=n, type="VEC3", min=lo, max=hi, byteOffset=None,
                 sparse=pygltflib.Sparse(
                     count=k,
-                    indices=pygltflib.AccessorSparseIndices(bufferView=iview, componentType=itype),
-                    values=pygltflib.AccessorSparseValues(bufferView=vview),
+                    indices=pygltflib.AccessorSparseIndices(bufferView=shared_indices["view"], componentType=itype),
+                    values=pygltflib.AccessorSparseValues(bufferView=self.view(values.tobytes())),
                 ),
             )
             self.gltf.accessors.append(acc)
             return len(self.gltf.accessors) - 1, k * 12 + (isize * k if new else 0)
+        dense = np.zeros((n, 3), np.float32)
+        dense[keep] = values
         index = self.accessor(dense, "VEC3", _FLOAT, target=_ARRAY_BUFFER)
         self.gltf.accessors[index].min, self.gltf.accessors[index].max = lo, hi
         return index, n * 12
@@ -281,20 +289,20 @@ def bake_gltf(
         indices = w.accessor(tris.reshape(-1), "SCALAR", itype, _ELEMENT_ARRAY_BUFFER)
 
         targets = []
-        shared: dict = {}
+        # glTF vertices of source point p: first[p] .. first[p] + copies[p] - 1 (src is sorted)
+        copies = np.bincount(src, minlength=m.n_points).astype(np.int64)
+        first = np.cumsum(copies) - copies
+        sign = -1.0 if flip else 1.0
         for j in range(len(names)):
             d = deltas.meshes[i][j]
-            per_point = np.zeros(m.n_points, dtype=bool)
-            per_point[d.indices] = True
-            keep = np.flatnonzero(per_point[src]).astype(np.int64)
-            dp, dn = d.dense(m.n_points)
-            dn = dn * (-1.0 if flip else 1.0)
-            pa, pb = w.morph(dp[src], keep, shared)
-            na, nb = w.morph(dn[src], keep, shared)
+            reps = copies[d.indices]
+            keep = index_ranges(first[d.indices], reps)
+            shared: dict = {}
+            pa, pb = w.morph(k, keep, np.repeat(d.offsets, reps, axis=0), shared)
+            na, nb = w.morph(k, keep, sign * np.repeat(d.normal_offsets, reps, axis=0), shared)
             sparse_bytes += pb + nb
             dense_bytes += 2 * k * 12
             targets.append({"POSITION": pa, "NORMAL": na})
-            shared.clear()
         material = _material(gltf, w, m, i)
         primitives.append(
             pygltflib.Primitive(attributes=attrs, indices=indices, material=material, targets=targets or None, mode=4)

@@ -35,6 +35,7 @@ __all__ = [
     "MeshDelta",
     "ShapeDeltas",
     "fan_triangles",
+    "index_ranges",
     "shape_deltas",
     "vertex_normals",
 ]
@@ -177,43 +178,76 @@ class ShapeDeltas:
         return tuple(i for i, shapes in enumerate(self.meshes) if any(d.count for d in shapes))
 
 
+def index_ranges(starts: NDArray[np.int64], lengths: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Concatenated ``arange(s, s + n)`` for each (s, n)."""
+    total = int(lengths.sum())
+    first = np.cumsum(lengths) - lengths
+    return np.repeat(starts - first, lengths) + np.arange(total, dtype=np.int64)
+
+
 class _Normals:
-    """Rest normals of one mesh, and deformed normals recomputed only around moved points."""
+    """Rest normals of one mesh, and deformed normals recomputed only around moved points.
+
+    Every lookup from moved points to their polygons, triangles and corners
+    goes through precomputed index ranges, so one shape costs time in
+    proportion to the points it moves, not to the mesh.
+    """
 
     def __init__(self, points: NDArray[np.float64], counts: NDArray, fvi: NDArray):
         self.points = np.asarray(points, dtype=np.float64)
         self.fvi = np.asarray(fvi, dtype=np.int64)
-        self.n_poly = len(counts)
-        corners, self.tri_poly = fan_triangles(counts, self.fvi)
+        self.counts = np.asarray(counts, dtype=np.int64)
+        self.n_poly = len(self.counts)
+        self.starts = np.cumsum(self.counts) - self.counts
+        corners, self.tri_poly = fan_triangles(self.counts, self.fvi)
         self.tri = self.fvi[corners]
-        self.corner_poly = np.repeat(np.arange(self.n_poly, dtype=np.int64), np.asarray(counts, dtype=np.int64))
+        self.ntri = np.maximum(self.counts - 2, 0)
+        self.tri_first = np.cumsum(self.ntri) - self.ntri
+        self.corner_poly = np.repeat(np.arange(self.n_poly, dtype=np.int64), self.counts)
+        # point -> its corners (CSR over the corners sorted by point)
+        self.by_point = np.argsort(self.fvi, kind="stable")
+        n = len(self.points)
+        self.point_ncorner = np.bincount(self.fvi, minlength=n).astype(np.int64)
+        self.point_first = np.cumsum(self.point_ncorner) - self.point_ncorner
         a, b, c = (self.points[self.tri[:, k]] for k in range(3))
         self.cross = np.cross(b - a, c - a)
-        poly_n = self._per_polygon(self.tri_poly, self.cross)
-        self.acc = self._per_point(self.fvi, poly_n[self.corner_poly])
-        self.rest = _unit(self.acc, np.tile([0.0, 0.0, 1.0], (len(self.points), 1)))
+        poly_n = np.stack(
+            [np.bincount(self.tri_poly, weights=self.cross[:, k], minlength=self.n_poly) for k in range(3)], axis=1
+        )
+        self.acc = np.stack(
+            [np.bincount(self.fvi, weights=poly_n[self.corner_poly, k], minlength=n) for k in range(3)], axis=1
+        )
+        self.rest = _unit(self.acc, np.tile([0.0, 0.0, 1.0], (n, 1)))
 
-    def _per_polygon(self, poly, values):
-        return np.stack([np.bincount(poly, weights=values[:, k], minlength=self.n_poly) for k in range(3)], axis=1)
+    def deformed(self, moved: NDArray[np.int64], offsets: NDArray[np.float64]):
+        """Points whose normal may change when ``moved`` points move by ``offsets`` ((n, 3), zero elsewhere).
 
-    def _per_point(self, points, values):
-        n = len(self.points)
-        return np.stack([np.bincount(points, weights=values[:, k], minlength=n) for k in range(3)], axis=1)
-
-    def deformed(self, moved: NDArray[np.bool_], offsets: NDArray[np.float64]):
-        """(affected points, their deformed unit normals) for points moved by ``offsets`` (zero where not ``moved``)."""
-        hit_tri = moved[self.tri].any(axis=1)
-        hit_poly = np.zeros(self.n_poly, dtype=bool)
-        hit_poly[self.tri_poly[hit_tri]] = True
-        tris = np.flatnonzero(hit_poly[self.tri_poly])
+        Returns
+        -------
+        affected : (a,) int64
+            Sorted points sharing a polygon with a moved point.
+        normals : (a, 3) float64
+            Their deformed unit normals.
+        """
+        corners = self.by_point[index_ranges(self.point_first[moved], self.point_ncorner[moved])]
+        polys = np.unique(self.corner_poly[corners])
+        if len(polys) == 0:
+            return np.zeros(0, np.int64), np.zeros((0, 3))
+        nt = self.ntri[polys]
+        tris = index_ranges(self.tri_first[polys], nt)
+        owner = np.repeat(np.arange(len(polys)), nt)
         corner = self.tri[tris]
         a, b, c = (self.points[corner[:, k]] + offsets[corner[:, k]] for k in range(3))
-        d_poly = self._per_polygon(self.tri_poly[tris], np.cross(b - a, c - a) - self.cross[tris])
-        corners = np.flatnonzero(hit_poly[self.corner_poly])
-        pts = self.fvi[corners]
-        d_acc = self._per_point(pts, d_poly[self.corner_poly[corners]])
-        affected = np.unique(pts)
-        return affected, _unit(self.acc[affected] + d_acc[affected], self.rest[affected])
+        d = np.cross(b - a, c - a) - self.cross[tris]
+        d_poly = np.stack([np.bincount(owner, weights=d[:, k], minlength=len(polys)) for k in range(3)], axis=1)
+        nc = self.counts[polys]
+        pts = self.fvi[index_ranges(self.starts[polys], nc)]
+        cowner = np.repeat(np.arange(len(polys)), nc)
+        affected, inverse = np.unique(pts, return_inverse=True)
+        d_acc = np.stack(
+            [np.bincount(inverse, weights=d_poly[cowner, k], minlength=len(affected)) for k in range(3)], axis=1
+        )
+        return affected, _unit(self.acc[affected] + d_acc, self.rest[affected])
 
 
 def _unit(v: NDArray[np.float64], fallback: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -268,6 +302,7 @@ def shape_deltas(
     diag = float(np.linalg.norm(np.ptp(head.vertices, axis=0))) if head.n_vertices else 1.0
     tol = point_tolerance * max(diag, 1e-300)
     normals = [_Normals(_mesh_points(head, m, space), m.face_vertex_counts, m.face_vertex_indices) for m in head.meshes]
+    to_local = [np.linalg.inv(m.transform[:3, :3]) if space == "local" else None for m in head.meshes]
     per_mesh: list[list[MeshDelta]] = [[] for _ in head.meshes]
     for name, field in items:
         field = np.asarray(field, dtype=np.float64)
@@ -275,22 +310,22 @@ def shape_deltas(
             raise ValueError(f"shape {name!r}: offsets must be ({head.n_vertices}, 3), got {field.shape}")
         if not np.isfinite(field).all():
             raise ValueError(f"shape {name!r}: offsets hold NaN or infinity")
-        local = head.split_offsets(field) if space == "local" else None
         for i, m in enumerate(head.meshes):
             file_part = field[m.vertex_offset : m.vertex_offset + m.n_points]
-            part = local[i] if local is not None else file_part
-            moved = np.linalg.norm(file_part, axis=1) > tol
-            if not moved.any():
+            moved = np.flatnonzero(np.einsum("ij,ij->i", file_part, file_part) > tol * tol)
+            if len(moved) == 0:
                 empty = np.zeros((0, 3))
                 per_mesh[i].append(MeshDelta(np.zeros(0, np.int32), empty, empty))
                 continue
-            dense = np.where(moved[:, None], part, 0.0)
+            # the same as Head.split_offsets, on the moved points only
+            part = file_part[moved] @ to_local[i].T if to_local[i] is not None else file_part[moved]
+            dense = np.zeros((m.n_points, 3))
+            dense[moved] = part
             affected, turned = normals[i].deformed(moved, dense)
             dn = np.zeros((m.n_points, 3))
             dn[affected] = turned - normals[i].rest[affected]
-            keep = moved.copy()
-            keep[affected] |= np.linalg.norm(dn[affected], axis=1) > normal_tolerance
-            idx = np.flatnonzero(keep).astype(np.int32)
+            turned_idx = affected[np.linalg.norm(dn[affected], axis=1) > normal_tolerance]
+            idx = np.union1d(moved, turned_idx).astype(np.int32)
             per_mesh[i].append(MeshDelta(idx, dense[idx], dn[idx]))
     return ShapeDeltas(
         names=names,
