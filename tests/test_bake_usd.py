@@ -221,3 +221,25 @@ def test_skel_root_may_be_given_and_must_hold_the_meshes(head, shapes):
     stage.GetPrimAtPath("/Head/Geo").SetTypeName("Cube")
     with pytest.raises(StageError, match="cannot become a SkelRoot"):
         bake_usd(stage, head, paths, {"joy": shapes["joy"]}, skel_root="/Head/Geo")
+
+
+def test_still_meshes_get_no_binding_but_glb_primitives_keep_all_targets(head, tmp_path):
+    import pygltflib
+
+    from usd_autorig.bake_gltf import bake_gltf
+
+    field = np.zeros((head.n_vertices, 3))
+    skin = head.meshes[0]
+    field[skin.vertex_offset : skin.vertex_offset + 10] = (0, 0.05, 0)  # only the sphere moves
+    stage, paths = head_stage(head)
+    r = bake_usd(stage, head, paths, {"jawOpen": field, "joy": 2 * field})
+    assert list(r.blend_shapes) == [paths[0]]
+    assert not stage.GetPrimAtPath(paths[1]).HasAPI(UsdSkel.BindingAPI)
+    out = tmp_path / "still.usda"
+    stage.GetRootLayer().Export(str(out))
+    assert validate_usd(out).ok
+    g = pygltflib.GLTF2().load_from_bytes(bake_gltf(head, {"jawOpen": field, "joy": 2 * field}).glb)
+    still = g.meshes[0].primitives[1]
+    assert len(still.targets) == 2
+    assert all(g.accessors[t["POSITION"]].bufferView is None and g.accessors[t["POSITION"]].sparse is None
+               for t in still.targets)
