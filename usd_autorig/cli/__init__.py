@@ -30,7 +30,13 @@ log = logging.getLogger("usd_autorig")
 #: subcommand modules, in the order ``--help`` lists them
 _COMMANDS = (
     "info",
+    "muscles",
+    "expressions",
+    "rig",
     "validate",
+    "dataset",
+    "train",
+    "evaluate",
 )
 
 
