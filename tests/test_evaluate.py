@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import json
-import sys
-import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -117,25 +116,22 @@ def test_plot_is_written(tmp_path):
 
 @pytest.fixture
 def fake_dataset_reader(monkeypatch):
-    """Install a ``usd_autorig.dataset.read_dataset`` over synthetic folders (``<n>_<seed>`` names)."""
+    """``read_dataset`` over synthetic folders named ``<n>_<seed>`` (no USD needed)."""
+    import usd_autorig.dataset as dataset
 
-    def read_dataset(path):
-        n, seed = (int(s) for s in path.name.split("_"))
+    def read_dataset(path, **kwargs):
+        n, seed = (int(s) for s in Path(path).name.split("_"))
+        if n < 3:
+            raise dataset.DatasetError(f"{path}: {n} rigged head file(s), at least 3 are needed")
         lm, ends, dense = _dataset(n, seed)
-        return types.SimpleNamespace(landmarks=lm, endpoints=ends, names=[f"h{i}" for i in range(n)],
-                                     metadata={"source": "synthetic", "muscle_names": list(MUSCLES)},
-                                     dense_landmarks=dense)
+        return dataset.Dataset(
+            landmarks=lm, landmark_names=tuple(f"lm{i}" for i in range(37)), endpoints=ends, muscle_names=MUSCLES,
+            properties={}, dense=dense, sphincters={},
+            heads=tuple({"name": f"h{i}", "source": "synthetic", "seed": seed + i} for i in range(n)),
+            path=str(path), extra={"meta": {"source": "synthetic"}})
 
-    module = types.ModuleType("usd_autorig.dataset")
-    module.read_dataset = read_dataset
-    monkeypatch.setitem(sys.modules, "usd_autorig.dataset", module)
-    try:  # the placement reference uses the real anatomy module once it is installed
-        import usd_autorig.anatomy  # noqa: F401
-    except ImportError:
-        anatomy = types.ModuleType("usd_autorig.anatomy")
-        anatomy.mediapipe_endpoints = lambda d: np.asarray(d)[:46].reshape(23, 2, 3)
-        anatomy.MUSCLE_NAMES = MUSCLES
-        monkeypatch.setitem(sys.modules, "usd_autorig.anatomy", anatomy)
+    monkeypatch.setattr(dataset, "read_dataset", read_dataset)
+    monkeypatch.setattr("usd_autorig.anatomy.mediapipe_endpoints", lambda d: np.asarray(d)[:46].reshape(23, 2, 3))
     return read_dataset
 
 
@@ -173,7 +169,8 @@ def test_cli_evaluate_loo(fake_dataset_reader, tmp_path, monkeypatch):
 
 def test_cli_errors(fake_dataset_reader, tmp_path):
     out = tmp_path / "p.npz"
-    assert main(["-q", "train", str(tmp_path / "3_0"), "-o", str(out)]) == 2  # too few heads
+    assert main(["-q", "train", str(tmp_path / "3_0"), "-o", str(out)]) == 2  # too few heads to train
+    assert main(["-q", "train", str(tmp_path / "2_0"), "-o", str(out)]) == 2  # too few heads to read
     assert not out.exists()
     assert main(["-q", "train", str(tmp_path / "10_0"), "-o", str(tmp_path / "nofolder" / "p.npz")]) == 4
     js = tmp_path / "e.json"

@@ -25,8 +25,6 @@ import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -104,78 +102,42 @@ class TrainingSet:
         )
 
 
-def _field(result: Any, name: str, position: int | None = None):
-    if isinstance(result, dict):
-        return result.get(name)
-    if hasattr(result, name):
-        return getattr(result, name)
-    if isinstance(result, tuple) and position is not None and position < len(result):
-        return result[position]
-    return None
-
-
 def load_training_set(path: str | Path) -> TrainingSet:
-    """Read a dataset folder with :func:`usd_autorig.dataset.read_dataset` as a :class:`TrainingSet`.
-
-    ``read_dataset`` returns the landmarks (n, 37, 3), the muscle endpoints
-    (n, 23, 2, 3) in the fixed muscle order, the head names and metadata.
+    """Read a dataset folder (:func:`usd_autorig.dataset.read_dataset`) as a :class:`TrainingSet`.
 
     Raises
     ------
     InputError
-        If the folder cannot be read as a dataset, or holds non-finite values.
+        If the folder is not a usable dataset (``DatasetError``), or holds non-finite values.
     """
-    path = Path(path)
-    try:
-        from .dataset import read_dataset
-    except ImportError:  # the reader belongs to the dataset builder (issue 4, dataset part)
-        raise InputError("cannot read datasets: usd_autorig.dataset is not installed", path) from None
-    result = read_dataset(path)
-    landmarks = np.asarray(_field(result, "landmarks", 0), dtype=np.float64)
-    endpoints = np.asarray(_field(result, "endpoints", 1), dtype=np.float64)
-    names = _field(result, "names", 2)
-    if names is None:
-        names = _field(result, "head_names")
-    metadata = _field(result, "metadata", 3) or {}
-    muscle_names = _field(result, "muscle_names") or (metadata.get("muscle_names") if isinstance(metadata, dict) else None)
-    if muscle_names is None:
-        from .anatomy import MUSCLE_NAMES
+    from .dataset import read_dataset
 
-        muscle_names = MUSCLE_NAMES
-    landmark_names = _field(result, "landmark_names") or (
-        metadata.get("landmark_names") if isinstance(metadata, dict) else None) or ()
-    dense = _field(result, "dense_landmarks")
-    if dense is None and isinstance(metadata, dict):
-        dense = metadata.get("dense_landmarks")
+    path = Path(path)
+    data = read_dataset(path)
+    landmarks = np.asarray(data.landmarks, dtype=np.float64)
+    endpoints = np.asarray(data.endpoints, dtype=np.float64)
     for what, arr in (("landmarks", landmarks), ("muscle endpoints", endpoints)):
         if not np.all(np.isfinite(arr)):
             raise InputError(f"the dataset's {what} hold NaN or infinite values", path)
-    if len(landmarks) == 0:
-        raise InputError("the dataset holds no heads", path)
-    names = tuple(str(s) for s in (names if names is not None else [f"head{i:04d}" for i in range(len(landmarks))]))
-    description = {"path": str(path), "n_heads": int(len(landmarks))}
-    if isinstance(metadata, dict):
-        description.update({k: v for k, v in metadata.items()
-                            if k in ("source", "seeds", "format", "format_version") and _jsonable(v)})
+    meta = (data.extra or {}).get("meta", {})
+    heads = data.heads or ()
+    sources = sorted({str(h.get("source")) for h in heads if h.get("source")})
+    seeds = sorted(int(h["seed"]) for h in heads if h.get("seed") is not None)
+    description = {"path": path.name, "n_heads": int(len(landmarks)),
+                   "source": "+".join(sources) or str(meta.get("source", "")),
+                   "seeds": [seeds[0], seeds[-1] + 1] if seeds else None,
+                   "landmark_detector": sorted({str(h.get("landmark_detector", "")) for h in heads})}
+    names = tuple(str(h.get("name", f"head{i:04d}")) for i, h in enumerate(heads))
     try:
         return TrainingSet(
-            landmarks=landmarks, endpoints=endpoints, muscle_names=tuple(str(s) for s in muscle_names),
-            head_names=names, landmark_names=tuple(str(s) for s in landmark_names),
-            dense_landmarks=None if dense is None else np.asarray(dense, dtype=np.float64),
+            landmarks=landmarks, endpoints=endpoints, muscle_names=tuple(data.muscle_names),
+            head_names=names if len(names) == len(landmarks) else tuple(f"head{i:04d}" for i in range(len(landmarks))),
+            landmark_names=tuple(data.landmark_names),
+            dense_landmarks=None if data.dense is None else np.asarray(data.dense, dtype=np.float64),
             description=description,
         )
     except ValueError as error:
         raise InputError(f"inconsistent dataset: {error}", path) from None
-
-
-def _jsonable(value) -> bool:
-    import json
-
-    try:
-        json.dumps(value)
-    except (TypeError, ValueError):
-        return False
-    return True
 
 
 def relative_errors(predicted: NDArray[np.float64], true: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -221,11 +183,6 @@ def _predictor(method: str, **params):
     from .predict import MusclePredictor
 
     return MusclePredictor(method, **params)
-
-
-def _fit_predict(method: str, train: TrainingSet, landmarks: NDArray[np.float64], params: dict) -> NDArray:
-    model = _predictor(method, **params).fit(train.landmarks, train.endpoints.reshape(len(train), -1, 3))
-    return model.predict_points(landmarks).reshape(len(landmarks), -1, 2, 3)
 
 
 def loo_sizes(n_heads: int, sizes: Sequence[int] = (10, 30, 50)) -> list[int]:
