@@ -20,7 +20,7 @@ better than CCA, both better than the two references.
                                  [--work DIR] [--json OUT.json] [--plot-dir DIR]
 
 ``--ict`` / ``--makehuman`` reuse dataset folders; otherwise they are built
-under ``--work`` (default ``benchmarks/.cache/muscles``, kept between runs).
+under ``--work`` (default ``.cache/datasets``, kept between runs).
 """
 
 from __future__ import annotations
@@ -140,7 +140,8 @@ def main() -> int:
     parser.add_argument("--ict", help="an existing ICT dataset folder")
     parser.add_argument("--makehuman", help="an existing MakeHuman dataset folder")
     parser.add_argument("--seeds", default="0:61", help="seeds A:B of the datasets to build (default 0:61)")
-    parser.add_argument("--work", default=str(ROOT / "benchmarks" / ".cache" / "muscles"))
+    parser.add_argument("--work", default=str(ROOT / ".cache" / "datasets"),
+                        help="where datasets are built and kept (shared with scripts/train_default_predictor.py)")
     parser.add_argument("--json", help="write the results here")
     parser.add_argument("--plot-dir", help="write Fig. 7-style plots of the leave-one-out runs here")
     args = parser.parse_args()

@@ -4,9 +4,9 @@ Builds the ICT-FaceKit and MakeHuman training sets from ``../shared/data`` with
 ``usdautorig dataset`` (development seeds, landmarks detected on each mesh),
 pools them and trains ``usdautorig train`` on the pool:
 
-    python scripts/train_default_predictor.py [--seeds 0:60] [--method kcca] [--work DIR] [-o PATH]
+    python scripts/train_default_predictor.py [--seeds 0:61] [--method kcca] [--work DIR] [-o PATH]
 
-The datasets are built under ``--work`` (default ``scripts/.cache/default_predictor``)
+The datasets are built under ``--work`` (default ``.cache/datasets``)
 and reused when they are complete. Same seeds and method -> the same file, byte for byte.
 """
 
@@ -37,9 +37,10 @@ def _build(source: str, seeds: str, work: Path) -> Path:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", default="0:60", help="seeds A:B per source (default 0:60: 60 + 60 heads)")
+    parser.add_argument("--seeds", default="0:61", help="seeds A:B per source (default 0:61: 61 + 61 heads)")
     parser.add_argument("--method", default="kcca", choices=("kcca", "cca"))
-    parser.add_argument("--work", default=str(ROOT / "scripts" / ".cache" / "default_predictor"))
+    parser.add_argument("--work", default=str(ROOT / ".cache" / "datasets"),
+                        help="where datasets are built and kept (shared with benchmarks/muscles.py)")
     parser.add_argument("-o", "--output", default=str(ROOT / "usd_autorig" / "_data" / "predictor_default.npz"))
     args = parser.parse_args()
     work = Path(args.work)

@@ -178,3 +178,27 @@ def test_cli_errors(fake_dataset_reader, tmp_path):
                  str(tmp_path / "missing.npz")]) == 2
     assert not js.exists()
     assert main(["-q", "evaluate", str(tmp_path / "8_0"), "--methods", "pls"]) == 2
+
+
+@pytest.mark.slow
+def test_train_and_evaluate_on_a_built_dataset(tmp_path, shared_data):
+    """End to end through the real dataset format: build ICT heads (stub detector), train, evaluate."""
+    import usd_autorig.dataset as dataset
+
+    def detect(head):  # fixed vertex ids: the same anatomical points on every ICT identity
+        v = head.vertices
+        return {"gao37_names": tuple(f"L{i:02d}" for i in range(37)),
+                "gao37": v[np.linspace(0, 9000, 37).astype(int)],
+                "dense478": v[np.linspace(0, 9000, 478).astype(int)], "detector": "test double"}
+
+    folder = tmp_path / "ict"
+    dataset.build_dataset("ict", range(0, 8), folder, shared=shared_data.parent, detect=detect)
+    out, js = tmp_path / "p.npz", tmp_path / "e.json"
+    assert main(["-q", "train", str(folder), "-o", str(out), "--method", "cca", "--cv", "3"]) == 0
+    model = MusclePredictor.load(out)
+    assert model.training_set_["source"] == "ict" and model.training_set_["n_heads"] == 8
+    assert model.muscle_names_ == list(dataset.MUSCLE_NAMES)
+    assert main(["-q", "evaluate", str(folder), "--json", str(js), "--predictor", str(out)]) == 0
+    doc = json.loads(js.read_text())
+    assert doc["results"][0]["method"] == "cca" and doc["results"][0]["mean_re"] < 0.2
+    assert all(set(r) == set(RESULT_KEYS) for r in doc["results"])

@@ -45,13 +45,14 @@ def pool(datasets):
         head_names=tuple(n for d in sets for n in d.head_names),
         landmark_names=first[1].landmark_names,
         dense_landmarks=dense,
-        description={"datasets": [d.description for d in sets], "n_heads": int(sum(len(d) for d in sets))},
+        description=dict(sets[0].description) if len(sets) == 1 else {
+            "source": "+".join(sorted({str(d.description.get("source", "")) for d in sets})),
+            "datasets": [d.description for d in sets], "n_heads": int(sum(len(d) for d in sets))},
     )
 
 
 def run(args) -> int:
     import time
-    from pathlib import Path
 
     from ..atomic import check_writable
     from ..errors import InputError
@@ -67,7 +68,7 @@ def run(args) -> int:
     model = MusclePredictor(args.method, cv=args.cv).fit(
         data.landmarks, data.endpoints.reshape(len(data), -1, 3),
         muscle_names=data.muscle_names, landmark_names=data.landmark_names,
-        training_set={**data.description, "datasets_paths": [Path(p).name for p in args.datasets]},
+        training_set=data.description,
     )
     seconds = time.perf_counter() - t0
     model.save(args.output)
