@@ -7,8 +7,13 @@ pipeline on its mesh), then measures the relative error of Gao et al. Eqs. 7-9:
 
 * leave-one-out on each source for CCA, kernel CCA and the mean template at
   n = 10, 30, 50 training heads (and all heads but one when there are more);
-* the reference that places the muscles straight from the 478 detected
-  landmarks (``usd_autorig.anatomy.mediapipe_endpoints``);
+* two references: the muscles placed straight from the 478 detected landmarks
+  with the MUSCLES.md §2 anchors, origins left on the skin
+  (``usd_autorig.anatomy.mediapipe_endpoints``, method ``landmarks478``) and,
+  as the rig pipeline does without a predictor, origins projected onto the
+  fitted skull (``usd_autorig.muscle_layer.build_muscles``, method
+  ``landmarks478_skull``, on the first ``--skull-heads`` heads: it fits a skull
+  per head); and the mean template scaled to the head (method ``mean``);
 * cross-source: trained on every ICT head, scored on every MakeHuman head, and
   the reverse;
 * seconds to train (mean over the leave-one-out fits) and to predict one head.
@@ -18,9 +23,13 @@ better than CCA, both better than the two references.
 
     python benchmarks/muscles.py [--ict DIR] [--makehuman DIR] [--seeds 0:61]
                                  [--work DIR] [--json OUT.json] [--plot-dir DIR]
+                                 [--skull-heads 20] [--loo-json SOURCE=EVALUATE.json]
 
 ``--ict`` / ``--makehuman`` reuse dataset folders; otherwise they are built
 under ``--work`` (default ``.cache/datasets``, kept between runs).
+``--loo-json ict=FILE`` reuses the JSON of an earlier
+``usdautorig evaluate DIR --json FILE`` (leave-one-out, same dataset) instead
+of recomputing that source's leave-one-out runs.
 """
 
 from __future__ import annotations
@@ -61,6 +70,27 @@ def _dataset(source: str, given: str | None, seeds: str, work: Path) -> Path:
     return folder
 
 
+def _skull_reference(folder: Path, data, count: int) -> dict | None:
+    """RE of muscles placed from the 478 landmarks with origins projected onto the fitted skull."""
+    import numpy as np
+
+    from usd_autorig.evaluate import relative_errors, summarise
+    from usd_autorig.load import load
+    from usd_autorig.muscle_layer import build_muscles
+
+    if data.dense_landmarks is None or count <= 0:
+        return None
+    index = list(range(min(count, len(data))))
+    pred = []
+    for i in index:
+        head = load(folder / f"{data.head_names[i]}.usda")
+        layer = build_muscles(head, data.dense_landmarks[i])
+        by_name = {m.name: m for m in layer.muscles}
+        pred.append([[by_name[n].origin, by_name[n].insertion] for n in data.muscle_names])
+    re = relative_errors(np.asarray(pred), data.endpoints[index])
+    return summarise("landmarks478_skull", "heldout", 0, re, data.muscle_names)
+
+
 def _cross(train, test, method: str) -> tuple[dict, float, float]:
     t0 = time.perf_counter()
     model = MusclePredictor(method).fit(train.landmarks, train.endpoints.reshape(len(train), -1, 3),
@@ -77,17 +107,27 @@ def run(args) -> dict:
                "makehuman": _dataset("makehuman", args.makehuman, args.seeds, work)}
     data = {name: load_training_set(folder) for name, folder in folders.items()}
     runs = []
+    reuse = dict(item.split("=", 1) for item in args.loo_json)
     for name, d in data.items():
-        timings: dict = {}
         t0 = time.perf_counter()
-        results = leave_one_out(d, methods=("cca", "kcca", "mean"), sizes=(10, 30, 50), timings=timings)
-        ref = reference_landmarks478(d)
-        if ref is not None:
-            results.append(ref)
-        runs.append({"train": name, "test": name, "heads": len(d), "results": results,
-                     "seconds": {f"{m}@{n}": t for (m, n), t in sorted(timings.items())},
-                     "wall_seconds": time.perf_counter() - t0,
-                     "missing_references": [] if ref is not None else ["landmarks478"]})
+        if name in reuse:
+            earlier = json.loads(Path(reuse[name]).read_text())
+            results = [r for r in earlier["results"] if r["mode"] == "loo"]
+            seconds = earlier.get("seconds", {})
+        else:
+            timings: dict = {}
+            results = leave_one_out(d, methods=("cca", "kcca", "mean"), sizes=(10, 30, 50), timings=timings)
+            seconds = {f"{m}@{n}": t for (m, n), t in sorted(timings.items())}
+        missing = []
+        for ref in (reference_landmarks478(d), _skull_reference(folders[name], d, args.skull_heads)):
+            if ref is not None:
+                results.append(ref)
+        for method in ("landmarks478", "landmarks478_skull"):
+            if not any(r["method"] == method for r in results):
+                missing.append(method)
+        runs.append({"train": name, "test": name, "heads": len(d), "results": results, "seconds": seconds,
+                     "wall_seconds": time.perf_counter() - t0, "missing_references": missing,
+                     "skull_reference_heads": min(args.skull_heads, len(d))})
         if args.plot_dir:
             plot_results(results, Path(args.plot_dir) / f"muscles_loo_{name}.png", title=f"leave-one-out, {name}")
     for train, test in (("ict", "makehuman"), ("makehuman", "ict")):
@@ -108,8 +148,9 @@ def _checks(runs) -> dict:
         return {}
     kcca, cca, mean = at[("kcca", n)], at[("cca", n)], at[("mean", n)]
     refs = {"mean": mean}
-    if ("landmarks478", 0) in at:
-        refs["landmarks478"] = at[("landmarks478", 0)]
+    for ref in ("landmarks478", "landmarks478_skull"):
+        if (ref, 0) in at:
+            refs[ref] = at[(ref, 0)]
     return {
         "n": n,
         f"kcca_re_le_{TARGET_RE}": kcca <= TARGET_RE,
@@ -144,6 +185,10 @@ def main() -> int:
                         help="where datasets are built and kept (shared with scripts/train_default_predictor.py)")
     parser.add_argument("--json", help="write the results here")
     parser.add_argument("--plot-dir", help="write Fig. 7-style plots of the leave-one-out runs here")
+    parser.add_argument("--skull-heads", type=int, default=20,
+                        help="heads per source for the skull-projected placement reference (0: skip)")
+    parser.add_argument("--loo-json", action="append", default=[], metavar="SOURCE=FILE",
+                        help="reuse the leave-one-out results of `usdautorig evaluate` for a source")
     args = parser.parse_args()
     doc = run(args)
     _print(doc)

@@ -59,6 +59,7 @@ def run(args) -> int:
             raise InputError(f"unknown method {m!r} in --methods (choose from {', '.join(METHODS)})")
     data = load_training_set(args.dataset)
     results = []
+    timings: dict = {}
     if args.predictor is not None:
         model = (MusclePredictor.load_default() if args.predictor == "default"
                  else MusclePredictor.load(args.predictor))
@@ -69,13 +70,14 @@ def run(args) -> int:
     else:
         if len(data) < 5:
             raise InputError(f"leave-one-out needs at least 5 heads, the dataset has {len(data)}", args.dataset)
-        results.extend(leave_one_out(data, methods=[*methods, "mean"], sizes=sizes))
+        results.extend(leave_one_out(data, methods=[*methods, "mean"], sizes=sizes, timings=timings))
     reference = reference_landmarks478(data)
     if reference is not None:
         results.append(reference)
     else:
         log.warning("reference 'landmarks478' missing: the dataset has no 478-point landmarks")
-    document = {"dataset": data.description, "results": results}
+    document = {"dataset": data.description, "results": results,
+                "seconds": {f"{m}@{n}": t for (m, n), t in sorted(timings.items())}}
     with staged_many([args.json_out, args.plot]) as (json_tmp, plot_tmp):
         if json_tmp is not None:
             json_tmp.write_text(json.dumps(document, indent=2, sort_keys=True) + "\n", encoding="utf-8")
