@@ -87,8 +87,11 @@ class CalibrationHead:
     mask: NDArray
 
 
+#: largest activation the fit may use before it is folded into a muscle's contraction gain
+MAX_GAIN = 3.0
+
 _CONTROL_UNITS = {
-    "jaw_open": (dict(jaw_open=10.0), 3.0),
+    "jaw_open": (dict(jaw_open=10.0), 4.0),
     "jaw_forward": (dict(jaw_forward=0.05), 2.0),
     "jaw_left": (dict(jaw_sideways=0.05), 2.0),
     "jaw_right": (dict(jaw_sideways=-0.05), 2.0),
@@ -126,7 +129,8 @@ def basis_terms(default: Recipe, muscle_names) -> list[BasisTerm]:
     for m in muscle_names:
         if side is None or m.endswith(side) or not (m.endswith("_L") or m.endswith("_R")):
             tokens.add(m)
-    terms = [BasisTerm("m:" + t, Recipe("unit", "custom", (t,), (1.0,)), 1.0) for t in sorted(tokens)]
+    terms = [BasisTerm("m:" + t, Recipe("unit", "custom", (t,), (1.0,)), 1.0 if t.startswith("pseudo:") else MAX_GAIN)
+             for t in sorted(tokens)]
     controls = ["jaw_open", "jaw_forward"]
     if name.startswith("jaw") or name.startswith("mouth"):
         controls += ["jaw_left", "jaw_right"]
@@ -204,7 +208,7 @@ def fit_recipes(heads: list[CalibrationHead], names=None, settings=None) -> tupl
     targets: dict[str, list[NDArray]] = {n: [] for n in names}
     for h in heads:
         t0 = time.perf_counter()
-        model = build_model(h.vertices, h.faces, h.muscles, h.skull, h.controls, settings=settings)
+        model = build_model(h.vertices, h.faces, h.muscles, h.skull, h.controls, settings=settings, gains={})
         sols = model.solve([replace(all_units[k], name=k) for k in keys])
         scale = h.controls.face_size
         for k, d in zip(keys, sols):
@@ -223,10 +227,25 @@ def fit_recipes(heads: list[CalibrationHead], names=None, settings=None) -> tupl
         err = float(np.linalg.norm(a @ res.x - b) / max(np.linalg.norm(b), 1e-12))
         info[n] = {"train_relative_error": round(err, 4)}
         out.append(rec)
-    return out, info
+    # one contraction gain per muscle shared by all recipes: the largest activation any recipe needs
+    from .actuators import parse_token
+
+    gains: dict[str, float] = {}
+    for r in out:
+        for t, a in zip(r.muscles, r.activations):
+            if not t.startswith("pseudo:"):
+                base = parse_token(t)[0]
+                gains[base] = max(gains.get(base, 1.0), float(a))
+    scaled = []
+    for r in out:
+        acts = tuple(round(float(a) / (1.0 if t.startswith("pseudo:") else gains.get(parse_token(t)[0], 1.0)), 4)
+                     for t, a in zip(r.muscles, r.activations))
+        scaled.append(replace(r, activations=tuple(min(a, 1.0) for a in acts)))
+    info["_gains"] = {k: round(v, 4) for k, v in sorted(gains.items())}
+    return scaled, info
 
 
-def evaluate(heads: list[CalibrationHead], recipes, settings=None) -> dict[str, dict]:
+def evaluate(heads: list[CalibrationHead], recipes, settings=None, gains=None) -> dict[str, dict]:
     """Solve recipes on (held-out) heads; per name the relative error and cosine to the references.
 
     Returns
@@ -240,7 +259,8 @@ def evaluate(heads: list[CalibrationHead], recipes, settings=None) -> dict[str, 
     recipes = [r for r in recipes if all(r.name in h.references for h in heads)]
     out: dict[str, dict] = {r.name: {"relative_error": [], "cosine": []} for r in recipes}
     for h in heads:
-        shapes, _ = simulate_expressions(h.vertices, h.faces, h.muscles, h.skull, h.controls, recipes, settings)
+        shapes, _ = simulate_expressions(h.vertices, h.faces, h.muscles, h.skull, h.controls, recipes, settings,
+                                         gains=gains)
         for r in recipes:
             ours, theirs = shapes[r.name][h.mask].ravel(), h.references[r.name][h.mask].ravel()
             nt = max(float(np.linalg.norm(theirs)), 1e-12)
@@ -253,7 +273,15 @@ def evaluate(heads: list[CalibrationHead], recipes, settings=None) -> dict[str, 
 # ----------------------------------------------------------------------------- ICT driver
 
 
-def ict_heads(npz_path: str, seeds, muscle_factory) -> list[CalibrationHead]:
+def ict_template(vertices, faces, landmarks68):
+    """The ICT muscle template (:func:`usd_autorig.anatomy.ict_muscles`) and Multi-PIE-68 face controls."""
+    from .anatomy import ict_muscles
+    from .controls import controls_from_multipie68
+
+    return list(ict_muscles(vertices)), controls_from_multipie68(landmarks68)
+
+
+def ict_heads(npz_path: str, seeds, muscle_factory=None) -> list[CalibrationHead]:
     """ICT-FaceKit identities (head skin only) with their ARKit reference shapes.
 
     Parameters
@@ -262,8 +290,9 @@ def ict_heads(npz_path: str, seeds, muscle_factory) -> list[CalibrationHead]:
         ``ict_facekit_model.npz``.
     seeds : iterable of int
         Identity seeds: weights ``default_rng(seed).standard_normal(100)``.
-    muscle_factory : callable(vertices, faces) -> (muscles, controls)
-        Builds the muscle set and face controls of a head.
+    muscle_factory : callable(vertices, faces, landmarks68) -> (muscles, controls), optional
+        Builds the muscle set and face controls of a head (default
+        :func:`ict_template`: the project's ICT muscle template).
     """
     data = np.load(npz_path)
     nv, nf = 11248, 11144  # head skin: vertices 0:11248, polygons 0:11144 (README)
@@ -277,7 +306,7 @@ def ict_heads(npz_path: str, seeds, muscle_factory) -> list[CalibrationHead]:
     for seed in seeds:
         w = np.random.default_rng(seed).standard_normal(len(data["identity_names"])).astype(np.float32)
         v = (data["neutral"] + np.tensordot(w, data["identity_modes"], 1))[:nv].astype(np.float64)
-        muscles, controls = muscle_factory(v, faces)
+        muscles, controls = (muscle_factory or ict_template)(v, faces, v[data["landmarks_multipie68"]])
         refs = {}
         for arkit in ARKIT_52:
             parts = ict_reference_name(arkit)
@@ -312,8 +341,8 @@ def _seeds(text: str) -> list[int]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m usd_autorig.calibrate", description=__doc__.split("\n\n")[0])
     p.add_argument("--ict", required=True, help="ict_facekit_model.npz")
-    p.add_argument("--muscles", required=True,
-                   help="module:function or file.py:function giving (muscles, controls) for (vertices, faces)")
+    p.add_argument("--muscles", help="module:function or file.py:function giving (muscles, controls) for "
+                   "(vertices, faces, landmarks68); default: the ICT muscle template")
     p.add_argument("--train", default="0-29", help="training seeds, e.g. 0-29")
     p.add_argument("--test", default="900-909", help="held-out seeds")
     p.add_argument("-o", "--out", required=True, help="recipes JSON to write")
@@ -322,15 +351,17 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from .atomic import write_text
 
-    factory = _factory(args.muscles)
+    factory = _factory(args.muscles) if args.muscles else None
     train = ict_heads(args.ict, _seeds(args.train), factory)
     recipes, info = fit_recipes(train)
+    gains = info.pop("_gains")
     test = ict_heads(args.ict, _seeds(args.test), factory)
-    ev = evaluate(test, recipes)
+    ev = evaluate(test, recipes, gains=gains)
     summary = {n: {"median_relative_error": float(np.median(v["relative_error"])),
                    "median_cosine": float(np.median(v["cosine"])), **info.get(n, {})} for n, v in ev.items()}
     meta = {"fitted_on": f"ICT-FaceKit identities, seeds {args.train}", "held_out": f"seeds {args.test}",
-            "muscles": args.muscles.rpartition(":")[2], "method": "bounded NNLS over solved unit fields"}
+            "muscle_gains": gains,
+            "muscles": args.muscles or "usd_autorig.anatomy.ict_muscles", "method": "bounded NNLS over solved unit fields"}
     fitted = {r.name for r in recipes}
     others = [r for r in default_recipes() if r.category == "arkit" and r.name not in fitted]
     write_text(args.out, recipes_to_json(recipes + others, meta))

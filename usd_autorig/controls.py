@@ -31,6 +31,7 @@ __all__ = [
     "controls_from_multipie68",
     "controls_from_mediapipe",
     "controls_from_gao37",
+    "controls_from_muscles",
     "analyse_lips",
     "jaw_weights",
     "eyelid_weights",
@@ -258,6 +259,59 @@ def controls_from_gao37(names, points: NDArray) -> FaceControls:
     )
 
 
+def controls_from_muscles(muscles, *, oculi_width_factor: float = 1.6, oculi_height_factor: float = 2.2) -> FaceControls:
+    """:class:`FaceControls` read off a rig's muscles, for heads without landmarks.
+
+    Mouth corners and lip line from ``orb_oris`` (ends of its major axis,
+    ``b`` = half the lip height), eye corners and lid margins from
+    ``orb_oculi_R``/``_L`` (semi-axes = half eye width / height times the
+    factors of ``MUSCLES.md`` §1.3), the chin below the ``mentalis``
+    insertion and the jaw joints behind the ``zyg_major`` origins.
+    """
+    by = {m.name: m for m in muscles}
+    need = ["orb_oris", "orb_oculi_R", "orb_oculi_L", "zyg_major_R", "zyg_major_L", "mentalis"]
+    missing = [n for n in need if n not in by or (n.startswith("orb") and by[n].semi_axes is None)]
+    if missing:
+        raise ValueError(f"the rig lacks the muscles the face controls are read from: {', '.join(missing)}")
+
+    def axes(m):
+        c = np.asarray(m.center if m.center is not None else 0.5 * (m.origin + m.insertion), float)
+        x = _unit(m.major_axis if m.major_axis is not None else np.asarray(m.insertion) - m.origin)
+        y = np.asarray(m.minor_axis, float) if m.minor_axis is not None else None
+        return c, x, y, float(m.semi_axes[0]), float(m.semi_axes[1])
+
+    mc, mx, my, ma, mb = axes(by["orb_oris"])
+    eyes = [axes(by["orb_oculi_R"]), axes(by["orb_oculi_L"])]
+    eye_mid = 0.5 * (eyes[0][0] + eyes[1][0])
+    up = eye_mid - mc
+    up = _unit(up - (up @ mx) * mx)
+    my = up if my is None else _unit(my)
+    corners, lu, ll = [], [], []
+    for side, (c, x, y, a, b) in enumerate(eyes):
+        y = up if y is None else _unit(y)
+        hw, hh = a / oculi_width_factor, b / oculi_height_factor
+        inward = x if (eye_mid - c) @ x > 0 else -x
+        corners.append([c + hw * inward, c - hw * inward])
+        lu.append(c + hh * y)
+        ll.append(c - hh * y)
+    left = _unit(mx)
+    fs = 0.5 * (np.linalg.norm(corners[1][1] - corners[0][1]) + 2.4 * float(np.linalg.norm(eye_mid - mc)))
+    zr, zl = np.asarray(by["zyg_major_R"].origin, float), np.asarray(by["zyg_major_L"].origin, float)
+    fwd = np.cross(left, up)
+    joints = [zr + (0.24 * up - 0.15 * left - 0.3 * fwd) * fs, zl + (0.24 * up + 0.15 * left - 0.3 * fwd) * fs]
+    chin = np.asarray(by["mentalis"].insertion, float) - 0.1 * fs * up
+    return face_controls(
+        eye_corners=corners,
+        lid_upper=lu,
+        lid_lower=ll,
+        mouth_corners=[mc - ma * mx, mc + ma * mx],
+        lip_upper=mc + 0.1 * mb * my,
+        lip_lower=mc - 0.1 * mb * my,
+        chin=chin,
+        jaw_joints=joints,
+    )
+
+
 def rotate_about(points: NDArray, pivot: NDArray, axis: NDArray, angle: NDArray) -> NDArray:
     """Rotate points (k, 3) about the line (pivot, unit axis) by per-point angles (k,) in radians."""
     p = np.asarray(points, float) - pivot
@@ -337,14 +391,22 @@ def analyse_lips(
     ratio = g / straight if np.isfinite(g) else np.inf
     separate = bool(iu != il and (not np.isfinite(g) or (g > 3.0 * straight and g > 0.25 * width)))
     du, dl = d[0], d[1]
-    label = np.where(np.isfinite(dl) & (dl < du), 1.0, 0.0)
+    big = 3 * radius
+    du_c, dl_c = np.minimum(du, big), np.minimum(dl, big)
+    # continuous side label: the share of the path to the lower midpoint; sharp along a slit (one
+    # distance goes around the corner), gradual around the corners and across a fused mouth
+    ratio = du_c / np.maximum(du_c + dl_c, 1e-30)
+    label = _smoothstep((ratio - 0.15) / 0.7)
     reach = np.isfinite(du) | np.isfinite(dl)
     label[~reach] = 0.5
-    label = _smooth_on_mesh(label, faces, n, 12)
+    label = _smooth_on_mesh(label, faces, n, 4)
     return LipAnalysis(separate, label, ratio)
 
 
-def jaw_weights(vertices: NDArray, controls: FaceControls, lips: LipAnalysis | None = None) -> NDArray[np.float64]:
+def jaw_weights(
+    vertices: NDArray, controls: FaceControls, lips: LipAnalysis | None = None, faces: NDArray | None = None,
+    smoothing: int = 40,
+) -> NDArray[np.float64]:
     """(n,) float64 jaw skin weights in [0, 1]: 1 on the chin and lower lip, 0 above the lip line.
 
     The weight is a smooth function of the angle about the jaw-joint axis
@@ -366,15 +428,18 @@ def jaw_weights(vertices: NDArray, controls: FaceControls, lips: LipAnalysis | N
     r_mouth = float(np.linalg.norm(c.mouth_centre - c.jaw_pivot))
     band = 0.3 * c.face_size / r_mouth
     w = _smoothstep((theta - t_mouth + 0.15 * band) / band)
-    w *= 1.0 - _smoothstep((theta - t_chin - np.radians(10)) / np.radians(50))
+    w *= 1.0 - _smoothstep((theta - t_chin + np.radians(5)) / np.radians(85))
     w *= _smoothstep((fwd + 0.1 * c.face_size) / (0.6 * c.face_size))
+    if faces is not None and smoothing:
+        # diffuse the weights over the surface so no triangle is sheared or folded by a steep blend
+        w = _smooth_on_mesh(w, faces, len(v), smoothing)
     if lips is not None and lips.separate:
         lr = v - c.mouth_centre
         x = lr @ c.left / (0.5 * c.mouth_width * 1.35)
         y = lr @ c.up / (0.5 * c.mouth_width * 0.9)
-        r = np.sqrt(x * x + y * y)
+        z = np.maximum(-(lr @ c.forward), 0.0) / (0.15 * c.face_size)  # depth into the mouth
+        r = np.sqrt(x * x + y * y + z * z)
         f = np.where(r < 1, np.cos(np.pi / 2 * np.minimum(r, 1)), 0.0)
-        f *= lr @ c.forward > -0.3 * c.face_size
         w = f * lips.lower + (1 - f) * w
     return np.clip(w, 0.0, 1.0)
 

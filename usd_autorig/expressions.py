@@ -30,6 +30,7 @@ __all__ = [
     "EMOTIONS",
     "default_recipes",
     "library",
+    "muscle_gains",
     "muscle_recipes",
     "mirror_recipe",
     "recipes_to_json",
@@ -318,6 +319,20 @@ def recipes_from_json(text: str) -> list[Recipe]:
             support=d.get("support", "full"), note=d.get("note", ""), extra=d.get("extra", {}),
         ))
     return out
+
+
+def muscle_gains() -> dict[str, float]:
+    """Calibrated contraction gains per muscle (multiply each muscle's K_max), from ``_data/expressions.json``.
+
+    Calibration lets activations exceed 1 and folds the excess into one gain per
+    muscle shared by every recipe, so recipes stay in [0, 1]. Empty when no
+    calibrated data ships.
+    """
+    try:
+        text = resources.files("usd_autorig").joinpath("_data/expressions.json").read_text()
+    except FileNotFoundError:
+        return {}
+    return {str(k): float(v) for k, v in json.loads(text).get("meta", {}).get("muscle_gains", {}).items()}
 
 
 def library(muscle_names=None) -> list[Recipe]:

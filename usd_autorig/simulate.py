@@ -130,32 +130,45 @@ class SimulationReport:
     notes: dict = field(default_factory=dict)
 
 
-def _polar_2(f: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-    """Batched SVD of (..., 3, 2) matrices via the 2x2 eigenproblem: U (...,3,2), s (...,2), V (...,2,2)."""
-    c = np.matmul(np.swapaxes(f, -1, -2), f)
-    a, b, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 1]
-    tr, det = a + d, a * d - b * b
-    disc = np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0))
-    l1 = np.maximum(0.5 * tr + disc, 0.0)
-    l2 = np.maximum(0.5 * tr - disc, 0.0)
-    # eigenvector of l1
-    vx = np.where(np.abs(b) > 1e-14, l1 - d, np.where(a >= d, 1.0, 0.0))
-    vy = np.where(np.abs(b) > 1e-14, b, np.where(a >= d, 0.0, 1.0))
+def _membrane_projection(f: NDArray, k1: float, k2: float, lo: float, hi: float, nref: NDArray | None = None) -> NDArray:
+    """Projected deformation gradients for (m, 2, 3, S) gradients ``f`` (column, component, shape).
+
+    Each 3x2 gradient F = U diag(s) V^T (closed-form 2x2 eigenproblem of F^T F) is
+    replaced by U diag((k1 + k2 clip(s, lo, hi)) / (k1 + k2)) V^T: the blend of the
+    closest rotation (weight k1) and the closest strain-limited stretch (weight k2).
+    With ``nref`` (m, 3, S) expected normals, a triangle whose deformed normal points
+    against it is projected onto the closest *orientation-preserving* target (the
+    edge-repulsion role of Zhang et al.'s springs): inverted triangles are pushed back.
+    """
+    f0, f1 = f[:, 0], f[:, 1]  # (m, 3, S)
+    a = np.einsum("mks,mks->ms", f0, f0)
+    b = np.einsum("mks,mks->ms", f0, f1)
+    d = np.einsum("mks,mks->ms", f1, f1)
+    half = 0.5 * (a + d)
+    disc = np.sqrt(np.maximum(0.25 * (a - d) ** 2 + b * b, 0.0))
+    s0 = np.sqrt(np.maximum(half + disc, 0.0))
+    s1 = np.sqrt(np.maximum(half - disc, 0.0))
+    # eigenvector (vx, vy) of the larger eigenvalue; the other is (-vy, vx)
+    offdiag = np.abs(b) > 1e-14 * np.maximum(half, 1e-300)
+    vx = np.where(offdiag, half + disc - d, np.where(a >= d, 1.0, 0.0))
+    vy = np.where(offdiag, b, np.where(a >= d, 0.0, 1.0))
     nv = np.sqrt(vx * vx + vy * vy)
     vx, vy = vx / nv, vy / nv
-    v = np.stack([np.stack([vx, -vy], -1), np.stack([vy, vx], -1)], -2)  # columns: v1, v2
-    s = np.stack([np.sqrt(l1), np.sqrt(l2)], -1)
-    fv = np.matmul(f, v)
-    u = fv / np.maximum(s[..., None, :], 1e-12)
-    # repair a degenerate second column: orthogonal to the first in the triangle's plane
-    bad = s[..., 1] < 1e-9
-    if np.any(bad):
-        u1 = u[..., :, 0]
-        alt = np.cross(u1, np.cross(fv[..., :, 0], fv[..., :, 1]) + 1e-30)
-        alt = np.cross(alt, u1)
-        alt /= np.maximum(np.linalg.norm(alt, axis=-1, keepdims=True), 1e-12)
-        u[..., :, 1] = np.where(bad[..., None], alt, u[..., :, 1])
-    return u, s, v
+    c0 = (k1 + k2 * np.clip(s0, lo, hi)) / ((k1 + k2) * np.maximum(s0, 1e-12))
+    c1 = (k1 + k2 * np.clip(s1, lo, hi)) / ((k1 + k2) * np.maximum(s1, 1e-12))
+    # u_i * scale_i = F v_i * c_i
+    u0 = (f0 * vx[:, None] + f1 * vy[:, None]) * c0[:, None]
+    u1 = (f1 * vx[:, None] - f0 * vy[:, None]) * c1[:, None]
+    if nref is not None:
+        flipped = np.einsum("mks,mks->ms", np.cross(f0, f1, axis=1), nref) < 0
+        if flipped.any():
+            alt = np.cross(nref, u0, axis=1)
+            alt *= (c1 * s1 / np.maximum(np.linalg.norm(alt, axis=1), 1e-12))[:, None]
+            u1 = np.where(flipped[:, None], alt, u1)
+    out = np.empty_like(f)
+    out[:, 0] = u0 * vx[:, None] - u1 * vy[:, None]
+    out[:, 1] = u0 * vy[:, None] + u1 * vx[:, None]
+    return out
 
 
 class SkinModel:
@@ -164,8 +177,9 @@ class SkinModel:
     Build it with :func:`build_model`; call :meth:`solve` with recipes.
     """
 
-    def __init__(self, vertices, faces, muscles, skull, controls, settings, tokens):
+    def __init__(self, vertices, faces, muscles, skull, controls, settings, tokens, gains=None):
         t0 = time.perf_counter()
+        self.gains = dict(gains or {})
         self.settings = s = settings
         self.controls = c = controls
         v_file = np.asarray(vertices, dtype=np.float64)
@@ -202,7 +216,7 @@ class SkinModel:
                 analyse_lips(v0, fs, graph, cw.lid_upper[i], cw.lid_lower[i], cw.eye_width, 0.9 * cw.eye_width)
                 for i in range(2)
             )
-            self.w_jaw = jaw_weights(v0, cw, self.lips) * skin
+            self.w_jaw = jaw_weights(v0, cw, self.lips, fs) * skin
             self.w_lid = [eyelid_weights(v0, cw, i, self.lids[i]) for i in range(2)]
             self.w_lid = [(wu * skin, wl * skin) for wu, wl in self.w_lid]
             # eye closing angles: rotate the upper margin down onto the lower one about the eyeball centre
@@ -324,11 +338,15 @@ class SkinModel:
         k_mem = s.membrane * (1.0 + s.stiffening)
         self.tri_w = np.repeat(area * k_mem, 2)
         self.tri_area = area
+        self.tri_normal = nt / area2[:, None]
         vert_area = np.zeros(self.n)
         for k in range(3):
             np.add.at(vert_area, tri[:, k], area / 3)
         lid_w = np.maximum.reduce([w for pair in self.w_lid for w in pair])
-        self.c_att = vert_area * (s.attachment * self.stiff + s.lid * lid_w)
+        # where the jaw weight blends (0 < w < 1) the skin is stretched or bunched between the moving
+        # mandible and the still skull: loosen the attachment there so the membrane spreads the strain
+        blend = 1.0 - 0.99 * np.sqrt(np.clip(4.0 * self.w_jaw * (1.0 - self.w_jaw), 0.0, 1.0))
+        self.c_att = vert_area * (s.attachment * self.stiff * blend + s.lid * lid_w)
         self.c_mus = vert_area * s.muscle * np.minimum(self.support, 1.0)
         self.c_th = np.zeros(self.n)
         if self.has_skull:
@@ -340,7 +358,7 @@ class SkinModel:
         kff = kmat[free][:, free].tocsc()
         self.kfx = kmat[free][:, self.fixed].tocsr()
         self.gtw = gtw.tocsr()[free]
-        self.lu = splu(kff, permc_spec="MMD_AT_PLUS_A")
+        self.lu = splu(kff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
     # ------------------------------------------------------------------ solve
 
@@ -388,7 +406,7 @@ class SkinModel:
                 return None
             fld = muscle_field(self._wm[name], self.v0, self.normals, mode=mode, sector=sector, tree=self._tree,
                                graph=self.graph, token=token)
-            idx, w, d = fld.index, fld.weight, fld.displacement
+            idx, w, d = fld.index, fld.weight, fld.displacement * self.gains.get(name, 1.0)
         keep = skin[idx]
         if hasattr(self, "region"):
             keep &= self.region[idx]
@@ -438,17 +456,19 @@ class SkinModel:
         k2 = s.membrane * s.stiffening
         lo, hi = 1.0 - s.strain_limit, 1.0 + s.strain_limit
         m = len(self.tri)
+        # expected triangle normals: rest normals turned by the jaw rotation of the triangle
+        tri_w = self.w_jaw[self.tri].mean(axis=1)
+        nref = np.empty((m, 3, nb))
+        for k, r in enumerate(recipes):
+            nref[:, :, k] = rotate_about(self.tri_normal, np.zeros(3), self.cw.left if self.cw else np.array([1.0, 0, 0]),
+                                         np.radians(r.jaw_open) * tri_w)
         active = np.arange(nb)
         for it in range(max(s.iterations, 1)):
             na = len(active)
             xa = x[:, :, active]
             # local step: membrane projections (rotation blended with the strain-limited stretch)
             fcur = (self.gop @ xa.reshape(self.n, 3 * na)).reshape(m, 2, 3, na)
-            fcur = np.moveaxis(fcur, (1, 2, 3), (3, 2, 1))  # (m, S, 3, 2)
-            u, sv, vv = _polar_2(fcur)
-            scale = (k1 + k2 * np.clip(sv, lo, hi)) / (k1 + k2)
-            proj = np.matmul(u * scale[..., None, :], np.swapaxes(vv, -1, -2))
-            proj = np.moveaxis(proj, (1, 2, 3), (3, 2, 1)).reshape(2 * m, 3 * na)
+            proj = _membrane_projection(fcur, k1, k2, lo, hi, nref[:, :, active]).reshape(2 * m, 3 * na)
             rhs = (self.gtw @ proj).reshape(len(free), 3, na) + pt_rhs[free][:, :, active]
             if self.has_skull:
                 xs = xa[si]
@@ -522,6 +542,7 @@ def build_model(
     controls: FaceControls,
     tokens=None,
     settings: SolverSettings | None = None,
+    gains: dict | None = None,
 ) -> SkinModel:
     """Build and factor the skin model of a head.
 
@@ -543,11 +564,18 @@ def build_model(
         Actuator tokens to prepare fields for (default: every muscle plus
         every pseudo-actuator); recipes using other tokens have to rebuild.
     settings : SolverSettings, optional
+    gains : dict[str, float], optional
+        Contraction gain per muscle name (default: the calibrated gains shipped
+        with the expression library, :func:`usd_autorig.expressions.muscle_gains`;
+        pass ``{}`` for none).
     """
+    from .expressions import muscle_gains
+
     muscles = list(muscles or ())
     if tokens is None:
         tokens = [m.name for m in muscles] + list(PSEUDO_ACTUATORS)
-    return SkinModel(vertices, faces, muscles, skull, controls, settings or SolverSettings(), tokens)
+    gains = muscle_gains() if gains is None else gains
+    return SkinModel(vertices, faces, muscles, skull, controls, settings or SolverSettings(), tokens, gains)
 
 
 def simulate_expressions(
@@ -558,6 +586,7 @@ def simulate_expressions(
     controls: FaceControls,
     recipes,
     settings: SolverSettings | None = None,
+    gains: dict | None = None,
 ) -> tuple[dict[str, NDArray[np.float64]], SimulationReport]:
     """Solve every recipe on a head.
 
@@ -570,6 +599,8 @@ def simulate_expressions(
     controls : FaceControls
     recipes : iterable of Recipe
     settings : SolverSettings, optional
+    gains : dict[str, float], optional
+        Contraction gain per muscle (default: the shipped calibrated gains).
 
     Returns
     -------
@@ -582,7 +613,7 @@ def simulate_expressions(
     recipes = list(recipes)
     muscles = list(muscles or ())
     tokens = sorted({t for r in recipes for t in r.muscles} | {m.name for m in muscles})
-    model = build_model(vertices, faces, muscles, skull, controls, tokens, settings)
+    model = build_model(vertices, faces, muscles, skull, controls, tokens, settings, gains)
     t0 = time.perf_counter()
     fields = model.solve(recipes)
     solve_s = time.perf_counter() - t0

@@ -67,9 +67,9 @@ def _read_rig(stage, rig_prim):
     """Skin (file space), muscles, skull and controls of a rig prim."""
     import numpy as np
 
-    from ..controls import controls_from_gao37, controls_from_mediapipe
+    from ..controls import controls_from_gao37, controls_from_mediapipe, controls_from_muscles
     from ..errors import InputError
-    from ..muscles import Skull
+    from ..muscle_prims import read_muscles, read_skull
 
     path = stage.GetRootLayer().identifier
     rel = rig_prim.GetRelationship("autorig:skin")
@@ -92,17 +92,12 @@ def _read_rig(stage, rig_prim):
         p = np.asarray(p, float)
         return p @ rig_xf[:3, :3] + rig_xf[3, :3]
 
-    muscle_rel = rig_prim.GetRelationship("autorig:muscles")
-    muscle_prims = [stage.GetPrimAtPath(p) for p in (muscle_rel.GetTargets() if muscle_rel else [])]
-    muscles = _read_muscles(muscle_prims, to_file, rig_xf)
+    local_to_file = rig_xf.T  # USD matrices are row-vector; Muscle/Skull readers take column-vector
+    muscles = list(read_muscles(rig_prim, local_to_file)) if rig_prim.GetRelationship("autorig:muscles") else []
     skull = None
     skull_rel = rig_prim.GetRelationship("autorig:skull")
     for sp in skull_rel.GetTargets() if skull_rel else []:
-        sprim = stage.GetPrimAtPath(sp)
-        pts, tri, xf = _mesh_arrays(sprim)
-        depth = sprim.GetAttribute("tissueDepths").Get()
-        sv = pts @ xf[:3, :3] + xf[3, :3]
-        skull = Skull(sv, tri, np.asarray(depth if depth else np.zeros(len(sv)), float))
+        skull = read_skull(stage.GetPrimAtPath(sp), local_to_file)
     lm_rel = rig_prim.GetRelationship("autorig:landmarks")
     controls = None
     for lp in lm_rel.GetTargets() if lm_rel else []:
@@ -115,54 +110,15 @@ def _read_rig(stage, rig_prim):
             break
         if scheme == "gao37" and len(pts) == 37:
             controls = controls_from_gao37(names, pts)
+    if controls is None and muscles:
+        try:
+            controls = controls_from_muscles(muscles)
+            log.info("no usable landmarks: face controls read off the muscles")
+        except ValueError as error:
+            raise InputError(f"{path}: no usable landmarks (AutorigLandmarks gao37 or mediapipe478) and {error}") from error
     if controls is None:
         raise InputError(f"{path}: the rig has no usable landmarks (AutorigLandmarks gao37 or mediapipe478)")
     return v, f, muscles, skull, controls, skin_prims, xforms, counts
-
-
-def _read_muscles(prims, to_file, rig_xf):
-    """Muscle records from the rig's muscle prims (file space)."""
-    try:  # the muscles stage's reader, when present
-        from ..muscles import read_muscles  # type: ignore[attr-defined]
-    except ImportError:
-        read_muscles = None
-    if read_muscles is not None:
-        out = []
-        for p in prims:
-            res = read_muscles(p)
-            out += [res] if hasattr(res, "origin") else list(res)
-        return out
-    return [_read_muscle(p, to_file, rig_xf) for p in prims]
-
-
-def _read_muscle(prim, to_file, rig_xf):
-    import numpy as np
-
-    from ..muscles import Muscle
-    from ..schema import LINEAR_MUSCLE, SHEET_MUSCLE
-
-    def get(name, default=0.0):
-        a = prim.GetAttribute(name)
-        v = a.Get() if a else None
-        return default if v is None else v
-
-    kind = {LINEAR_MUSCLE: "linear", SHEET_MUSCLE: "sheet"}.get(str(prim.GetTypeName()), "sphincter")
-    scale = float(np.cbrt(abs(np.linalg.det(rig_xf[:3, :3])))) or 1.0
-    o, i = to_file(get("origin", (0, 0, 0))), to_file(get("insertion", (0, 0, 0)))
-    kw = {}
-    if kind == "sphincter":
-        c = to_file(get("center", (0, 0, 0)))
-        kw = dict(center=c, semi_axes=np.asarray(get("semiAxes", (1, 1)), float) * scale,
-                  depth=float(get("depth")) * scale, influence_scale=float(get("influenceScale", 1.6)),
-                  stiffness=np.asarray(get("stiffness", (1, 0.6, 0.3)), float))
-    return Muscle(
-        name=prim.GetName(), kind=kind, side=str(get("side", "midline")),
-        action_units=tuple(int(a) for a in get("actionUnits", [])), origin=o, insertion=i,
-        contraction_limit=float(get("contractionLimit", 0.25)), influence_angle=float(get("influenceAngle", 35)),
-        start_radius=float(get("startRadius")) * scale, falloff_radius=float(get("falloffRadius")) * scale,
-        zone_length=float(get("zoneLength")) * scale, zone_width=float(get("zoneWidth")) * scale,
-        zone_margin=float(get("zoneMargin")) * scale, **kw,
-    )
 
 
 def run(args) -> int:

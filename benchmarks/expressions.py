@@ -1,0 +1,216 @@
+"""Expression library: agreement with ICT-FaceKit's artist shapes, quality on shared heads, speed.
+
+1. **Agreement** on ICT-FaceKit identities outside the fitting set (default
+   seeds 1000-1004; the shipped recipes were fitted on seeds from 0-999): per
+   ARKit name the relative error ``|ours - theirs| / |theirs|`` over the face
+   (ICT vertices 0:9409) and the cosine between the two fields; medians over
+   identities, then the median and the worst names.
+2. **Quality** on every shared head that has a muscle rig without a landmark
+   detector (ICT-FaceKit sample 0 with the ICT template and its Multi-PIE
+   points, MakeHuman sample 0 with the MakeHuman template and controls read off
+   the muscles): inverted triangles over all shapes (target 0), skin points
+   inside the skull (when the head has one), left/right asymmetry of mirrored
+   ARKit pairs on the symmetric ICT generic neutral, largest displacement /
+   face size. Heads that need the landmark detector are listed as skipped.
+3. **Speed**: factorisation and solve seconds for every library shape (52 ARKit
+   + 6 emotions + one per muscle) on heads of about 10k, 50k and 200k
+   triangles (MakeHuman and ICT, midpoint-subdivided).
+
+    PYTHONPATH=. python benchmarks/expressions.py [--seeds 1000-1004] [--json OUT.json] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import trimesh  # noqa: E402
+
+from usd_autorig.anatomy import ict_muscles, makehuman_muscles  # noqa: E402
+from usd_autorig.calibrate import _seeds, evaluate, ict_heads  # noqa: E402
+from usd_autorig.controls import controls_from_multipie68, controls_from_muscles  # noqa: E402
+from usd_autorig.expressions import ARKIT_52, library  # noqa: E402
+from usd_autorig.simulate import build_model  # noqa: E402
+
+SHARED = ROOT.parent / "shared" / "data"
+if not SHARED.is_dir():
+    SHARED = Path("/work/shared/data")
+NPZ = SHARED / "heads" / "ict_facekit" / "ict_facekit_model.npz"
+
+
+def inverted(v, f, d) -> int:
+    n0 = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    w = v + d
+    n1 = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
+    ok = np.linalg.norm(n0, axis=1) > 1e-12 * np.linalg.norm(n0, axis=1).max()
+    return int(np.sum(np.einsum("ij,ij->i", n0, n1)[ok] <= 0))
+
+
+def agreement(seeds) -> dict:
+    heads = ict_heads(str(NPZ), seeds)
+    recipes = [r for r in library([m.name for m in heads[0].muscles]) if r.category == "arkit"]
+    t0 = time.perf_counter()
+    ev = evaluate(heads, recipes)
+    per = {n: {"relative_error": float(np.median(v["relative_error"])), "cosine": float(np.median(v["cosine"]))}
+           for n, v in ev.items()}
+    rel = np.array([p["relative_error"] for p in per.values()])
+    cos = np.array([p["cosine"] for p in per.values()])
+    worst = sorted(per, key=lambda n: -per[n]["relative_error"])[:8]
+    return {"seeds": list(seeds), "names": len(per), "median_relative_error": float(np.median(rel)),
+            "median_cosine": float(np.median(cos)), "worst": {n: per[n] for n in worst}, "per_name": per,
+            "seconds": time.perf_counter() - t0}
+
+
+def _ict_sample(path):
+    mesh = trimesh.load(path, process=False)
+    meta = json.loads(Path(path).with_suffix(".json").read_text())
+    v = np.asarray(mesh.vertices, float)
+    return v, np.asarray(mesh.faces, np.int64), np.asarray(meta["landmarks_multipie68_xyz"], float)
+
+
+def _mh_sample(path):
+    mesh = trimesh.load(path, process=False)
+    return np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+
+
+def quality(quick: bool) -> dict:
+    out = {}
+    heads = {}
+    v, f, lm = _ict_sample(SHARED / "heads/ict_facekit/samples_public/ict_id_seed0000.obj")
+    heads["ict_facekit"] = (v, f, list(ict_muscles(v)), controls_from_multipie68(lm))
+    v, f = _mh_sample(SHARED / "heads/makehuman/samples_public/mh_head_seed0000_neutral.obj")
+    ms = list(makehuman_muscles(v))
+    heads["makehuman"] = (v, f, ms, controls_from_muscles(ms))
+    for name, (v, f, ms, c) in heads.items():
+        recipes = library([m.name for m in ms])
+        if quick:
+            recipes = recipes[::6]
+        model = build_model(v, f, ms, None, c)
+        shapes = dict(zip([r.name for r in recipes], model.solve(recipes)))
+        inv = {n: inverted(v, f, d) for n, d in shapes.items()}
+        largest = max(float(np.linalg.norm(d, axis=1).max()) for d in shapes.values()) / c.face_size
+        rep = model.report()
+        out[name] = {"triangles": int(len(f)), "shapes": len(shapes), "inverted_triangles": int(sum(inv.values())),
+                     "shapes_with_inversions": sorted(n for n, k in inv.items() if k),
+                     "inside_skull": None, "largest_displacement_over_face_size": largest,
+                     "lips_separate": rep.lips_separate, "eyes_separate": list(rep.eyes_separate)}
+    for name in ("lee_perry_smith", "meshmonk_template"):
+        out[name] = {"skipped": "needs the landmark detector (usd_autorig.landmarks) for its muscles and controls"}
+    out["ict_facekit"]["asymmetry"] = asymmetry(quick)
+    return out
+
+
+def asymmetry(quick: bool) -> dict:
+    """Mirrored ARKit pairs on ICT's generic neutral (symmetric head): |L - mirror(R)| / |L| over the face."""
+    from scipy.spatial import cKDTree
+
+    data = np.load(NPZ)
+    nv, nf = 11248, 11144
+    v = data["neutral"][:nv].astype(np.float64)
+    q = data["quads"][:nf]
+    f = np.concatenate([q[:, [0, 1, 2]], q[q[:, 3] >= 0][:, [0, 2, 3]]]).astype(np.int64)
+    lm = v[data["landmarks_multipie68"]]
+    ms = list(ict_muscles(v))
+    c = controls_from_multipie68(lm)
+    dist, mirror = cKDTree(v).query(v * [-1, 1, 1])
+    face = np.zeros(nv, bool)
+    face[:9409] = True
+    sym = face & (dist < 1e-3)
+    by = {r.name: r for r in library([m.name for m in ms])}
+    pairs = [n for n in ARKIT_52 if n.endswith("Left") and n not in ("jawLeft", "mouthLeft")]
+    if quick:
+        pairs = pairs[::4]
+    recipes = [by[n] for n in pairs] + [by[n.replace("Left", "Right")] for n in pairs]
+    model = build_model(v, f, ms, None, c)
+    sol = dict(zip([r.name for r in recipes], model.solve(recipes)))
+    res = {}
+    for n in pairs:
+        a, b = sol[n], sol[n.replace("Left", "Right")]
+        mb = b[mirror] * [-1, 1, 1]
+        res[n[:-4]] = float(np.linalg.norm((a - mb)[sym]) / max(np.linalg.norm(a[sym]), 1e-12))
+    return {"head_symmetry_residual": float(dist[face].max()), "median": float(np.median(list(res.values()))),
+            "worst": max(res.values()), "per_pair": res}
+
+
+def _subdivide(v, f, times):
+    for _ in range(times):
+        v, f = trimesh.remesh.subdivide(v, f)
+    return np.asarray(v, float), np.asarray(f, np.int64)
+
+
+def speed(quick: bool) -> list[dict]:
+    rows = []
+    v, f = _mh_sample(SHARED / "heads/makehuman/samples_public/mh_head_seed0000_neutral.obj")
+    cases = [("makehuman", v, f, 0), ("ict_facekit", None, None, 1), ("ict_facekit", None, None, 2)]
+    iv, ifc, _ = _ict_sample(SHARED / "heads/ict_facekit/samples_public/ict_id_seed0000.obj")
+    if quick:
+        cases = cases[:2]
+    for name, v0, f0, times in cases:
+        if v0 is None:
+            v0, f0 = iv, ifc
+        n0 = len(v0)
+        v, f = _subdivide(v0, f0, times)
+        ms = list(ict_muscles(v[:n0]) if name == "ict_facekit" else makehuman_muscles(v[:n0]))
+        c = controls_from_muscles(ms)
+        recipes = library([m.name for m in ms])
+        t0 = time.perf_counter()
+        model = build_model(v, f, ms, None, c)
+        t1 = time.perf_counter()
+        model.solve(recipes)
+        t2 = time.perf_counter()
+        rows.append({"head": name, "subdivisions": times, "triangles": int(len(f)), "vertices": int(len(v)),
+                     "region_vertices": int(model.region.sum()), "shapes": len(recipes),
+                     "factor_seconds": t1 - t0, "solve_seconds": t2 - t1})
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", default="1000-1004", help="held-out ICT identity seeds")
+    ap.add_argument("--json", help="write the results here")
+    ap.add_argument("--quick", action="store_true", help="fewer shapes and sizes (a smoke run)")
+    args = ap.parse_args(argv)
+    seeds = _seeds(args.seeds)
+    if args.quick:
+        seeds = seeds[:1]
+    res = {"agreement": agreement(seeds), "quality": quality(args.quick), "speed": speed(args.quick)}
+    a = res["agreement"]
+    print(f"## Agreement with ICT-FaceKit on held-out identities (seeds {args.seeds}, {a['names']} ARKit names)")
+    print(f"median over names: relative error {a['median_relative_error']:.3f}, cosine {a['median_cosine']:.3f}")
+    print("| worst names | relative error | cosine |\n|---|---|---|")
+    for n, p in a["worst"].items():
+        print(f"| {n} | {p['relative_error']:.3f} | {p['cosine']:.3f} |")
+    print("\n## Quality on the shared heads")
+    print("| head | triangles | shapes | inverted triangles | inside skull | largest disp / face | lips |")
+    print("|---|---|---|---|---|---|---|")
+    for n, q in res["quality"].items():
+        if "skipped" in q:
+            print(f"| {n} | skipped: {q['skipped']} ||||||")
+            continue
+        inside = "n/a (no skull)" if q["inside_skull"] is None else q["inside_skull"]
+        lips = "separate" if q["lips_separate"] else "fused"
+        print(f"| {n} | {q['triangles']} | {q['shapes']} | {q['inverted_triangles']} | {inside} | "
+              f"{q['largest_displacement_over_face_size']:.3f} | {lips} |")
+    asym = res["quality"]["ict_facekit"]["asymmetry"]
+    print(f"\nL/R asymmetry of mirrored pairs on the ICT generic neutral: median {asym['median']:.2e}, "
+          f"worst {asym['worst']:.2e} (head symmetry residual {asym['head_symmetry_residual']:.1e})")
+    print("\n## Speed (all library shapes)")
+    print("| head | triangles | region vertices | shapes | factorise s | solve s |\n|---|---|---|---|---|---|")
+    for r in res["speed"]:
+        print(f"| {r['head']} x{4 ** r['subdivisions']} | {r['triangles']} | {r['region_vertices']} | {r['shapes']} | "
+              f"{r['factor_seconds']:.2f} | {r['solve_seconds']:.2f} |")
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=1, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
