@@ -127,7 +127,9 @@ def rig(
         Selection such as ``"arkit,emotions,muscles"`` or ``"arkit,jawOpen"``
         (groups and names, any alias; see :mod:`usd_autorig.names`).
     predictor : str or Path, optional
-        A trained muscle predictor (``usdautorig train``); default the shipped one.
+        A trained muscle predictor (``usdautorig train``), ``"default"`` (the
+        shipped one, also when omitted) or ``"none"`` (muscles placed straight
+        from the MediaPipe anchors of MUSCLES.md §2).
     on_stage : callable, optional
         Called as ``on_stage(name, index, count, seconds)`` after each stage.
 
@@ -175,7 +177,9 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     progress.done()
 
     progress.start("muscles")
-    if predictor_path:
+    if predictor_path is not None and str(predictor_path).lower() == "none":
+        model = None  # asked for: muscles straight from the MediaPipe anchors
+    elif predictor_path is not None and str(predictor_path).lower() != "default":
         model = MusclePredictor.load(predictor_path)
     elif default_predictor_path().is_file():
         model = MusclePredictor.load_default()

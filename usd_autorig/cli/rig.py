@@ -18,7 +18,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--shapes", default="arkit,emotions,muscles",
                         help="groups (arkit, emotions, muscles) and shape names, comma-separated; any alias "
                              "(eyeBlink_L, EyeBlinkLeft, ...) is accepted (default: %(default)s)")
-    parser.add_argument("--predictor", help="muscle predictor file from `usdautorig train` (default: the shipped one)")
+    parser.add_argument("--predictor", help="muscle predictor file from `usdautorig train`, 'default' (the shipped "
+                                            "one, also when omitted) or 'none' (muscles from MediaPipe anchors)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
 
 
