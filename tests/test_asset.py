@@ -57,6 +57,8 @@ def test_converted_asset_is_a_valid_component(tmp_path, textured_obj, suffix):
     assert mesh.GetAttribute("autorig:predictor").Get() == "test"
     if suffix == ".usdz":
         names = zipfile.ZipFile(out).namelist()
+        # no clock in the package: the same input gives the same bytes at any time
+        assert {i.date_time for i in zipfile.ZipFile(out).infolist()} == {(1980, 1, 1, 0, 0, 0)}
         assert names[0].endswith(".usdc") and any(n.endswith("skin.png") for n in names)
         assert not any(n.endswith(".obj") for n in names)
     else:

@@ -336,6 +336,33 @@ def apply_rig_api(asset: Asset, *, landmarks=(), muscles=(), skull=None, express
 # ---------------------------------------------------------------------------
 
 
+def _fix_zip_times(path: Path) -> None:
+    """Set every entry's modification time in a zip to 1980-01-01 00:00, in place.
+
+    USD's package writer stamps the current time; rewriting the stamps (same
+    size, same offsets, so the 64-byte alignment USDZ requires is kept) makes
+    the same input give the same bytes.
+    """
+    import struct
+    import zipfile
+
+    with zipfile.ZipFile(path) as zf:
+        offsets = [info.header_offset for info in zf.infolist()]
+        start_dir = zf.start_dir
+    data = bytearray(path.read_bytes())
+    stamp = struct.pack("<HH", 0, (0 << 9) | (1 << 5) | 1)  # time 00:00:00, date 1980-01-01
+    for offset in offsets:
+        if data[offset : offset + 4] != b"PK\x03\x04":
+            raise OutputError("unexpected USDZ layout (local header)", path)
+        data[offset + 10 : offset + 14] = stamp
+    pos = start_dir
+    while data[pos : pos + 4] == b"PK\x01\x02":
+        data[pos + 12 : pos + 16] = stamp
+        n, m, k = struct.unpack("<HHH", data[pos + 28 : pos + 34])
+        pos += 46 + n + m + k
+    path.write_bytes(bytes(data))
+
+
 def _relative_asset_paths(layer, folder: Path) -> None:
     """Rewrite absolute asset paths in ``layer`` relative to ``folder`` (so the asset relocates)."""
     from pxr import UsdUtils
@@ -430,6 +457,7 @@ def _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra, 
                     raise OutputError("the USD layer could not be written", output_path)
                 if not UsdUtils.CreateNewUsdzPackage(str(inner), str(temps[0])):
                     raise OutputError("the USDZ package could not be written", output_path)
+                _fix_zip_times(temps[0])
         else:
             fmt = "usdc" if ext in (".usdc", ".usd") else "usda"
             if not out.Export(str(temps[0]), args={"format": fmt}):

@@ -200,8 +200,9 @@ class Detector:
     def close(self) -> None:
         """Release MediaPipe's graphs."""
         if not self.closed:
-            self._landmarker.close()
-            self._blazeface.close()
+            with _native_stderr_to_log():
+                self._landmarker.close()
+                self._blazeface.close()
             self.closed = True
 
     def __enter__(self) -> Detector:
