@@ -19,7 +19,7 @@ setup: $(PY)
 	$(PY) -m pip check
 
 consumers:
-	if [ -f .ci/consumers.sh ]; then bash .ci/consumers.sh; fi
+	bash .ci/consumers.sh
 
 demo: setup
 	mkdir -p out
