@@ -25,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from scipy.spatial import cKDTree
 
 import usd_autorig  # noqa: F401
 from usd_autorig import anatomy as A

@@ -322,7 +322,8 @@ def orbicularis_oculi(eye, up, side: str, *, width_factor: float = 1.6, height_f
                       influence_scale: float = 1.0, stiffness=(0.6, 1.0, 0.1), contraction_limit: float = 0.3) -> Muscle:
     """Orbicularis oculi of one eye (``MUSCLES.md`` §1.3): a = half eye width x 1.6, b = half eye
     height x 2.2, in the plane of the corner axis and the face's up vector. Width, height and centre
-    (corner midpoint moved up to the lids' mid-height) are measured in that plane.
+    (corner midpoint moved up to the lids' mid-height) are measured in that plane; the height is at
+    least a quarter of the width (closed eyes).
 
     Parameters
     ----------
@@ -341,8 +342,12 @@ def orbicularis_oculi(eye, up, side: str, *, width_factor: float = 1.6, height_f
     # measured in the eye's plane: lid landmarks of open sockets often sit deep behind the lid margin
     corners = 0.5 * (e[0] + e[1])
     c = corners + y * float((0.5 * (e[2] + e[3]) - corners) @ y)
-    a = 0.5 * abs(float((e[0] - e[1]) @ x)) * width_factor
-    b = 0.5 * abs(float((e[2] - e[3]) @ y)) * height_factor
+    width = abs(float((e[0] - e[1]) @ x))
+    # a closed or narrow lid does not shrink the orbital muscle: floor the aperture at a quarter
+    # of the eye width (open adult eyes: about a third)
+    height = max(abs(float((e[2] - e[3]) @ y)), 0.25 * width)
+    a = 0.5 * width * width_factor
+    b = 0.5 * height * height_factor
     name = f"orb_oculi_{side}"
     return Muscle(
         name=name, kind="sphincter", side="right" if side == "R" else "left", action_units=_SPHINCTER_AUS[name],

@@ -22,7 +22,6 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.interpolate import RBFInterpolator
-from scipy.spatial import cKDTree
 
 from .errors import InputError
 from .muscles import Skull
@@ -179,7 +178,7 @@ def _in_polygon(points: NDArray[np.float64], polygon: NDArray[np.float64]) -> ND
     return (straddle & (x < xc)).sum(axis=1) % 2 == 1
 
 
-def face_region(vertices, faces, dense478, *, margin: float = 0.08) -> NDArray[np.bool_]:
+def face_region(vertices, faces, dense478, *, margin: float = 0.05) -> NDArray[np.bool_]:
     """Skin vertices backed by bone: inside the face oval (grown by ``margin`` of the face width,
     forehead extended up), front-facing, and outside the orbits and the cartilaginous nose.
 
@@ -232,7 +231,11 @@ def face_region(vertices, faces, dense478, *, margin: float = 0.08) -> NDArray[n
     nose = in_front & above_base & (dorsum | alae)
     # the lips are not bone-backed (teeth behind): cut inside the outer lip contour
     lips = _ellipse_inside(q[:, :2], lm[list(_LIPS_MP), :2], 1.3, 1.45)
-    return inside & depth_ok & front & ~orbit & ~nose & ~lips
+    # clean the outline: a few rounds of majority smoothing of the face mask over the mesh remove
+    # ragged bits from noisy normals (scans) and pinholes; then cut the holes exactly
+    face = (inside & depth_ok & front).astype(np.float64)
+    face = _smooth(face, _adjacency(len(v), faces), 4) > 0.5
+    return face & inside & ~orbit & ~nose & ~lips
 
 
 def tissue_depths(points, dense478, *, scale: float | None = None, sex: str = "mean") -> NDArray[np.float64]:

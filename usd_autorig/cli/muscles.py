@@ -60,8 +60,6 @@ def load_predictor(spec):
 
 
 def run(args) -> int:
-    import numpy as np
-
     from ..load import load
     from ..muscle_layer import build_muscles, write_muscle_rig
     from ..skull import skull_quality
@@ -109,5 +107,4 @@ def run(args) -> int:
         print(f"{len(layer.muscles)} muscles ({layer.placement}), skull {len(layer.skull.vertices)} points, "
               f"min thickness {q.min_thickness_mm:.1f} mm, {q.self_intersections} self-intersections -> "
               + ", ".join(str(p) for p in written))
-    del np
     return 0
