@@ -199,11 +199,14 @@ class Landmarks:
         The rotation part of ``face_transform`` expressed in file space:
         columns are the canonical face's x (subject-left), y (up), z (out).
     refinement_iterations : int
-        Detect-cast-refine rounds run (1 = a single pass).
+        Detect-cast(-refine) rounds run (1 = a single pass). Each later round
+        re-frames the view on the current estimate, detects and casts again
+        (and refines); the estimate is the mean over the rounds, snapped to
+        the skin.
     refinement_moves : tuple of float
         Largest move of a feature point in each round, in file units (the
-        first is the curvature move of the first pass; later ones include
-        the new detection).
+        first is the curvature move of the first pass, 0 without
+        refinement; later ones are the change of the estimate).
     refinement_shift : (37,) float64
         Distance each landmark moved from its first cast to the end, file units.
     seconds : dict of str to float
@@ -270,8 +273,9 @@ class Landmarks:
 def detect_landmarks(
     head: Head,
     *,
-    refine: bool = False,
+    refine: bool = True,
     iterations: int = 3,
+    rule: str = "weighted",
     tolerance: float = 0.01,
     search: bool = True,
     pixels: int = 512,
@@ -288,6 +292,8 @@ def detect_landmarks(
         Refine the 22 feature points by curvature (Gao et al. 2010 §3).
     iterations : int
         Cap on detect-cast-refine rounds (1: a single pass; the paper iterates).
+    rule : {"weighted", "paper"}
+        Candidate choice in the search windows (see :mod:`usd_autorig.curvature`).
     tolerance : float
         Stop iterating when no feature point moved more than this fraction of
         the outer-eye-corner distance.
@@ -330,28 +336,39 @@ def detect_landmarks(
     seconds["search"] = time.perf_counter() - t - sum(seconds.get(k, 0.0) for k in ("render", "detect", "cast"))
     first_points = shot.points37.copy()
     moves: list[float] = []
-    rounds = 1
+    rounds = 0
+    feature = np.array([d.refined for d in GAO37])
     curv = None
     if refine:
         from . import curvature
 
         t = time.perf_counter()
-        curv = curvature.Curvature(head, caster, shot)
-        seconds["curvature"] = seconds.get("curvature", 0.0) + time.perf_counter() - t
-        for rounds in range(1, max(1, int(iterations)) + 1):
+        curv = curvature.Curvature.of(head, shot)  # geometry only: computed once
+        seconds["curvature"] = time.perf_counter() - t
+    results = []
+    previous = first_points
+    while True:
+        rounds += 1
+        if curv is not None:
             t = time.perf_counter()
-            before = shot.points37.copy() if rounds == 1 else previous
-            shot = curvature.refine(curv, caster, shot)
+            shot = curvature.refine(curv, caster, shot, rule=rule)
             seconds["refine"] = seconds.get("refine", 0.0) + time.perf_counter() - t
-            move = float(np.linalg.norm(shot.points37 - before, axis=1)[: 22].max())
-            moves.append(move)
-            previous = shot.points37.copy()
-            if rounds >= iterations or move < tolerance * shot.scale:
-                break
-            # detect again around the refined points: re-frame, re-detect, re-cast
-            shot = views.reframe(scene, caster, shot, pixels=pixels, seconds=seconds)
-            previous_refined = previous
-            previous = previous_refined
+        results.append(shot)
+        # the estimate is the mean over rounds: each round's detection sees the face
+        # framed a little differently, and their errors average out
+        estimate = views.merge_shots(caster, results) if len(results) > 1 else shot
+        move = float(np.linalg.norm(estimate.points37 - previous, axis=1)[feature].max())
+        moves.append(move)
+        previous = estimate.points37.copy()
+        if rounds >= iterations or move < tolerance * estimate.scale:
+            break
+        # detect again around the current estimate: a view re-framed on it
+        t = time.perf_counter()
+        again = views.reframe(scene, caster, estimate, pixels=pixels, seconds=seconds)
+        if again is estimate:
+            break
+        shot = again
+    shot = estimate
     seconds["total"] = time.perf_counter() - start
 
     detection = shot.detection
@@ -376,7 +393,7 @@ def detect_landmarks(
         blendshapes=dict(detection.blendshapes),
         face_transform=detection.transform.copy(),
         face_rotation=rotation,
-        refinement_iterations=rounds if refine else 0,
+        refinement_iterations=rounds,
         refinement_moves=tuple(moves),
         refinement_shift=np.linalg.norm(shot.points37 - first_points, axis=1),
         seconds={k: float(v) for k, v in sorted(seconds.items())},
