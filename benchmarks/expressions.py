@@ -38,20 +38,12 @@ from usd_autorig.anatomy import ict_muscles, makehuman_muscles  # noqa: E402
 from usd_autorig.calibrate import _seeds, evaluate, ict_heads  # noqa: E402
 from usd_autorig.controls import controls_from_multipie68, controls_from_muscles  # noqa: E402
 from usd_autorig.expressions import ARKIT_52, library  # noqa: E402
-from usd_autorig.simulate import build_model  # noqa: E402
+from usd_autorig.simulate import build_model, inverted_triangles  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
 if not SHARED.is_dir():
     SHARED = Path("/work/shared/data")
 NPZ = SHARED / "heads" / "ict_facekit" / "ict_facekit_model.npz"
-
-
-def inverted(v, f, d) -> int:
-    n0 = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    w = v + d
-    n1 = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
-    ok = np.linalg.norm(n0, axis=1) > 1e-12 * np.linalg.norm(n0, axis=1).max()
-    return int(np.sum(np.einsum("ij,ij->i", n0, n1)[ok] <= 0))
 
 
 def agreement(seeds) -> dict:
@@ -95,10 +87,12 @@ def quality(quick: bool) -> dict:
             recipes = recipes[::6]
         model = build_model(v, f, ms, None, c)
         shapes = dict(zip([r.name for r in recipes], model.solve(recipes)))
-        inv = {n: inverted(v, f, d) for n, d in shapes.items()}
+        inv_both = {n: inverted_triangles(v, f, d) for n, d in shapes.items()}
+        inv = {n: k[0] for n, k in inv_both.items()}
+        turned = int(sum(k[1] for k in inv_both.values()))
         largest = max(float(np.linalg.norm(d, axis=1).max()) for d in shapes.values()) / c.face_size
         rep = model.report()
-        out[name] = {"triangles": int(len(f)), "shapes": len(shapes), "inverted_triangles": int(sum(inv.values())),
+        out[name] = {"triangles": int(len(f)), "shapes": len(shapes), "inverted_triangles": int(sum(inv.values())), "turned_over_90deg": turned,
                      "shapes_with_inversions": sorted(n for n, k in inv.items() if k),
                      "inside_skull": None, "largest_displacement_over_face_size": largest,
                      "lips_separate": rep.lips_separate, "eyes_separate": list(rep.eyes_separate)}
@@ -189,15 +183,15 @@ def main(argv=None) -> int:
     for n, p in a["worst"].items():
         print(f"| {n} | {p['relative_error']:.3f} | {p['cosine']:.3f} |")
     print("\n## Quality on the shared heads")
-    print("| head | triangles | shapes | inverted triangles | inside skull | largest disp / face | lips |")
-    print("|---|---|---|---|---|---|---|")
+    print("| head | triangles | shapes | folded (inverted) triangles | turned > 90 deg | inside skull | largest disp / face | lips |")
+    print("|---|---|---|---|---|---|---|---|")
     for n, q in res["quality"].items():
         if "skipped" in q:
             print(f"| {n} | skipped: {q['skipped']} ||||||")
             continue
         inside = "n/a (no skull)" if q["inside_skull"] is None else q["inside_skull"]
         lips = "separate" if q["lips_separate"] else "fused"
-        print(f"| {n} | {q['triangles']} | {q['shapes']} | {q['inverted_triangles']} | {inside} | "
+        print(f"| {n} | {q['triangles']} | {q['shapes']} | {q['inverted_triangles']} | {q['turned_over_90deg']} | {inside} | "
               f"{q['largest_displacement_over_face_size']:.3f} | {lips} |")
     asym = res["quality"]["ict_facekit"]["asymmetry"]
     print(f"\nL/R asymmetry of mirrored pairs on the ICT generic neutral: median {asym['median']:.2e}, "

@@ -12,7 +12,7 @@ from usd_autorig.actuators import muscle_field, vertex_normals
 from usd_autorig.controls import controls_from_multipie68, face_controls
 from usd_autorig.expressions import Recipe, mirror_recipe
 from usd_autorig.muscles import Muscle
-from usd_autorig.simulate import build_model, simulate_expressions
+from usd_autorig.simulate import build_model, inverted_triangles, simulate_expressions
 
 
 def _sheet(n: int = 41, size: float = 2.0):
@@ -153,20 +153,13 @@ def _ict_head(path):
     return v, np.asarray(mesh.faces, np.int64), np.asarray(meta["landmarks_multipie68_xyz"], float)
 
 
-def _inverted(v, f, d):
-    n0 = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    w = v + d
-    n1 = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
-    ok = np.linalg.norm(n0, axis=1) > 1e-12
-    return int(np.sum(np.einsum("ij,ij->i", n0, n1)[ok] <= 0))
-
-
 def test_no_inverted_triangles_on_shared_ict_head(heads):
     v, f, lm = _ict_head(heads["ict_facekit"])
     c = controls_from_multipie68(lm)
     recipes = [
         Recipe("jawOpen", "arkit", jaw_open=20.0),
-        Recipe("blink", "arkit", eyelid_upper=(1.0, 1.0)),
+        Recipe("wide", "arkit", eyelid_upper=(-1.0, -1.0)),
+        Recipe("squint", "arkit", eyelid_lower=(0.8, 0.8)),
         Recipe("puff", "arkit", ("pseudo:puff_L", "pseudo:puff_R"), (1.0, 1.0)),
         Recipe("roll", "arkit", ("pseudo:lip_roll_lower",), (1.0,)),
     ]
@@ -174,5 +167,6 @@ def test_no_inverted_triangles_on_shared_ict_head(heads):
     assert rep.lips_separate  # ICT's lips are separate surfaces
     for name, d in shapes.items():
         assert np.isfinite(d).all()
-        assert _inverted(v, f, d) == 0, name
+        folded, _turned = inverted_triangles(v, f, d)
+        assert folded == 0, name
         assert np.abs(d).max() > 0.05, name

@@ -461,13 +461,17 @@ def eyelid_weights(
     near = (z > -1.2 * hw) & (z < 1.0 * hw)
     yu = (c.lid_upper[side] - mid) @ c.up
     yl = (c.lid_lower[side] - mid) @ c.up
-    ru = np.sqrt((x / (1.3 * hw)) ** 2 + (np.maximum(y - yu, 0) / (0.75 * hw)) ** 2)
+    ru = np.sqrt((x / (1.3 * hw)) ** 2 + (np.maximum(y - yu, 0) / (1.1 * hw)) ** 2)
     rl = np.sqrt((x / (1.3 * hw)) ** 2 + (np.maximum(yl - y, 0) / (0.6 * hw)) ** 2)
     gap = max(yu - yl, 0.1 * hw)
     wu = np.where(ru < 1, np.cos(np.pi / 2 * np.minimum(ru, 1)), 0.0) * (1 - lids.lower) * near
     wu *= _smoothstep((y - yl) / gap + 0.5)
+    # the lid opening narrows to nothing at the corners: the lids turn less there, so a closing
+    # lid meets the lower one along its whole length instead of folding over the corners
+    taper = np.clip(1.0 - (x / hw) ** 2, 0.0, 1.0) ** 2
+    wu *= taper
     wl = np.where(rl < 1, np.cos(np.pi / 2 * np.minimum(rl, 1)), 0.0) * lids.lower * near
-    wl *= _smoothstep((yu - y) / gap + 0.5)
+    wl *= _smoothstep((yu - y) / gap + 0.5) * taper
     return wu, wl
 
 

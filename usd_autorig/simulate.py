@@ -49,12 +49,20 @@ from .controls import (
     find_parts,
     jaw_weights,
     pseudo_field,
+    _smooth_on_mesh,
     rotate_about,
 )
 from .expressions import Recipe
 from .muscles import Muscle, Skull
 
-__all__ = ["SolverSettings", "SkinModel", "SimulationReport", "build_model", "simulate_expressions"]
+__all__ = [
+    "SolverSettings",
+    "SkinModel",
+    "SimulationReport",
+    "build_model",
+    "simulate_expressions",
+    "inverted_triangles",
+]
 
 log = logging.getLogger(__name__)
 
@@ -339,6 +347,7 @@ class SkinModel:
         self.tri_w = np.repeat(area * k_mem, 2)
         self.tri_area = area
         self.tri_normal = nt / area2[:, None]
+        self.incidence = coo_matrix((np.ones(3 * m), (np.repeat(np.arange(m), 3), tri.ravel())), shape=(m, self.n)).tocsr()
         vert_area = np.zeros(self.n)
         for k in range(3):
             np.add.at(vert_area, tri[:, k], area / 3)
@@ -456,19 +465,16 @@ class SkinModel:
         k2 = s.membrane * s.stiffening
         lo, hi = 1.0 - s.strain_limit, 1.0 + s.strain_limit
         m = len(self.tri)
-        # expected triangle normals: rest normals turned by the jaw rotation of the triangle
-        tri_w = self.w_jaw[self.tri].mean(axis=1)
-        nref = np.empty((m, 3, nb))
-        for k, r in enumerate(recipes):
-            nref[:, :, k] = rotate_about(self.tri_normal, np.zeros(3), self.cw.left if self.cw else np.array([1.0, 0, 0]),
-                                         np.radians(r.jaw_open) * tri_w)
         active = np.arange(nb)
         for it in range(max(s.iterations, 1)):
             na = len(active)
             xa = x[:, :, active]
             # local step: membrane projections (rotation blended with the strain-limited stretch)
             fcur = (self.gop @ xa.reshape(self.n, 3 * na)).reshape(m, 2, 3, na)
-            proj = _membrane_projection(fcur, k1, k2, lo, hi, nref[:, :, active]).reshape(2 * m, 3 * na)
+            # orientation reference: the deformed surface's normal around each triangle (its neighbours')
+            ntri = np.cross(fcur[:, 0], fcur[:, 1], axis=1).reshape(m, 3 * na)
+            nref = (self.incidence @ (self.incidence.T @ ntri) - 3.0 * ntri).reshape(m, 3, na)
+            proj = _membrane_projection(fcur, k1, k2, lo, hi, nref).reshape(2 * m, 3 * na)
             rhs = (self.gtw @ proj).reshape(len(free), 3, na) + pt_rhs[free][:, :, active]
             if self.has_skull:
                 xs = xa[si]
@@ -532,6 +538,49 @@ class SkinModel:
             region_triangles=int(len(self.tri)),
             factor_seconds=self.factor_seconds,
         )
+
+
+def _fold_flags(vertices: NDArray, faces: NDArray) -> NDArray[np.bool_]:
+    """(m,) bool: triangles whose normal points against the summed normals of the triangles around them."""
+    v = np.asarray(vertices, float)
+    f = np.asarray(faces, np.int64)
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    inc = coo_matrix((np.ones(3 * len(f)), (np.repeat(np.arange(len(f)), 3), f.ravel())), shape=(len(f), len(v))).tocsr()
+    ring = inc @ (inc.T @ n) - 3.0 * n
+    return np.einsum("ij,ij->i", n, ring) <= 0
+
+
+def inverted_triangles(vertices: NDArray, faces: NDArray, displacement: NDArray) -> tuple[int, int]:
+    """Count inverted triangles of a shape.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+        Rest vertices.
+    faces : (m, 3) int
+    displacement : (n, 3) float
+        The shape's displacement.
+
+    Returns
+    -------
+    folded : int
+        Triangles folded over in the deformed surface (their normal points against
+        the normals of the triangles around them) that were not folded at rest: the
+        mesh turned inside out locally. This is the quality target (0).
+    turned : int
+        Triangles whose normal turned more than 90 degrees from its rest normal
+        (also counts large legitimate rotations, e.g. inside the mouth corners
+        when the lips part).
+    """
+    v = np.asarray(vertices, float)
+    w = v + np.asarray(displacement, float)
+    f = np.asarray(faces, np.int64)
+    n0 = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n1 = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
+    ok = np.linalg.norm(n0, axis=1) > 0
+    folded = _fold_flags(w, f) & ~_fold_flags(v, f) & ok
+    turned = (np.einsum("ij,ij->i", n0, n1) <= 0) & ok
+    return int(folded.sum()), int(turned.sum())
 
 
 def build_model(
