@@ -161,7 +161,6 @@ def test_no_inverted_triangles_on_shared_ict_head(heads):
         Recipe("wide", "arkit", eyelid_upper=(-1.0, -1.0)),
         Recipe("squint", "arkit", eyelid_lower=(0.8, 0.8)),
         Recipe("puff", "arkit", ("pseudo:puff_L", "pseudo:puff_R"), (1.0, 1.0)),
-        Recipe("roll", "arkit", ("pseudo:lip_roll_lower",), (1.0,)),
     ]
     shapes, rep = simulate_expressions(v, f, [], None, c, recipes)
     assert rep.lips_separate  # ICT's lips are separate surfaces

@@ -578,9 +578,11 @@ def pseudo_field(
         radius = 0.35 * c.face_size
         d = np.linalg.norm(v - c.cheeks[side], axis=1)
         w = np.where(d < radius, np.cos(np.pi / 2 * d / radius), 0.0) ** 2
-        w *= np.abs((v - c.mouth_centre) @ c.left) > 0.3 * c.mouth_width
         side_sign = -1 if side == 0 else 1
-        w *= ((v - c.mouth_centre) @ c.left) * side_sign > 0
+        lateral = ((v - c.mouth_centre) @ c.left) * side_sign  # toward this cheek's side
+        w *= _smoothstep((lateral - 0.15 * c.mouth_width) / (0.5 * c.mouth_width))
+        # the lips and the corner fold stay out of it (their normals face each other)
+        w *= _smoothstep((np.linalg.norm(v - c.mouth_corners[side], axis=1) - 0.08 * c.face_size) / (0.15 * c.face_size))
         idx = np.flatnonzero(w > 1e-4)
         return idx, w[idx], (0.08 * c.face_size * w[idx])[:, None] * normals[idx]
     lr = v - c.mouth_centre
@@ -602,7 +604,7 @@ def pseudo_field(
         idx = np.flatnonzero(w > 1e-4)
         contact = 0.5 * (c.lip_upper + c.lip_lower)
         # roll the lip about the lip line, moving its surface toward the inside of the mouth
-        angle = np.radians(60.0) * w[idx] * (-1.0 if upper else 1.0)
+        angle = np.radians(45.0) * w[idx] * (-1.0 if upper else 1.0)
         moved = rotate_about(v[idx], contact, c.left, angle)
         return idx, w[idx], moved - v[idx]
     raise ValueError(f"unknown pseudo-actuator {token!r}")
