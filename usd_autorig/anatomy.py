@@ -34,6 +34,7 @@ __all__ = [
     "EYE_MP",
     "load_template",
     "template_muscles",
+    "template_mediapipe",
     "ict_muscles",
     "makehuman_muscles",
     "orbicularis_oris",
@@ -168,8 +169,9 @@ def template_muscles(vertices, template: dict, *, units_per_mm: float | None = N
     """Place the template's muscles on a mesh of the template's topology.
 
     Insertions are the skin anchors; origins are their skin anchors pushed inward along
-    the local skin normal by the anchored soft-tissue depth (so they lie on the
-    offset-skin skull); properties are measured from the template's property anchors
+    the local skin normal by the anchored soft-tissue depth (the depth table of
+    :mod:`usd_autorig.skull`, so they lie within a few mm of a skull fitted on that
+    head, which is further smoothed and thinned where space is short); properties are measured from the template's property anchors
     (fall-off radii and cone angle of linear muscles, zone length, width and margin of
     sheets); sphincters come from their landmark anchors (Eq. 6).
 
@@ -231,6 +233,17 @@ def template_muscles(vertices, template: dict, *, units_per_mm: float | None = N
         eye = np.stack([_anchor_point(v, a) for a in sph[f"orb_oculi_{side}"]["points"]])
         out.append(orbicularis_oculi(eye, up, side))
     return tuple(out)
+
+
+def template_mediapipe(vertices, template: dict) -> NDArray[np.float64]:
+    """(478, 3) MediaPipe points on a mesh of the template's topology, from the template's fixed
+    correspondence table (where the detector put each point on the template's neutral head).
+
+    This is a correspondence, not a detection: use it for references and tests on heads of that
+    topology; use the landmark stage on anything else.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    return np.stack([_anchor_point(v, a) for a in template["mediapipe478"]])
 
 
 def ict_muscles(vertices, *, units_per_mm: float = 0.1) -> tuple[Muscle, ...]:

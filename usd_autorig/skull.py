@@ -212,13 +212,24 @@ def face_region(vertices, faces, dense478, *, margin: float = 0.08) -> NDArray[n
     front = n[:, 2] > -0.2
     orbit = np.zeros(len(v), dtype=bool)
     for ids in _EYES_MP.values():
-        orbit |= _ellipse_inside(q[:, :2], lm[list(ids), :2], 1.45, 2.6) & (q[:, 2] > lm[list(ids), 2].mean() - 0.08 * width)
-    nose_pts = lm[[_RHINION_MP, _SUBNASALE_MP, _ALAR_MP[0], _ALAR_MP[1], _NOSE_TIP_MP]]
-    below_rhinion = q[:, 1] < lm[_RHINION_MP, 1]
-    nose_x = np.abs(q[:, 0] - lm[_NOSE_TIP_MP, 0]) < 0.55 * np.ptp(nose_pts[:, 0])
-    nose_y = q[:, 1] > lm[_SUBNASALE_MP, 1] - 0.02 * width
-    nose_z = q[:, 2] > lm[list(_ALAR_CREASE_MP), 2].mean() - 0.03 * width
-    nose = below_rhinion & nose_x & nose_y & nose_z
+        e = lm[list(ids)]
+        half_w = 0.5 * np.ptp(e[:, 0])
+        c = e.mean(axis=0)
+        ax, ay = 1.45 * half_w, max(2.6 * 0.5 * np.ptp(e[:, 1]), 0.75 * half_w)  # narrow-eyed heads: keep the socket out
+        in_eye = ((q[:, 0] - c[0]) / ax) ** 2 + ((q[:, 1] - c[1]) / ay) ** 2 < 1.0
+        orbit |= in_eye & (q[:, 2] > c[2] - 0.08 * width)
+    # cartilaginous nose: the dorsum below the nasal bones (a third of the way from rhinion to
+    # tip) and the alae; the nasal sidewalls beside them are maxilla and stay
+    tip, rhin = lm[_NOSE_TIP_MP], lm[_RHINION_MP]
+    half_alar = 0.5 * abs(lm[_ALAR_MP[1], 0] - lm[_ALAR_MP[0], 0])
+    y_cut = rhin[1] - 0.3 * (rhin[1] - tip[1])
+    in_front = q[:, 2] > lm[list(_ALAR_CREASE_MP), 2].mean() - 0.03 * width
+    above_base = q[:, 1] > lm[_SUBNASALE_MP, 1] - 0.02 * width
+    dorsum = (q[:, 1] < y_cut) & (np.abs(q[:, 0] - tip[0]) < 0.75 * half_alar)
+    alae = np.zeros(len(v), dtype=bool)
+    for i in _ALAR_MP:
+        alae |= np.linalg.norm(q[:, :2] - lm[i, :2], axis=1) < 0.45 * half_alar
+    nose = in_front & above_base & (dorsum | alae)
     # the lips are not bone-backed (teeth behind): cut inside the outer lip contour
     lips = _ellipse_inside(q[:, :2], lm[list(_LIPS_MP), :2], 1.3, 1.45)
     return inside & depth_ok & front & ~orbit & ~nose & ~lips
@@ -356,11 +367,21 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
 
     skin = trimesh.Trimesh(v, f, process=False, validate=False)
     target = depth.copy()
-    for _attempt in range(6):
+    skin_fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    remap_used = -np.ones(len(v), dtype=np.int64)
+    remap_used[used] = np.arange(len(used))
+    for _attempt in range(8):
         pts = _offset_and_smooth(v, n_s, depth, adj, used, smoothing)
         closest, dist, tri = trimesh.proximity.closest_point(skin, pts)
         side = np.einsum("ij,ij->i", pts - closest, skin.face_normals[tri])
         bad = (side > 0) | (dist < 0.5 * depth[used])
+        # folds: skull triangles turned over relative to their skin triangles (offset beyond the
+        # local radius of curvature, e.g. under the brow of a coarse mesh)
+        local = remap_used[f[keep]]
+        skull_n = np.cross(pts[local[:, 1]] - pts[local[:, 0]], pts[local[:, 2]] - pts[local[:, 0]])
+        flipped = np.einsum("ij,ij->i", skull_n, skin_fn[keep]) <= 0
+        if flipped.any():
+            bad[np.unique(local[flipped])] = True
         if not bad.any():
             break
         # not enough room under the skin here (open mouth/eye sockets): thin the tissue locally

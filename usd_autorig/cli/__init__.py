@@ -30,10 +30,14 @@ log = logging.getLogger("usd_autorig")
 #: subcommand modules, in the order ``--help`` lists them
 _COMMANDS = (
     "info",
+    "landmarks",
+    "muscles",
+    "expressions",
+    "rig",
     "validate",
+    "dataset",
     "train",
     "evaluate",
-    "expressions",
 )
 
 
