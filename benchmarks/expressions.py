@@ -143,13 +143,13 @@ def _subdivide(v, f, times):
 def speed(quick: bool) -> list[dict]:
     rows = []
     v, f = _mh_sample(SHARED / "heads/makehuman/samples_public/mh_head_seed0000_neutral.obj")
-    cases = [("makehuman", v, f, 0), ("ict_facekit", None, None, 1), ("ict_facekit", None, None, 2)]
     iv, ifc, _ = _ict_sample(SHARED / "heads/ict_facekit/samples_public/ict_id_seed0000.obj")
+    # about 10k, 20k, 36k, 90k and 145k triangles
+    cases = [("makehuman", v, f, 0), ("ict_facekit", iv, ifc, 0), ("makehuman", v, f, 1), ("ict_facekit", iv, ifc, 1),
+             ("makehuman", v, f, 2)]
     if quick:
         cases = cases[:2]
     for name, v0, f0, times in cases:
-        if v0 is None:
-            v0, f0 = iv, ifc
         n0 = len(v0)
         v, f = _subdivide(v0, f0, times)
         ms = list(ict_muscles(v[:n0]) if name == "ict_facekit" else makehuman_muscles(v[:n0]))

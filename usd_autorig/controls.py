@@ -234,7 +234,8 @@ def controls_from_gao37(names, points: NDArray) -> FaceControls:
     The lid margins are not among the 37: they are placed above and below the
     pupils (FP01/FP02) by a fraction of the eye width.
     """
-    p = {str(n): np.asarray(q, float) for n, q in zip(names, np.asarray(points, float).reshape(-1, 3))}
+    # names may carry a description after the id ("FP01_pupil_right")
+    p = {str(n).split("_")[0]: np.asarray(q, float) for n, q in zip(names, np.asarray(points, float).reshape(-1, 3))}
     need = ["FP01", "FP02", "FP05", "FP06", "FP07", "FP08", "FP09", "FP10", "FP11", "FP12", "CP01", "CP08", "CP15"]
     missing = [n for n in need if n not in p]
     if missing:

@@ -105,11 +105,14 @@ def _read_rig(stage, rig_prim):
         scheme = lprim.GetAttribute("scheme").Get()
         pts = to_file(np.asarray(lprim.GetAttribute("points").Get() or [], float).reshape(-1, 3))
         names = [str(n) for n in (lprim.GetAttribute("names").Get() or [])]
-        if scheme == "mediapipe478" and len(pts) >= 468:
+        if scheme == "mediapipe478" and len(pts) >= 468:  # the denser set wins
             controls = controls_from_mediapipe(pts)
             break
         if scheme == "gao37" and len(pts) == 37:
-            controls = controls_from_gao37(names, pts)
+            try:
+                controls = controls_from_gao37(names, pts)
+            except ValueError as error:
+                log.warning("warning: %s: %s", lprim.GetPath(), error)
     if controls is None and muscles:
         try:
             controls = controls_from_muscles(muscles)
