@@ -5,16 +5,16 @@
    ARKit name the relative error ``|ours - theirs| / |theirs|`` over the face
    (ICT vertices 0:9409) and the cosine between the two fields; medians over
    identities, then the median and the worst names.
-2. **Quality** on every shared head that has a muscle rig without a landmark
-   detector (ICT-FaceKit sample 0 with the ICT template and its Multi-PIE
-   points, MakeHuman sample 0 with the MakeHuman template and controls read off
-   the muscles): inverted triangles over all shapes (target 0), skin points
-   inside the skull (when the head has one), left/right asymmetry of mirrored
-   ARKit pairs on the symmetric ICT generic neutral, largest displacement /
-   face size. Heads that need the landmark detector are listed as skipped.
+2. **Quality**: ICT-FaceKit sample 0 (ICT template, Multi-PIE points), MakeHuman
+   sample 0 (MakeHuman template, controls read off the muscles) and the shipped
+   MeshMonk face through ``usdautorig muscles`` (detected landmarks, placed
+   muscles, fitted skull): folded (inverted) triangles over all shapes (target
+   0), skin points inside the skull (where there is one; target 0), left/right
+   asymmetry of mirrored ARKit pairs on the symmetric ICT generic neutral,
+   largest displacement / face size.
 3. **Speed**: factorisation and solve seconds for every library shape (52 ARKit
-   + 6 emotions + one per muscle) on heads of about 10k, 50k and 200k
-   triangles (MakeHuman and ICT, midpoint-subdivided).
+   + 6 emotions + one per muscle) on the rigged sample face (14k triangles) and
+   its midpoint subdivisions (56k, 225k triangles), with its skull.
 
     PYTHONPATH=. python benchmarks/expressions.py [--seeds 1000-1004] [--json OUT.json] [--quick]
 """
@@ -80,7 +80,10 @@ def quality(quick: bool) -> dict:
     heads["ict_facekit"] = (v, f, list(ict_muscles(v)), controls_from_multipie68(lm))
     v, f = _mh_sample(SHARED / "heads/makehuman/samples_public/mh_head_seed0000_neutral.obj")
     ms = list(makehuman_muscles(v))
-    heads["makehuman"] = (v, f, ms, controls_from_muscles(ms))
+    try:
+        heads["makehuman"] = (v, f, ms, controls_from_muscles(ms))
+    except ValueError as error:
+        out["makehuman"] = {"skipped": f"the MakeHuman template muscles on samples_public give no face frame ({error})"}
     for name, (v, f, ms, c) in heads.items():
         recipes = library([m.name for m in ms])
         if quick:
@@ -96,10 +99,74 @@ def quality(quick: bool) -> dict:
                      "shapes_with_inversions": sorted(n for n, k in inv.items() if k),
                      "inside_skull": None, "largest_displacement_over_face_size": largest,
                      "lips_separate": rep.lips_separate, "eyes_separate": list(rep.eyes_separate)}
-    for name in ("lee_perry_smith", "meshmonk_template"):
-        out[name] = {"skipped": "needs the landmark detector (usd_autorig.landmarks) for its muscles and controls"}
+    out["meshmonk_face (samples/, usdautorig muscles)"] = rigged_sample(quick)
     out["ict_facekit"]["asymmetry"] = asymmetry(quick)
     return out
+
+
+def inside_skull(skull, vertices, displacement) -> int:
+    """Skin points a shape pushes into the skull: behind the skull surface at their nearest skull point
+    after the shape but not at rest (the rest test misfires at the mask's open border)."""
+    from scipy.spatial import cKDTree
+
+    from usd_autorig.actuators import vertex_normals
+
+    sv = np.asarray(skull.vertices, float)
+    sn = vertex_normals(sv, np.asarray(skull.faces, np.int64))
+    tree = cKDTree(sv)
+    moved = np.flatnonzero(np.abs(displacement).max(axis=1) > 0)
+    if len(moved) == 0:
+        return 0
+    rest = np.asarray(vertices, float)[moved]
+    now = rest + displacement[moved]
+    def behind(p):
+        _, j = tree.query(p)
+        return np.einsum("ij,ij->i", p - sv[j], sn[j]) < 0
+    return int(np.sum(behind(now) & ~behind(rest)))
+
+
+_RIG = {}
+
+
+def _sample_rig():
+    """(vertices, faces, muscles, skull, controls) of samples/meshmonk_face via ``usdautorig muscles``."""
+    if "rig" in _RIG:
+        return _RIG["rig"]
+    import tempfile
+
+    from pxr import Usd
+
+    from usd_autorig.cli import main as cli_main
+    from usd_autorig.cli.expressions import _read_rig
+    from usd_autorig.schema import RIG_API
+
+    with tempfile.TemporaryDirectory() as tmp:
+        rig = Path(tmp) / "rig.usda"
+        if cli_main(["-q", "muscles", str(ROOT / "samples/meshmonk_face/face.ply"), "-o", str(rig)]) != 0:
+            raise RuntimeError("usdautorig muscles failed on samples/meshmonk_face/face.ply")
+        stage = Usd.Stage.Open(str(rig))
+        prim = next(p for p in stage.Traverse() if RIG_API in p.GetAppliedSchemas())
+        v, f, ms, skull, c, *_ = _read_rig(stage, prim)
+    _RIG["rig"] = (v, f, ms, skull, c)
+    return _RIG["rig"]
+
+
+def rigged_sample(quick: bool) -> dict:
+    """The shipped sample through ``usdautorig muscles`` (landmarks, muscles, skull) and the expression solve."""
+    v, f, ms, skull, c = _sample_rig()
+    recipes = library([m.name for m in ms])
+    if quick:
+        recipes = recipes[::6]
+    model = build_model(v, f, ms, skull, c)
+    shapes = dict(zip([r.name for r in recipes], model.solve(recipes)))
+    inv = {n: inverted_triangles(v, f, d) for n, d in shapes.items()}
+    rep = model.report()
+    return {"triangles": int(len(f)), "shapes": len(shapes), "inverted_triangles": int(sum(k[0] for k in inv.values())),
+            "turned_over_90deg": int(sum(k[1] for k in inv.values())),
+            "shapes_with_inversions": sorted(n for n, k in inv.items() if k[0]),
+            "inside_skull": int(sum(inside_skull(skull, v, d) for d in shapes.values())) if skull else None,
+            "largest_displacement_over_face_size": max(float(np.linalg.norm(d, axis=1).max()) for d in shapes.values())
+            / c.face_size, "lips_separate": rep.lips_separate, "eyes_separate": list(rep.eyes_separate)}
 
 
 def asymmetry(quick: bool) -> dict:
@@ -141,26 +208,18 @@ def _subdivide(v, f, times):
 
 
 def speed(quick: bool) -> list[dict]:
+    """Seconds for every library shape on the rigged sample (14k triangles) and its subdivisions (56k, 225k)."""
     rows = []
-    v, f = _mh_sample(SHARED / "heads/makehuman/samples_public/mh_head_seed0000_neutral.obj")
-    iv, ifc, _ = _ict_sample(SHARED / "heads/ict_facekit/samples_public/ict_id_seed0000.obj")
-    # about 10k, 20k, 36k, 90k and 145k triangles
-    cases = [("makehuman", v, f, 0), ("ict_facekit", iv, ifc, 0), ("makehuman", v, f, 1), ("ict_facekit", iv, ifc, 1),
-             ("makehuman", v, f, 2)]
-    if quick:
-        cases = cases[:2]
-    for name, v0, f0, times in cases:
-        n0 = len(v0)
-        v, f = _subdivide(v0, f0, times)
-        ms = list(ict_muscles(v[:n0]) if name == "ict_facekit" else makehuman_muscles(v[:n0]))
-        c = controls_from_muscles(ms)
+    v0, f0, ms, skull, c = _sample_rig()
+    for times in (0, 1) if quick else (0, 1, 2):
+        v, f = _subdivide(v0, f0, times)  # midpoint subdivision keeps the original points first
         recipes = library([m.name for m in ms])
         t0 = time.perf_counter()
-        model = build_model(v, f, ms, None, c)
+        model = build_model(v, f, ms, skull, c)
         t1 = time.perf_counter()
         model.solve(recipes)
         t2 = time.perf_counter()
-        rows.append({"head": name, "subdivisions": times, "triangles": int(len(f)), "vertices": int(len(v)),
+        rows.append({"head": "meshmonk_face", "subdivisions": times, "triangles": int(len(f)), "vertices": int(len(v)),
                      "region_vertices": int(model.region.sum()), "shapes": len(recipes),
                      "factor_seconds": t1 - t0, "solve_seconds": t2 - t1})
     return rows

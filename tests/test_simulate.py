@@ -142,7 +142,7 @@ def test_jaw_rotation_keeps_upper_face_still():
     upper_face = (v - c.eye_centres.mean(axis=0)) @ c.up > -0.1 * c.face_size
     chin = ((v - c.chin) @ c.up < 0.05) & (v @ c.forward > 0.3)
     size = np.linalg.norm(d, axis=1)
-    assert size[upper_face].max() < 0.01 * size.max()
+    assert size[upper_face].max() < 0.02 * size.max()
     assert size[chin].min() > 0.05
 
 

@@ -37,7 +37,6 @@ __all__ = [
     "eyelid_weights",
     "find_parts",
     "rotate_about",
-    "pseudo_field",
 ]
 
 log = logging.getLogger(__name__)
@@ -283,6 +282,8 @@ def controls_from_muscles(muscles, *, oculi_width_factor: float = 1.6, oculi_hei
 
     mc, mx, my, ma, mb = axes(by["orb_oris"])
     eyes = [axes(by["orb_oculi_R"]), axes(by["orb_oculi_L"])]
+    if (eyes[1][0] - eyes[0][0]) @ mx < 0:  # orient the mouth axis toward the subject's left eye
+        mx = -mx
     eye_mid = 0.5 * (eyes[0][0] + eyes[1][0])
     up = eye_mid - mc
     up = _unit(up - (up @ mx) * mx)
@@ -561,51 +562,3 @@ def find_parts(vertices: NDArray, faces: NDArray, controls: FaceControls) -> Par
         follow[rest] = skin_idx[j]
         desc.append(f"{int(rest.sum())} other part vertices follow the nearest skin")
     return Parts(skin, (eyes[0], eyes[1]), jaw_rigid, follow, tuple(desc))
-
-
-def pseudo_field(
-    token: str, vertices: NDArray, normals: NDArray, controls: FaceControls, lips: LipAnalysis | None
-) -> tuple[NDArray, NDArray, NDArray]:
-    """A pseudo-actuator's field at activation 1: (index (k,), weight (k,), displacement (k, 3)).
-
-    ``pseudo:puff_R``/``_L`` push the cheek out along the normals;
-    ``pseudo:lip_roll_upper``/``_lower`` roll the lip about the lip line into
-    the mouth; ``pseudo:lip_shift_R``/``_L`` shift the mouth region sideways.
-    """
-    c = controls
-    v = np.asarray(vertices, float)
-    if token in ("pseudo:puff_R", "pseudo:puff_L"):
-        side = 0 if token.endswith("_R") else 1
-        radius = 0.35 * c.face_size
-        d = np.linalg.norm(v - c.cheeks[side], axis=1)
-        w = np.where(d < radius, np.cos(np.pi / 2 * d / radius), 0.0) ** 2
-        side_sign = -1 if side == 0 else 1
-        lateral = ((v - c.mouth_centre) @ c.left) * side_sign  # toward this cheek's side
-        w *= _smoothstep((lateral - 0.15 * c.mouth_width) / (0.5 * c.mouth_width))
-        # the lips and the corner fold stay out of it (their normals face each other)
-        w *= _smoothstep((np.linalg.norm(v - c.mouth_corners[side], axis=1) - 0.08 * c.face_size) / (0.15 * c.face_size))
-        idx = np.flatnonzero(w > 1e-4)
-        return idx, w[idx], (0.08 * c.face_size * w[idx])[:, None] * normals[idx]
-    lr = v - c.mouth_centre
-    x = lr @ c.left / (0.5 * c.mouth_width * 1.1)
-    y = lr @ c.up / (0.5 * c.mouth_width * 0.8)
-    r = np.sqrt(x * x + y * y)
-    f = np.where(r < 1, np.cos(np.pi / 2 * np.minimum(r, 1)), 0.0) * (lr @ c.forward > -0.25 * c.face_size)
-    if token in ("pseudo:lip_shift_R", "pseudo:lip_shift_L"):
-        r2 = r / 1.6
-        f2 = np.where(r2 < 1, np.cos(np.pi / 2 * np.minimum(r2, 1)), 0.0) * (lr @ c.forward > -0.25 * c.face_size)
-        sign = -1.0 if token.endswith("_R") else 1.0
-        idx = np.flatnonzero(f2 > 1e-4)
-        return idx, f2[idx], (sign * 0.25 * c.mouth_width * f2[idx])[:, None] * c.left
-    if token in ("pseudo:lip_roll_upper", "pseudo:lip_roll_lower"):
-        lower_label = lips.lower if lips is not None else (lr @ c.up < 0).astype(float)
-        upper = token.endswith("upper")
-        lab = (1 - lower_label) if upper else lower_label
-        w = f * lab
-        idx = np.flatnonzero(w > 1e-4)
-        contact = 0.5 * (c.lip_upper + c.lip_lower)
-        # roll the lip about the lip line, moving its surface toward the inside of the mouth
-        angle = np.radians(45.0) * w[idx] * (-1.0 if upper else 1.0)
-        moved = rotate_about(v[idx], contact, c.left, angle)
-        return idx, w[idx], moved - v[idx]
-    raise ValueError(f"unknown pseudo-actuator {token!r}")

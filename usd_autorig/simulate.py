@@ -39,7 +39,15 @@ from scipy.sparse import coo_matrix, csgraph, diags
 from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 
-from .actuators import PSEUDO_ACTUATORS, ActuatorField, edge_graph, muscle_field, parse_token, vertex_normals
+from .actuators import (
+    PSEUDO_ACTUATORS,
+    ActuatorField,
+    edge_graph,
+    muscle_field,
+    parse_token,
+    pseudo_field,
+    vertex_normals,
+)
 from .controls import (
     FaceControls,
     LipAnalysis,
@@ -48,8 +56,6 @@ from .controls import (
     eyelid_weights,
     find_parts,
     jaw_weights,
-    pseudo_field,
-    _smooth_on_mesh,
     rotate_about,
 )
 from .expressions import Recipe
@@ -99,7 +105,7 @@ class SolverSettings:
     strain_limit: float = 0.12
     stiffening: float = 6.0
     attachment: float = 400.0
-    muscle: float = 2000.0
+    muscle: float = 500.0
     thickness: float = 50.0
     lid: float = 4000.0
     iterations: int = 6
