@@ -185,10 +185,11 @@ def _predictor(method: str, **params):
     return MusclePredictor(method, **params)
 
 
-def loo_sizes(n_heads: int, sizes: Sequence[int] = (10, 30, 50)) -> list[int]:
-    """Training sizes for leave-one-out: those of ``sizes`` below ``n_heads``, and ``n_heads - 1`` if larger than all."""
+def loo_sizes(n_heads: int, sizes: Sequence[int] = (10, 30, 50), *, extend: bool = True) -> list[int]:
+    """Training sizes for leave-one-out: those of ``sizes`` below ``n_heads``, and
+    (``extend``) ``n_heads - 1`` if larger than all of them."""
     out = sorted({int(s) for s in sizes if 0 < s < n_heads})
-    if n_heads - 1 > max(out, default=0) and n_heads - 1 >= 4:
+    if extend and n_heads - 1 > max(out, default=0) and n_heads - 1 >= 4:
         out.append(n_heads - 1)
     return out
 
@@ -198,6 +199,7 @@ def leave_one_out(
     *,
     methods: Sequence[str] = ("cca", "kcca", "mean"),
     sizes: Sequence[int] = (10, 30, 50),
+    extend: bool = True,
     params: dict[str, dict] | None = None,
     timings: dict | None = None,
 ) -> list[dict]:
@@ -213,6 +215,8 @@ def leave_one_out(
         :class:`~usd_autorig.predict.MusclePredictor` methods.
     sizes : sequence of int
         Training sizes; see :func:`loo_sizes`.
+    extend : bool
+        Also train on all heads but one when that is more than every size.
     params : dict, optional
         Extra estimator parameters per method.
     timings : dict, optional
@@ -227,7 +231,7 @@ def leave_one_out(
 
     params = params or {}
     results = []
-    for n in loo_sizes(len(data), sizes):
+    for n in loo_sizes(len(data), sizes, extend=extend):
         pool = np.arange(n + 1)
         for method in methods:
             re = np.zeros((len(pool), len(data.muscle_names)))

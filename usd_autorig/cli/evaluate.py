@@ -19,9 +19,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--plot", metavar="OUT.png", help="write a Fig. 7-style plot (PNG)")
     parser.add_argument("--predictor", metavar="PATH|default",
                         help="score this trained predictor on every head (held out); 'default' = the packaged one")
-    parser.add_argument("--sizes", default="10,30,50",
-                        help="leave-one-out training sizes, comma separated (default 10,30,50; "
-                             "all heads but one is added when there are more)")
+    parser.add_argument("--sizes", default=None,
+                        help="leave-one-out training sizes, comma separated (default 10,30,50 and all heads "
+                             "but one when there are more)")
     parser.add_argument("--methods", default="cca,kcca", help="leave-one-out methods (default cca,kcca)")
 
 
@@ -50,7 +50,7 @@ def run(args) -> int:
         if out is not None:
             check_writable(out)
     try:
-        sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+        sizes = [10, 30, 50] if args.sizes is None else [int(s) for s in args.sizes.split(",") if s.strip()]
     except ValueError:
         raise InputError(f"--sizes must be integers separated by commas, got {args.sizes!r}") from None
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -70,7 +70,8 @@ def run(args) -> int:
     else:
         if len(data) < 5:
             raise InputError(f"leave-one-out needs at least 5 heads, the dataset has {len(data)}", args.dataset)
-        results.extend(leave_one_out(data, methods=[*methods, "mean"], sizes=sizes, timings=timings))
+        results.extend(leave_one_out(data, methods=[*methods, "mean"], sizes=sizes,
+                                     extend=args.sizes is None, timings=timings))
     reference = reference_landmarks478(data)
     if reference is not None:
         results.append(reference)
