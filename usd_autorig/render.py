@@ -363,10 +363,10 @@ def offscreen_renderer(width: int, height: int | None = None):
     return _RENDERER
 
 
-<<<<<<< HEAD
 def _renderer(pixels: int):
     return offscreen_renderer(pixels, pixels)
-=======
+
+
 def _pyrender_scene(scene: Scene, view: View):
     import pyrender
 
@@ -388,7 +388,6 @@ def _drop_renderer() -> None:
         except Exception:  # noqa: BLE001 - the context is already gone
             pass
     _RENDERER = None
->>>>>>> landmarks
 
 
 def render(scene: Scene, view: View) -> Render:
