@@ -169,8 +169,9 @@ def template_muscles(vertices, template: dict, *, units_per_mm: float | None = N
     """Place the template's muscles on a mesh of the template's topology.
 
     Insertions are the skin anchors; origins are their skin anchors pushed inward along
-    the local skin normal by the anchored soft-tissue depth (so they lie on the
-    offset-skin skull); properties are measured from the template's property anchors
+    the local skin normal by the anchored soft-tissue depth (the depth table of
+    :mod:`usd_autorig.skull`, so they lie within a few mm of a skull fitted on that
+    head, which is further smoothed and thinned where space is short); properties are measured from the template's property anchors
     (fall-off radii and cone angle of linear muscles, zone length, width and margin of
     sheets); sphincters come from their landmark anchors (Eq. 6).
 
@@ -321,7 +322,8 @@ def orbicularis_oculi(eye, up, side: str, *, width_factor: float = 1.6, height_f
                       influence_scale: float = 1.0, stiffness=(0.6, 1.0, 0.1), contraction_limit: float = 0.3) -> Muscle:
     """Orbicularis oculi of one eye (``MUSCLES.md`` §1.3): a = half eye width x 1.6, b = half eye
     height x 2.2, in the plane of the corner axis and the face's up vector. Width, height and centre
-    (corner midpoint moved up to the lids' mid-height) are measured in that plane.
+    (corner midpoint moved up to the lids' mid-height) are measured in that plane; the height is at
+    least a quarter of the width (closed eyes).
 
     Parameters
     ----------
@@ -340,8 +342,12 @@ def orbicularis_oculi(eye, up, side: str, *, width_factor: float = 1.6, height_f
     # measured in the eye's plane: lid landmarks of open sockets often sit deep behind the lid margin
     corners = 0.5 * (e[0] + e[1])
     c = corners + y * float((0.5 * (e[2] + e[3]) - corners) @ y)
-    a = 0.5 * abs(float((e[0] - e[1]) @ x)) * width_factor
-    b = 0.5 * abs(float((e[2] - e[3]) @ y)) * height_factor
+    width = abs(float((e[0] - e[1]) @ x))
+    # a closed or narrow lid does not shrink the orbital muscle: floor the aperture at a quarter
+    # of the eye width (open adult eyes: about a third)
+    height = max(abs(float((e[2] - e[3]) @ y)), 0.25 * width)
+    a = 0.5 * width * width_factor
+    b = 0.5 * height * height_factor
     name = f"orb_oculi_{side}"
     return Muscle(
         name=name, kind="sphincter", side="right" if side == "R" else "left", action_units=_SPHINCTER_AUS[name],

@@ -22,7 +22,6 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.interpolate import RBFInterpolator
-from scipy.spatial import cKDTree
 
 from .errors import InputError
 from .muscles import Skull
@@ -179,7 +178,7 @@ def _in_polygon(points: NDArray[np.float64], polygon: NDArray[np.float64]) -> ND
     return (straddle & (x < xc)).sum(axis=1) % 2 == 1
 
 
-def face_region(vertices, faces, dense478, *, margin: float = 0.08) -> NDArray[np.bool_]:
+def face_region(vertices, faces, dense478, *, margin: float = 0.05) -> NDArray[np.bool_]:
     """Skin vertices backed by bone: inside the face oval (grown by ``margin`` of the face width,
     forehead extended up), front-facing, and outside the orbits and the cartilaginous nose.
 
@@ -212,7 +211,12 @@ def face_region(vertices, faces, dense478, *, margin: float = 0.08) -> NDArray[n
     front = n[:, 2] > -0.2
     orbit = np.zeros(len(v), dtype=bool)
     for ids in _EYES_MP.values():
-        orbit |= _ellipse_inside(q[:, :2], lm[list(ids), :2], 1.45, 2.6) & (q[:, 2] > lm[list(ids), 2].mean() - 0.08 * width)
+        e = lm[list(ids)]
+        half_w = 0.5 * np.ptp(e[:, 0])
+        c = e.mean(axis=0)
+        ax, ay = 1.45 * half_w, max(2.6 * 0.5 * np.ptp(e[:, 1]), 0.75 * half_w)  # narrow-eyed heads: keep the socket out
+        in_eye = ((q[:, 0] - c[0]) / ax) ** 2 + ((q[:, 1] - c[1]) / ay) ** 2 < 1.0
+        orbit |= in_eye & (q[:, 2] > c[2] - 0.08 * width)
     # cartilaginous nose: the dorsum below the nasal bones (a third of the way from rhinion to
     # tip) and the alae; the nasal sidewalls beside them are maxilla and stay
     tip, rhin = lm[_NOSE_TIP_MP], lm[_RHINION_MP]
@@ -227,7 +231,11 @@ def face_region(vertices, faces, dense478, *, margin: float = 0.08) -> NDArray[n
     nose = in_front & above_base & (dorsum | alae)
     # the lips are not bone-backed (teeth behind): cut inside the outer lip contour
     lips = _ellipse_inside(q[:, :2], lm[list(_LIPS_MP), :2], 1.3, 1.45)
-    return inside & depth_ok & front & ~orbit & ~nose & ~lips
+    # clean the outline: a few rounds of majority smoothing of the face mask over the mesh remove
+    # ragged bits from noisy normals (scans) and pinholes; then cut the holes exactly
+    face = (inside & depth_ok & front).astype(np.float64)
+    face = _smooth(face, _adjacency(len(v), faces), 4) > 0.5
+    return face & inside & ~orbit & ~nose & ~lips
 
 
 def tissue_depths(points, dense478, *, scale: float | None = None, sex: str = "mean") -> NDArray[np.float64]:
@@ -362,11 +370,21 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
 
     skin = trimesh.Trimesh(v, f, process=False, validate=False)
     target = depth.copy()
-    for _attempt in range(6):
+    skin_fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    remap_used = -np.ones(len(v), dtype=np.int64)
+    remap_used[used] = np.arange(len(used))
+    for _attempt in range(8):
         pts = _offset_and_smooth(v, n_s, depth, adj, used, smoothing)
         closest, dist, tri = trimesh.proximity.closest_point(skin, pts)
         side = np.einsum("ij,ij->i", pts - closest, skin.face_normals[tri])
         bad = (side > 0) | (dist < 0.5 * depth[used])
+        # folds: skull triangles turned over relative to their skin triangles (offset beyond the
+        # local radius of curvature, e.g. under the brow of a coarse mesh)
+        local = remap_used[f[keep]]
+        skull_n = np.cross(pts[local[:, 1]] - pts[local[:, 0]], pts[local[:, 2]] - pts[local[:, 0]])
+        flipped = np.einsum("ij,ij->i", skull_n, skin_fn[keep]) <= 0
+        if flipped.any():
+            bad[np.unique(local[flipped])] = True
         if not bad.any():
             break
         # not enough room under the skin here (open mouth/eye sockets): thin the tissue locally

@@ -19,9 +19,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--plot", metavar="OUT.png", help="write a Fig. 7-style plot (PNG)")
     parser.add_argument("--predictor", metavar="PATH|default",
                         help="score this trained predictor on every head (held out); 'default' = the packaged one")
-    parser.add_argument("--sizes", default="10,30,50",
-                        help="leave-one-out training sizes, comma separated (default 10,30,50; "
-                             "all heads but one is added when there are more)")
+    parser.add_argument("--sizes", default=None,
+                        help="leave-one-out training sizes, comma separated (default 10,30,50 and all heads "
+                             "but one when there are more)")
     parser.add_argument("--methods", default="cca,kcca", help="leave-one-out methods (default cca,kcca)")
 
 
@@ -50,7 +50,7 @@ def run(args) -> int:
         if out is not None:
             check_writable(out)
     try:
-        sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+        sizes = [10, 30, 50] if args.sizes is None else [int(s) for s in args.sizes.split(",") if s.strip()]
     except ValueError:
         raise InputError(f"--sizes must be integers separated by commas, got {args.sizes!r}") from None
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -59,6 +59,7 @@ def run(args) -> int:
             raise InputError(f"unknown method {m!r} in --methods (choose from {', '.join(METHODS)})")
     data = load_training_set(args.dataset)
     results = []
+    timings: dict = {}
     if args.predictor is not None:
         model = (MusclePredictor.load_default() if args.predictor == "default"
                  else MusclePredictor.load(args.predictor))
@@ -69,13 +70,15 @@ def run(args) -> int:
     else:
         if len(data) < 5:
             raise InputError(f"leave-one-out needs at least 5 heads, the dataset has {len(data)}", args.dataset)
-        results.extend(leave_one_out(data, methods=[*methods, "mean"], sizes=sizes))
+        results.extend(leave_one_out(data, methods=[*methods, "mean"], sizes=sizes,
+                                     extend=args.sizes is None, timings=timings))
     reference = reference_landmarks478(data)
     if reference is not None:
         results.append(reference)
     else:
         log.warning("reference 'landmarks478' missing: the dataset has no 478-point landmarks")
-    document = {"dataset": data.description, "results": results}
+    document = {"dataset": data.description, "results": results,
+                "seconds": {f"{m}@{n}": t for (m, n), t in sorted(timings.items())}}
     with staged_many([args.json_out, args.plot]) as (json_tmp, plot_tmp):
         if json_tmp is not None:
             json_tmp.write_text(json.dumps(document, indent=2, sort_keys=True) + "\n", encoding="utf-8")
