@@ -79,7 +79,8 @@ def main(argv=None) -> int:
             proc = subprocess.run([sys.executable, "-c", _RUN, str(path), str(tmp / name)],
                                   capture_output=True, text=True)
             if proc.returncode != 0:
-                rows.append({"case": name, "error": proc.stderr.strip().splitlines()[-1:]})
+                tail = " | ".join(proc.stderr.strip().splitlines()[-3:])
+                rows.append({"case": name, "error": f"exit {proc.returncode}: {tail}"})
                 continue
             row = json.loads(proc.stdout.strip().splitlines()[-1])
             row["case"] = name
