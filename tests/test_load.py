@@ -251,7 +251,9 @@ def test_garbage_usd(tmp_path):
 
 
 def test_package_exports():
-    assert usd_autorig.load is not None and usd_autorig.__version__
+    import usd_autorig.load as module
+
+    assert module.load is load and callable(usd_autorig.rig) and usd_autorig.__version__
 
 
 def test_two_million_triangle_head_loads(tmp_path):

@@ -23,11 +23,15 @@ from .errors import AutorigError, InputError, NoFaceError, OutputError  # noqa: 
 from .head import Head, SourceMesh  # noqa: E402
 
 
-def load(path, **kwargs):
-    """Load a head mesh; see :func:`usd_autorig.load.load`."""
-    from .load import load as _load
+def rig(input_path, output, **kwargs):
+    """Rig a head end to end; see :func:`usd_autorig.pipeline.rig`.
 
-    return _load(path, **kwargs)
+    (Loading alone is ``from usd_autorig.load import load``: a package-level
+    ``load`` function would be shadowed by the ``usd_autorig.load`` module.)
+    """
+    from .pipeline import rig as _rig
+
+    return _rig(input_path, output, **kwargs)
 
 
 __all__ = [
@@ -38,6 +42,6 @@ __all__ = [
     "NoFaceError",
     "OutputError",
     "SourceMesh",
-    "load",
     "plugin_path",
+    "rig",
 ]
