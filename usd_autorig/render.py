@@ -367,6 +367,29 @@ def _renderer(pixels: int):
     return offscreen_renderer(pixels, pixels)
 
 
+def _pyrender_scene(scene: Scene, view: View):
+    import pyrender
+
+    pr = pyrender.Scene(bg_color=_BACKGROUND, ambient_light=(1.0, 1.0, 1.0))
+    for mesh in scene.meshes(view):
+        pr.add(mesh)
+    camera = pyrender.OrthographicCamera(
+        xmag=view.half_size, ymag=view.half_size, znear=1e-3 * scene.diagonal, zfar=view.depth + 2.0 * scene.diagonal
+    )
+    pr.add(camera, pose=view.pose())
+    return pr
+
+
+def _drop_renderer() -> None:
+    global _RENDERER
+    if _RENDERER is not None:
+        try:
+            _RENDERER.delete()
+        except Exception:  # noqa: BLE001 - the context is already gone
+            pass
+    _RENDERER = None
+
+
 def render(scene: Scene, view: View) -> Render:
     """Render ``scene`` through ``view``.
 
@@ -379,16 +402,19 @@ def render(scene: Scene, view: View) -> Render:
     import pyrender
 
     with _GL_LOCK:
-        pr = pyrender.Scene(bg_color=_BACKGROUND, ambient_light=(1.0, 1.0, 1.0))
-        for mesh in scene.meshes(view):
-            pr.add(mesh)
-        camera = pyrender.OrthographicCamera(
-            xmag=view.half_size, ymag=view.half_size, znear=1e-3 * scene.diagonal, zfar=view.depth + 2.0 * scene.diagonal
-        )
-        pr.add(camera, pose=view.pose())
+        pr = _pyrender_scene(scene, view)
         try:
-            renderer = _renderer(view.pixels)
-            color, depth = renderer.render(pr, flags=pyrender.RenderFlags.FLAT)
-        except Exception as error:  # GL context or driver failures
-            raise StageError(f"offscreen rendering failed ({gl_platform()}): {error}", scene.head.path) from error
+            color, depth = _renderer(view.pixels).render(pr, flags=pyrender.RenderFlags.FLAT)
+        except Exception:  # noqa: BLE001
+            # another OffscreenRenderer of the process may have terminated the shared EGL
+            # display under ours: start a fresh context once before giving up
+            log.debug("offscreen render failed; retrying with a new GL context", exc_info=True)
+            _drop_renderer()
+            scene._static = None  # meshes bound to the dead context must be rebuilt
+            pr = _pyrender_scene(scene, view)
+            try:
+                color, depth = _renderer(view.pixels).render(pr, flags=pyrender.RenderFlags.FLAT)
+            except Exception as error:  # GL context or driver failures
+                _drop_renderer()
+                raise StageError(f"offscreen rendering failed ({gl_platform()}): {error}", scene.head.path) from error
     return Render(view, np.ascontiguousarray(color[..., :3]), depth > 0)
