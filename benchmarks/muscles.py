@@ -27,7 +27,8 @@ better than CCA, both better than the two references.
 
 ``--ict`` / ``--makehuman`` reuse dataset folders; otherwise they are built
 under ``--work`` (default ``.cache/datasets``, kept between runs).
-``--loo-json ict=FILE`` reuses the JSON of an earlier
+Cross-source and skull-reference results are kept under ``--work``/results
+and reused by later runs (delete them to recompute). ``--loo-json ict=FILE`` reuses the JSON of an earlier
 ``usdautorig evaluate DIR --json FILE`` (leave-one-out, same dataset) instead
 of recomputing that source's leave-one-out runs.
 """
@@ -91,6 +92,17 @@ def _skull_reference(folder: Path, data, count: int) -> dict | None:
     return summarise("landmarks478_skull", "heldout", 0, re, data.muscle_names)
 
 
+def _cached(work: Path, key: str, compute):
+    """``compute()`` once per key: results kept as JSON under ``work/results`` (delete to recompute)."""
+    path = work / "results" / f"{key}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    value = compute()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(value, sort_keys=True))
+    return value
+
+
 def _cross(train, test, method: str) -> tuple[dict, float, float]:
     t0 = time.perf_counter()
     model = MusclePredictor(method).fit(train.landmarks, train.endpoints.reshape(len(train), -1, 3),
@@ -110,7 +122,9 @@ def run(args) -> dict:
     reuse = dict(item.split("=", 1) for item in args.loo_json)
     for name, d in data.items():
         t0 = time.perf_counter()
-        if name in reuse:
+        if args.no_loo:
+            results, seconds = [], {}
+        elif name in reuse:
             earlier = json.loads(Path(reuse[name]).read_text())
             results = [r for r in earlier["results"] if r["mode"] == "loo"]
             seconds = earlier.get("seconds", {})
@@ -119,7 +133,9 @@ def run(args) -> dict:
             results = leave_one_out(d, methods=("cca", "kcca", "mean"), sizes=(10, 30, 50), timings=timings)
             seconds = {f"{m}@{n}": t for (m, n), t in sorted(timings.items())}
         missing = []
-        for ref in (reference_landmarks478(d), _skull_reference(folders[name], d, args.skull_heads)):
+        skull = _cached(work, f"skull_{folders[name].name}_{args.skull_heads}",
+                        lambda: _skull_reference(folders[name], d, args.skull_heads))
+        for ref in (reference_landmarks478(d), skull):
             if ref is not None:
                 results.append(ref)
         for method in ("landmarks478", "landmarks478_skull"):
@@ -133,7 +149,9 @@ def run(args) -> dict:
     for train, test in (("ict", "makehuman"), ("makehuman", "ict")):
         results, seconds = [], {}
         for method in ("cca", "kcca", "mean"):
-            result, fit_s, predict_s = _cross(data[train], data[test], method)
+            result, fit_s, predict_s = _cached(
+                work, f"cross_{folders[train].name}_{folders[test].name}_{method}",
+                lambda: _cross(data[train], data[test], method))
             results.append(result)
             seconds[f"{method}@{len(data[train])}"] = {"fit": fit_s, "predict": predict_s}
         runs.append({"train": train, "test": test, "heads": len(data[test]), "results": results, "seconds": seconds})
@@ -142,6 +160,8 @@ def run(args) -> dict:
 
 def _checks(runs) -> dict:
     ict = next(r for r in runs if r["train"] == r["test"] == "ict")
+    if not any(r["mode"] == "loo" for r in ict["results"]):
+        return {}
     at = {(r["method"], r["n_train"]): r["mean_re"] for r in ict["results"]}
     n = 50 if ("kcca", 50) in at else max((k[1] for k in at if k[0] == "kcca"), default=None)
     if n is None:
@@ -185,6 +205,7 @@ def main() -> int:
                         help="where datasets are built and kept (shared with scripts/train_default_predictor.py)")
     parser.add_argument("--json", help="write the results here")
     parser.add_argument("--plot-dir", help="write Fig. 7-style plots of the leave-one-out runs here")
+    parser.add_argument("--no-loo", action="store_true", help="skip the leave-one-out runs")
     parser.add_argument("--skull-heads", type=int, default=20,
                         help="heads per source for the skull-projected placement reference (0: skip)")
     parser.add_argument("--loo-json", action="append", default=[], metavar="SOURCE=FILE",
