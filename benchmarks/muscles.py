@@ -181,14 +181,14 @@ def _checks(runs) -> dict:
 
 
 def _print(doc) -> None:
-    print(f"{'train':<10}{'test':<10}{'method':<14}{'mode':<9}{'n':>4}{'mean RE':>9}{'std':>8}"
+    print(f"{'train':<10}{'test':<10}{'method':<20}{'mode':<9}{'n':>4}{'mean RE':>9}{'std':>8}"
           f"{'fit s':>8}{'predict ms':>11}")
     for run in doc["runs"]:
         for r in run["results"]:
             t = run["seconds"].get(f"{r['method']}@{r['n_train']}", {})
             fit = f"{t['fit']:.2f}" if t else "-"
             pred = f"{t['predict'] * 1000:.2f}" if t else "-"
-            print(f"{run['train']:<10}{run['test']:<10}{r['method']:<14}{r['mode']:<9}{r['n_train']:>4}"
+            print(f"{run['train']:<10}{run['test']:<10}{r['method']:<20}{r['mode']:<9}{r['n_train']:>4}"
                   f"{r['mean_re']:>9.4f}{r['std_re']:>8.4f}{fit:>8}{pred:>11}")
     for run in doc["runs"]:
         if run.get("missing_references"):
