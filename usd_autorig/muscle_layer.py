@@ -71,12 +71,17 @@ def anchor_on_skin(vertices, faces, points):
     """Closest skin points: (k, 3) points, (k,) triangle ids, (k, 3) barycentrics."""
     import trimesh
 
-    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    faces = np.asarray(faces, dtype=np.int64)
+    # anchor on triangles with an area only: a degenerate one has no barycentric frame
+    keep = np.flatnonzero(trimesh.Trimesh(vertices, faces, process=False, validate=False).area_faces > 0)
+    mesh = trimesh.Trimesh(vertices, faces[keep], process=False, validate=False)
     c, _d, t = trimesh.proximity.closest_point(mesh, np.atleast_2d(points))
     b = trimesh.triangles.points_to_barycentric(mesh.triangles[t], c)
+    t = keep[t]
     b = np.clip(b, 0.0, 1.0)
     b /= b.sum(axis=1, keepdims=True)
-    return np.einsum("ij,ijk->ik", b, mesh.triangles[t]), t.astype(np.int64), b
+    tris = np.asarray(vertices, dtype=np.float64)[faces[t]]
+    return np.einsum("ij,ijk->ik", b, tris), t.astype(np.int64), b
 
 
 def place_endpoints(dense478, gao37=None, predictor=None) -> tuple[NDArray[np.float64], str]:

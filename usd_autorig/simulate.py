@@ -369,6 +369,12 @@ class SkinModel:
         gtw = self.gop.T @ diags(self.tri_w)
         kmat = (gtw @ self.gop).tocsr()
         diag = self.c_att + self.c_mus + self.c_th
+        # a free vertex that no usable triangle touches (unreferenced, or only in degenerate
+        # triangles) has no stiffness at all: tie it to its rest place so the system stays regular
+        lonely = diag + np.asarray(abs(kmat).sum(axis=1)).ravel() <= 0.0
+        if lonely.any():
+            scale = float(np.median(diag[diag > 0])) if np.any(diag > 0) else 1.0
+            diag = diag + lonely * scale
         kmat = kmat + diags(diag)
         kff = kmat[free][:, free].tocsc()
         self.kfx = kmat[free][:, self.fixed].tocsr()
