@@ -9,6 +9,7 @@ import usd_autorig  # noqa: F401  (schema first)
 from usd_autorig import anatomy as A
 from usd_autorig import dataset as D
 from usd_autorig import schema
+from usd_autorig.landmark_files import author_landmark_set
 from usd_autorig.muscle_prims import author_muscles, author_skull, read_muscles, read_skull
 from usd_autorig.muscles import Muscle, Skull
 
@@ -43,7 +44,7 @@ def _write_rig(path, muscles, *, landmarks=True, n_landmarks=37, rng=None):
     lm_paths = []
     if landmarks:
         pts = (rng or np.random.default_rng(0)).normal(size=(n_landmarks, 3))
-        lm_paths.append(D.author_landmarks(stage, "/H/Rig/Landmarks37", "gao37", [f"L{i}" for i in range(n_landmarks)], pts, np.eye(4)))
+        lm_paths.append(author_landmark_set(stage, "/H/Rig/Landmarks37", "gao37", [f"L{i}" for i in range(n_landmarks)], pts, np.eye(4)))
     paths = author_muscles(stage, "/H/Rig/Muscles", muscles, np.eye(4))
     prim.GetRelationship("autorig:landmarks").SetTargets(lm_paths)
     prim.GetRelationship("autorig:muscles").SetTargets(paths)

@@ -38,6 +38,7 @@ from scipy.spatial import cKDTree
 
 from .controls import FaceControls, LipAnalysis, _smoothstep, rotate_about
 from .muscles import Muscle
+from .surface import vertex_normals
 
 __all__ = [
     "ActuatorField",
@@ -45,7 +46,6 @@ __all__ = [
     "SECTORS",
     "PSEUDO_ACTUATORS",
     "parse_token",
-    "vertex_normals",
     "edge_graph",
     "muscle_field",
     "pseudo_field",
@@ -120,18 +120,6 @@ def parse_token(token: str) -> tuple[str, str | None, str | None]:
         else:
             raise ValueError(f"actuator token {token!r}: unknown qualifier {q!r}")
     return name, mode, sector
-
-
-def vertex_normals(vertices: NDArray, faces: NDArray) -> NDArray[np.float64]:
-    """(n, 3) float64 unit area-weighted vertex normals (zero where a vertex has no face)."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    n = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(n, f[:, k], fn)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 
 
 def edge_graph(vertices: NDArray, faces: NDArray):

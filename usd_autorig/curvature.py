@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .head import Head
+from .surface import vertex_normals
 
 __all__ = ["HK_TYPES", "Curvature", "classify", "curvatures", "refine"]
 
@@ -190,7 +191,7 @@ class Curvature:
         else:
             h, k = curvatures(verts, local, RADIUS * iod / mean_edge)
         # orient: winding may be inside-out; H must be negative where skin bulges toward the camera
-        normals = _vertex_normals(verts, local)
+        normals = vertex_normals(verts, local)
         facing = np.sign(normals @ shot.view.direction)
         facing[facing == 0] = 1.0
         h = h * facing
@@ -215,15 +216,6 @@ def _clustered(verts: NDArray, faces: NDArray, cell: float) -> tuple[NDArray, ND
     cf = cf[keep]
     _, first = np.unique(np.sort(cf, axis=1), axis=0, return_index=True)
     return cverts, cf[np.sort(first)], cell_of
-
-
-def _vertex_normals(verts: NDArray, faces: NDArray) -> NDArray[np.float64]:
-    n = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])
-    out = np.zeros_like(verts)
-    for c in range(3):
-        np.add.at(out, faces[:, c], n)
-    norm = np.linalg.norm(out, axis=1, keepdims=True)
-    return out / np.maximum(norm, 1e-300)
 
 
 def _pronounced(target: str, h: NDArray, k: NDArray, iod: float) -> NDArray[np.float64]:

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from . import schema
 from .anatomy import MUSCLE_NAMES
 from .errors import InputError, OutputError
+from .landmark_files import author_landmark_set
 from .muscle_prims import author_muscles, read_muscles
 
 __all__ = [
@@ -40,7 +41,6 @@ __all__ = [
     "DatasetError",
     "read_dataset",
     "build_dataset",
-    "author_landmarks",
     "author_muscles",
     "read_muscles",
     "landmark_arrays",
@@ -276,58 +276,6 @@ def read_dataset(directory, *, min_heads: int = 3, muscle_names=None) -> Dataset
 # --------------------------------------------------------------------------
 
 
-def author_landmarks(stage, path, scheme: str, names, points, file_to_local, *, faces=None, barycentrics=None,
-                     confidences=None, detector: str = ""):
-    """Define an ``AutorigLandmarks`` prim (points moved to the head mesh's local space); returns its path.
-
-    Parameters
-    ----------
-    stage : pxr.Usd.Stage
-    path : str or pxr.Sdf.Path
-    scheme : {"gao37", "mediapipe478"}
-    names : sequence of str
-    points : (k, 3) float
-        File space; NaN rows are written as the nearest placed point with confidence 0.
-    file_to_local : (4, 4) float
-    faces : (k,) int, optional
-        Skin triangle of each landmark (-1: not placed).
-    barycentrics : (k, 3) float, optional
-    confidences : (k,) float, optional
-    detector : str
-    """
-    from pxr import Sdf, Vt
-
-    p = np.asarray(points, dtype=np.float64)
-    k = len(p)
-    if len(names) != k:
-        raise ValueError(f"{len(names)} names for {k} points")
-    ok = np.all(np.isfinite(p), axis=1)
-    conf = np.ones(k) if confidences is None else np.asarray(confidences, dtype=np.float64).copy()
-    face = -np.ones(k, dtype=np.int64) if faces is None else np.asarray(faces, dtype=np.int64).copy()
-    bary = np.zeros((k, 3)) if barycentrics is None else np.asarray(barycentrics, dtype=np.float64).copy()
-    if not ok.any():
-        raise ValueError("no landmark was placed")
-    if not ok.all():
-        placed = np.nonzero(ok)[0]
-        for i in np.nonzero(~ok)[0]:
-            j = placed[np.argmin(np.abs(placed - i))]
-            p[i] = p[j]
-        conf[~ok] = 0.0
-        face[~ok] = -1
-        bary[~ok] = 0.0
-    m = np.asarray(file_to_local, dtype=np.float64)
-    local = p @ m[:3, :3].T + m[:3, 3]
-    prim = stage.DefinePrim(Sdf.Path(str(path)), schema.LANDMARKS)
-    prim.GetAttribute("scheme").Set(scheme)
-    prim.GetAttribute("detector").Set(detector)
-    prim.GetAttribute("names").Set(Vt.TokenArray(list(names)))
-    prim.GetAttribute("points").Set(Vt.Vec3fArray.FromNumpy(local.astype(np.float32)))
-    prim.GetAttribute("faceIndices").Set(Vt.IntArray.FromNumpy(face.astype(np.int32)))
-    prim.GetAttribute("barycentrics").Set(Vt.Vec3fArray.FromNumpy(bary.astype(np.float32)))
-    prim.GetAttribute("confidences").Set(Vt.FloatArray.FromNumpy(conf.astype(np.float32)))
-    return prim.GetPath()
-
-
 def shared_root(explicit=None) -> Path:
     """The shared folder holding ``data/`` and ``tools/`` (``../shared`` of the project).
 
@@ -512,11 +460,11 @@ def build_dataset(source: str, seeds: range, out_dir, *, shared=None, detect=Non
             stage = asset.stage
             f2l = asset.file_to_local()
             rig = asset.rig_path
-            lm_paths = [author_landmarks(stage, rig.AppendChild("Landmarks37"), "gao37", lm["gao37_names"], lm["gao37"], f2l,
+            lm_paths = [author_landmark_set(stage, rig.AppendChild("Landmarks37"), "gao37", lm["gao37_names"], lm["gao37"], f2l,
                                          faces=lm.get("gao37_faces"), barycentrics=lm.get("gao37_barycentrics"),
                                          confidences=lm.get("gao37_confidences"), detector=lm["detector"])]
             if "dense478" in lm:
-                lm_paths.append(author_landmarks(stage, rig.AppendChild("Landmarks478"), "mediapipe478",
+                lm_paths.append(author_landmark_set(stage, rig.AppendChild("Landmarks478"), "mediapipe478",
                                                  [f"mp{i:03d}" for i in range(len(lm["dense478"]))], lm["dense478"], f2l,
                                                  faces=lm.get("dense_faces"), barycentrics=lm.get("dense_barycentrics"),
                                                  confidences=lm.get("dense_confidences"), detector=lm["detector"]))

@@ -13,10 +13,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from . import schema
 from .head import Head
 from .landmarks import GAO37, Landmarks, mediapipe_names
 
-__all__ = ["author_landmarks", "landmarks_json", "overlay_image", "DENSE_PRIM", "GAO37_PRIM"]
+__all__ = ["author_landmarks", "author_landmark_set", "landmarks_json", "overlay_image", "DENSE_PRIM", "GAO37_PRIM"]
 
 log = logging.getLogger(__name__)
 
@@ -186,31 +187,63 @@ def author_landmarks(
          lm.dense_confidence),
     )
     for scheme, name, names, points, faces, bary, conf in sets:
-        points = np.array(points, dtype=np.float64)
         faces = np.array(faces, dtype=np.int64)
-        bary = np.array(bary, dtype=np.float64)
-        conf = np.array(conf, dtype=np.float64)
-        placed = np.isfinite(points).all(axis=1) & (faces >= 0)
+        placed = np.isfinite(np.asarray(points, dtype=np.float64)).all(axis=1) & (faces >= 0)
         faces = faces - int(face_offset)
         count = face_count if face_count is not None else np.iinfo(np.int64).max
-        on_skin = placed & (faces >= 0) & (faces < count)
-        faces[~on_skin] = -1
-        bary[~on_skin] = 0.0
-        conf[~placed] = 0.0
-        if not placed.all() and placed.any():
-            # not placed: repeat the nearest placed point (by index distance along the set), confidence 0
-            idx = np.flatnonzero(placed)
-            for i in np.flatnonzero(~placed):
-                points[i] = points[idx[np.argmin(np.abs(idx - i))]]
-        points[~np.isfinite(points).all(axis=1)] = 0.0
-        local = points @ m[:3, :3].T + m[:3, 3]
-        prim = stage.DefinePrim(parent.AppendChild(name), "AutorigLandmarks")
-        prim.GetAttribute("scheme").Set(scheme)
-        prim.GetAttribute("detector").Set(lm.detector)
-        prim.GetAttribute("names").Set(Vt.TokenArray(list(names)))
-        prim.GetAttribute("points").Set(Vt.Vec3fArray.FromNumpy(local.astype(np.float32)))
-        prim.GetAttribute("faceIndices").Set(Vt.IntArray.FromNumpy(faces.astype(np.int32)))
-        prim.GetAttribute("barycentrics").Set(Vt.Vec3fArray.FromNumpy(bary.astype(np.float32)))
-        prim.GetAttribute("confidences").Set(Vt.FloatArray.FromNumpy(conf.astype(np.float32)))
-        out.append(prim.GetPath())
+        faces[~(placed & (faces >= 0) & (faces < count))] = -1
+        out.append(author_landmark_set(stage, parent.AppendChild(name), scheme, list(names), points, m,
+                                       faces=faces, barycentrics=bary, confidences=conf, detector=lm.detector))
     return tuple(out)
+
+
+def author_landmark_set(stage, path, scheme: str, names, points, file_to_local, *, faces=None, barycentrics=None,
+                     confidences=None, detector: str = ""):
+    """Define an ``AutorigLandmarks`` prim (points moved to the head mesh's local space); returns its path.
+
+    Parameters
+    ----------
+    stage : pxr.Usd.Stage
+    path : str or pxr.Sdf.Path
+    scheme : {"gao37", "mediapipe478"}
+    names : sequence of str
+    points : (k, 3) float
+        File space; NaN rows are written as the nearest placed point with confidence 0.
+    file_to_local : (4, 4) float
+    faces : (k,) int, optional
+        Skin triangle of each landmark (-1: not placed).
+    barycentrics : (k, 3) float, optional
+    confidences : (k,) float, optional
+    detector : str
+    """
+    from pxr import Sdf, Vt
+
+    p = np.asarray(points, dtype=np.float64)
+    k = len(p)
+    if len(names) != k:
+        raise ValueError(f"{len(names)} names for {k} points")
+    ok = np.all(np.isfinite(p), axis=1)
+    conf = np.ones(k) if confidences is None else np.asarray(confidences, dtype=np.float64).copy()
+    face = -np.ones(k, dtype=np.int64) if faces is None else np.asarray(faces, dtype=np.int64).copy()
+    bary = np.zeros((k, 3)) if barycentrics is None else np.asarray(barycentrics, dtype=np.float64).copy()
+    if not ok.any():
+        raise ValueError("no landmark was placed")
+    if not ok.all():
+        placed = np.nonzero(ok)[0]
+        for i in np.nonzero(~ok)[0]:
+            j = placed[np.argmin(np.abs(placed - i))]
+            p[i] = p[j]
+        conf[~ok] = 0.0
+        face[~ok] = -1
+    bary[face < 0] = 0.0  # no anchor, no weights
+    m = np.asarray(file_to_local, dtype=np.float64)
+    local = p @ m[:3, :3].T + m[:3, 3]
+    prim = stage.DefinePrim(Sdf.Path(str(path)), schema.LANDMARKS)
+    prim.GetAttribute("scheme").Set(scheme)
+    prim.GetAttribute("detector").Set(detector)
+    prim.GetAttribute("names").Set(Vt.TokenArray(list(names)))
+    prim.GetAttribute("points").Set(Vt.Vec3fArray.FromNumpy(local.astype(np.float32)))
+    prim.GetAttribute("faceIndices").Set(Vt.IntArray.FromNumpy(face.astype(np.int32)))
+    prim.GetAttribute("barycentrics").Set(Vt.Vec3fArray.FromNumpy(bary.astype(np.float32)))
+    prim.GetAttribute("confidences").Set(Vt.FloatArray.FromNumpy(conf.astype(np.float32)))
+    return prim.GetPath()

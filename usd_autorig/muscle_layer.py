@@ -20,7 +20,8 @@ from numpy.typing import NDArray
 from . import anatomy
 from .errors import InputError
 from .muscles import Muscle, Skull
-from .skull import fit_skull_mesh, units_per_mm, vertex_normals
+from .skull import fit_skull_mesh, units_per_mm
+from .surface import vertex_normals
 
 __all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "write_muscle_rig", "place_endpoints", "anchor_on_skin", "gao37_from_dense"]
 
@@ -194,7 +195,7 @@ def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark
 
     from .asset import apply_rig_api, create_asset, save_asset
     from .atomic import check_writable
-    from .dataset import author_landmarks
+    from .landmark_files import author_landmark_set
     from .muscle_prims import author_muscles, author_skull
 
     if overlay is not None:
@@ -228,10 +229,10 @@ def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark
         faces = np.asarray(faces, dtype=np.int64) - mesh.face_offset
         return np.where((faces >= 0) & (faces < n_skin_tris), faces, -1)
 
-    lm = [author_landmarks(stage, rig.AppendChild("Landmarks37"), "gao37", list(arrays["gao37_names"]), arrays["gao37"], f2l,
+    lm = [author_landmark_set(stage, rig.AppendChild("Landmarks37"), "gao37", list(arrays["gao37_names"]), arrays["gao37"], f2l,
                            faces=local_faces(arrays.get("gao37_faces")), barycentrics=arrays.get("gao37_barycentrics"),
                            confidences=arrays.get("gao37_confidences"), detector=detector),
-          author_landmarks(stage, rig.AppendChild("Landmarks478"), "mediapipe478", [f"mp{i:03d}" for i in range(len(layer.dense))],
+          author_landmark_set(stage, rig.AppendChild("Landmarks478"), "mediapipe478", [f"mp{i:03d}" for i in range(len(layer.dense))],
                            layer.dense, f2l, faces=local_faces(arrays.get("dense_faces")),
                            barycentrics=arrays.get("dense_barycentrics"), confidences=arrays.get("dense_confidences"),
                            detector=detector)]

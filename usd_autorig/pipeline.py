@@ -300,23 +300,14 @@ def author_rig_prims(asset, layer, landmarks) -> dict:
     from dataclasses import replace
 
     from .anatomy import property_fits
-    from .dataset import author_landmarks
+    from .landmark_files import author_landmarks
     from .muscle_prims import author_muscles, author_skull
 
     stage, rig_path, head = asset.stage, asset.rig_path, asset.head
     f2l = asset.file_to_local()
     mesh = head.meshes[asset.skin_index]
-    lm = []
-    for name, scheme, names, points, faces, bary, conf in (
-        ("Landmarks37", "gao37", landmarks.names, landmarks.points, landmarks.face_index, landmarks.barycentric,
-         landmarks.confidence),
-        ("Landmarks478", "mediapipe478", tuple(f"mp{i:03d}" for i in range(len(landmarks.dense))), landmarks.dense,
-         landmarks.dense_face_index, landmarks.dense_barycentric, landmarks.dense_confidence),
-    ):
-        local_faces, local_bary = _skin_anchors(asset, faces, bary)
-        lm.append(author_landmarks(stage, rig_path.AppendChild(name), scheme, list(names), points, f2l,
-                                   faces=local_faces, barycentrics=local_bary, confidences=conf,
-                                   detector=landmarks.detector))
+    lm = author_landmarks(landmarks, stage, rig_path, f2l, face_offset=mesh.face_offset,
+                          face_count=int(np.count_nonzero(head.face_mesh == asset.skin_index)))
     muscles = []
     for m in layer.muscles:
         (face,), _ = _skin_anchors(asset, [m.insertion_face], np.zeros((1, 3)))

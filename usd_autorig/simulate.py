@@ -46,7 +46,6 @@ from .actuators import (
     muscle_field,
     parse_token,
     pseudo_field,
-    vertex_normals,
 )
 from .controls import (
     FaceControls,
@@ -60,6 +59,7 @@ from .controls import (
 )
 from .expressions import Recipe
 from .muscles import Muscle, Skull
+from .surface import vertex_normals
 
 __all__ = [
     "SolverSettings",

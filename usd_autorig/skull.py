@@ -25,6 +25,7 @@ from scipy.interpolate import RBFInterpolator
 
 from .errors import InputError
 from .muscles import Skull
+from .surface import vertex_normals
 
 __all__ = [
     "DEPTH_TABLE",
@@ -33,7 +34,6 @@ __all__ = [
     "FACE_OVAL_MP",
     "SkullQuality",
     "units_per_mm",
-    "vertex_normals",
     "face_frame",
     "face_region",
     "tissue_depths",
@@ -106,18 +106,6 @@ def units_per_mm(dense478: NDArray[np.float64]) -> float:
     if not np.isfinite(d) or d <= 0:
         raise InputError("<landmarks>: outer eye corners (MediaPipe 33, 263) are missing; cannot measure the face scale")
     return d / BIOCULAR_WIDTH_MM
-
-
-def vertex_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
-    """(n, 3) area-weighted unit vertex normals (zero for unused vertices)."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    n = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(n, f[:, k], fn)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 
 
 def _adjacency(n: int, faces: NDArray[np.int64]) -> sp.csr_matrix:
