@@ -21,7 +21,7 @@ from . import anatomy
 from .errors import InputError
 from .muscles import Muscle, Skull
 from .skull import fit_skull_mesh, units_per_mm
-from .surface import vertex_normals
+from .surface import closest_points, vertex_normals
 
 __all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "write_muscle_rig", "place_endpoints", "anchor_on_skin", "gao37_from_dense"]
 
@@ -76,7 +76,7 @@ def anchor_on_skin(vertices, faces, points):
     # anchor on triangles with an area only: a degenerate one has no barycentric frame
     keep = np.flatnonzero(trimesh.Trimesh(vertices, faces, process=False, validate=False).area_faces > 0)
     mesh = trimesh.Trimesh(vertices, faces[keep], process=False, validate=False)
-    c, _d, t = trimesh.proximity.closest_point(mesh, np.atleast_2d(points))
+    c, _d, t = closest_points(mesh.vertices, mesh.faces, points)
     b = trimesh.triangles.points_to_barycentric(mesh.triangles[t], c)
     t = keep[t]
     b = np.clip(b, 0.0, 1.0)

@@ -25,7 +25,7 @@ from scipy.interpolate import RBFInterpolator
 
 from .errors import InputError
 from .muscles import Skull
-from .surface import vertex_normals
+from .surface import closest_points, vertex_normals
 
 __all__ = [
     "DEPTH_TABLE",
@@ -363,7 +363,7 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
     remap_used[used] = np.arange(len(used))
     for _attempt in range(8):
         pts = _offset_and_smooth(v, n_s, depth, adj, used, smoothing)
-        closest, dist, tri = trimesh.proximity.closest_point(skin, pts)
+        closest, dist, tri = closest_points(v, f, pts)
         side = np.einsum("ij,ij->i", pts - closest, skin.face_normals[tri])
         bad = (side > 0) | (dist < 0.5 * depth[used])
         # folds: skull triangles turned over relative to their skin triangles (offset beyond the
@@ -486,7 +486,7 @@ def skull_quality(skull: Skull, skin_vertices, skin_faces) -> SkullQuality:
     import trimesh
 
     skin = trimesh.Trimesh(skin_vertices, skin_faces, process=False, validate=False)
-    closest, dist, tri = trimesh.proximity.closest_point(skin, skull.vertices)
+    closest, dist, tri = closest_points(skin_vertices, skin_faces, skull.vertices)
     # inside test: the skull point lies behind the skin at its closest point
     fn = skin.face_normals[tri]
     side = np.einsum("ij,ij->i", skull.vertices - closest, fn)
@@ -548,7 +548,7 @@ def project_onto_skull(skull: Skull, points, directions=None):
                         face[r] = ti[j]
     miss = face < 0
     if miss.any():
-        c, _d, t = trimesh.proximity.closest_point(m, pts[miss])
+        c, _d, t = closest_points(m.vertices, m.faces, pts[miss])
         out[miss] = c
         face[miss] = t
     bary = trimesh.triangles.points_to_barycentric(m.triangles[face], out)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["vertex_normals"]
+__all__ = ["closest_points", "vertex_normals"]
 
 
 def vertex_normals(vertices: NDArray, faces: NDArray) -> NDArray[np.float64]:
@@ -37,3 +37,36 @@ def vertex_normals(vertices: NDArray, faces: NDArray) -> NDArray[np.float64]:
         np.add.at(n, f[:, k], fn)
     length = np.linalg.norm(n, axis=1, keepdims=True)
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def closest_points(vertices: NDArray, faces: NDArray, points: NDArray):
+    """The closest point of a triangle surface to each query point.
+
+    libigl's AABB tree (``igl.point_mesh_squared_distance``); about ten times
+    faster than trimesh's R-tree query on a 50k-triangle head.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    points : (k, 3) float
+        Same space as ``vertices``.
+
+    Returns
+    -------
+    closest : (k, 3) float64
+        The closest surface points.
+    distance : (k,) float64
+        Their distances, in the vertices' units.
+    face : (k,) int64
+        The triangle each closest point lies on (one of them, on an edge).
+    """
+    import igl
+
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    p = np.ascontiguousarray(np.atleast_2d(points), dtype=np.float64)
+    if len(p) == 0:
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.int64)
+    sq, face, closest = igl.point_mesh_squared_distance(p, v, f)
+    return np.asarray(closest, dtype=np.float64), np.sqrt(np.maximum(sq, 0.0)), np.asarray(face, dtype=np.int64)
