@@ -31,7 +31,8 @@ print(json.dumps({"seconds": rep["seconds"], "total": total,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "usdc_bytes": os.path.getsize(out + ".usdc"), "glb_bytes": os.path.getsize(out + ".glb"),
                   "triangles": rep["head"]["triangles"], "points": rep["head"]["points"],
-                  "shapes": rep["shapes"]["count"]}))
+                  "shapes": rep["shapes"]["count"], "factor_seconds": rep["simulation"]["factor_seconds"],
+                  "solve_seconds": rep["simulation"]["solve_seconds"]}))
 """
 
 
@@ -87,13 +88,13 @@ def main(argv=None) -> int:
             rows.append(row)
     stages = ("load", "landmarks", "muscles", "expressions", "bake", "write")
     print(f"{'case':20} {'tris':>8} " + " ".join(f"{s:>11}" for s in stages)
-          + f" {'total s':>8} {'peak MB':>8} {'usdc MB':>8} {'glb MB':>7}")
+          + f" {'factor':>7} {'solves':>7} {'total s':>8} {'peak MB':>8} {'usdc MB':>8} {'glb MB':>7}")
     for r in rows:
         if "error" in r:
             print(f"{r['case']:20} FAILED: {r['error']}")
             continue
         print(f"{r['case']:20} {r['triangles']:>8} " + " ".join(f"{r['seconds'].get(s, 0):>11.2f}" for s in stages)
-              + f" {r['total']:>8.2f} {r['peak_rss_mb']:>8.0f} {r['usdc_bytes'] / 1e6:>8.2f} {r['glb_bytes'] / 1e6:>7.2f}")
+              + f" {r['factor_seconds']:>7.2f} {r['solve_seconds']:>7.2f} {r['total']:>8.2f} {r['peak_rss_mb']:>8.0f} {r['usdc_bytes'] / 1e6:>8.2f} {r['glb_bytes'] / 1e6:>7.2f}")
     if args.json:
         args.json.write_text(json.dumps({"benchmark": "rig", "results": rows}, indent=2) + "\n")
     return 0 if all("error" not in r for r in rows) else 1

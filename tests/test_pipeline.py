@@ -43,6 +43,11 @@ def test_rig_validates_on_each_source(rigged, name):
     assert set(report["seconds"]) >= {"load", "landmarks", "muscles", "expressions", "bake"}
     assert report["detector"]["confidence"] > 0.5
     assert "tongueOut" in report["shapes"]["approximated"] or "tongueOut" in report["shapes"]["unsupported"]
+    sim = report["simulation"]
+    assert sim["factor_seconds"] > 0 and sim["solve_seconds"] > 0 and sim["region_vertices"] > 0
+    if name == "meshmonk_template":  # its lips are closed over: said in the report, not hidden
+        assert sim["lips_separate"] is False
+        assert any("fused" in w for w in report["warnings"])
     sizes = report["sizes"]["files"]
     assert sizes[str(usd)] == usd.stat().st_size and sizes[str(glb)] == glb.stat().st_size
 

@@ -200,6 +200,9 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     controls = controls_from_mediapipe(landmarks.dense)
     fields, sim = simulate_expressions(head.vertices, head.faces, layer.muscles, layer.skull, controls, recipes)
     shapes = {r.name: fields[r.name] for r in recipes}
+    if not sim.lips_separate:
+        log.warning("warning: %s: the lips are one fused surface: mouth shapes stretch them but cannot part them",
+                    input_path)
     progress.done()
 
     progress.start("bake")
@@ -247,7 +250,11 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
         "shapes": {"names": list(usd_bake.names), "count": len(usd_bake.names),
                    "approximated": {n: sim.notes.get(n, "") for n in approximated},
                    "unsupported": {n: sim.notes.get(n, "") for n in unsupported}},
-        "lips": getattr(sim, "lips", None),
+        "simulation": {"lips_separate": bool(sim.lips_separate), "eyes_separate": list(sim.eyes_separate),
+                       "has_eyeballs": bool(sim.has_eyeballs), "parts": list(sim.parts),
+                       "region_vertices": int(sim.region_vertices), "region_triangles": int(sim.region_triangles),
+                       "factor_seconds": round(float(sim.factor_seconds), 4),
+                       "solve_seconds": round(float(sim.solve_seconds), 4)},
         "seconds": dict(progress.seconds),
         "warnings": list(dict.fromkeys(list(head.warnings) + trap.messages)),
     }

@@ -66,8 +66,9 @@ def _configure_logging(verbose: bool, quiet: bool) -> None:
     level = logging.DEBUG if verbose else logging.ERROR if quiet else logging.INFO
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(message)s"))
+    handler.setLevel(level)  # -q quiets stderr only: warnings still reach the run report
     log.handlers[:] = [handler]
-    log.setLevel(level)
+    log.setLevel(min(level, logging.WARNING))
     log.propagate = False
 
 
