@@ -44,7 +44,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from usd_autorig.cli import main as cli_main  # noqa: E402
 from usd_autorig.evaluate import (  # noqa: E402
     evaluate_predictor,
     leave_one_out,
@@ -60,15 +59,10 @@ TARGET_RE = 0.10
 def _dataset(source: str, given: str | None, seeds: str, work: Path) -> Path:
     if given:
         return Path(given)
-    folder = work / f"{source}_{seeds.replace(':', '-')}"
-    if not (folder / ".complete").exists():
-        folder.mkdir(parents=True, exist_ok=True)
-        t0 = time.perf_counter()
-        rc = cli_main(["-q", "dataset", source, "--seeds", seeds, "-o", str(folder)])
-        if rc != 0:
-            raise SystemExit(f"usdautorig dataset {source} --seeds {seeds} failed with exit code {rc}")
-        (folder / ".complete").write_text(f"{time.perf_counter() - t0:.1f} s\n")
-    return folder
+    from usd_autorig.cli.dataset import parse_seeds
+    from usd_autorig.dataset import cached_dataset
+
+    return cached_dataset(source, parse_seeds(seeds), work)
 
 
 def _skull_reference(folder: Path, data, count: int) -> dict | None:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,15 +23,10 @@ from usd_autorig.cli import main as cli_main  # noqa: E402
 
 
 def _build(source: str, seeds: str, work: Path) -> Path:
-    folder = work / f"{source}_{seeds.replace(':', '-')}"
-    if not (folder / ".complete").exists():
-        folder.mkdir(parents=True, exist_ok=True)
-        t0 = time.perf_counter()
-        rc = cli_main(["-q", "dataset", source, "--seeds", seeds, "-o", str(folder)])
-        if rc != 0:
-            raise SystemExit(f"usdautorig dataset {source} --seeds {seeds} failed (exit code {rc})")
-        (folder / ".complete").write_text(f"{time.perf_counter() - t0:.1f} s\n")
-    return folder
+    from usd_autorig.cli.dataset import parse_seeds
+    from usd_autorig.dataset import cached_dataset
+
+    return cached_dataset(source, parse_seeds(seeds), work)
 
 
 def main() -> int:

@@ -485,3 +485,18 @@ def build_dataset(source: str, seeds: range, out_dir, *, shared=None, detect=Non
     write_text(meta_path, json.dumps(meta, indent=1, sort_keys=True) + "\n")
     meta["seconds"] = {"generate": round(t_gen, 2), "landmarks": round(t_lm, 2), "rig_and_write": round(t_rig, 2)}
     return meta
+
+
+def cached_dataset(source: str, seeds: range, work) -> Path:
+    """The dataset of ``source`` heads ``seeds`` under ``work``, built once.
+
+    A ``.complete`` marker (holding the build seconds) records a finished
+    build, so benchmarks and scripts that need the same training set reuse it.
+    """
+    folder = Path(work) / f"{source}_{seeds.start}-{seeds.stop}"
+    if not (folder / ".complete").exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        build_dataset(source, seeds, folder)
+        (folder / ".complete").write_text(f"{time.perf_counter() - t0:.1f} s\n")
+    return folder
