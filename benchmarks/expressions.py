@@ -101,22 +101,29 @@ def quality(quick: bool) -> dict:
             recipes = recipes[::6]
         model = build_model(v, f, ms, skull, c)
         shapes = dict(zip([r.name for r in recipes], model.solve(recipes)))
-        inv = {n: inverted_triangles(v, f, d) for n, d in shapes.items()}
+        # a corrective is checked as it is used, on top of its base
+        by_name = {r.name: r for r in recipes}
+        used = {n: (by_name[by_name[n].corrective_of].plus(by_name[n]), d + shapes[by_name[n].corrective_of])
+                if by_name[n].corrective_of in shapes else (by_name[n], d) for n, d in shapes.items()}
+        inv = {n: inverted_triangles(v, f, d) for n, (_r, d) in used.items()}
         rep = model.report()
-        behind = [0, 0]
+        behind = [0, 0, 0]
         if skull is not None:
             check = SkullCheck(model, skull, v)
-            for r in recipes:
-                b = check(r, shapes[r.name])
-                behind = [behind[0] + b[0], behind[1] + b[1]]
+            for r, d in used.values():
+                b = check(r, d)
+                behind = [x + y for x, y in zip(behind, b)]
         out[name] = {
             "triangles": int(len(f)), "shapes": len(shapes),
             "inverted_triangles": int(sum(k[0] for k in inv.values())),
             "turned_over_90deg": int(sum(k[1] for k in inv.values())),
             "shapes_with_inversions": {n: k[0] for n, k in sorted(inv.items()) if k[0]},
             "relaxed_vertices": int(sum(rep.relaxed.values())),
+            "settled_vertices": int(sum(rep.settled.values())),
+            "guarded_points": int(sum(rep.guarded.values())),
             "inside_skull": behind[0] if skull is not None else None,
             "inside_skull_all_skin": behind[1] if skull is not None else None,
+            "slid_under_skull_edge": behind[2] if skull is not None else None,
             "largest_displacement_over_face_size": max(float(np.linalg.norm(d, axis=1).max()) for d in shapes.values())
             / c.face_size,
             "lips_separate": rep.lips_separate, "eyes_separate": list(rep.eyes_separate),
@@ -128,13 +135,20 @@ def quality(quick: bool) -> dict:
 class SkullCheck:
     """Skin points a shape pushes behind the skull.
 
-    The skull moves with the controls (each skull point by the jaw/lid motion of
-    its nearest skin point, as the solver moves its anchors); a point is behind
-    it when its signed distance to the open skull surface (libigl, pseudonormal
-    sign) is negative and its closest skull point is not on a rim triangle (off
-    the skull's footprint nothing is behind it). Points already behind at rest
-    (the inner mouth and orbits) are not counted. Counted separately on the
-    skin points the model backs with bone and on all skin points.
+    The skull moves as two rigid pieces, the way the solver's guard sees it: the
+    cranium stays and the mandible (``model.skull_mandible``: the skull under skin
+    that moves with the jaw) turns and shifts with the recipe's jaw; triangles
+    joining the pieces are dropped. A skin point is behind a piece when its
+    signed distance to it (libigl, pseudonormal sign; an implementation
+    independent of the solver's) is negative and its closest point is not on the
+    piece's rim (off the footprint nothing is behind it). It was pushed through
+    the piece when it was on the piece's front side at rest (positive distance);
+    counted separately on the skin points the model backs with bone and on all
+    skin points. A point that was on the back side of the piece's plane at rest,
+    off its footprint (the nose over the nasal aperture, lower-lip skin below the
+    upper jaw's edge, the orbits), and ends behind one of its faces is counted
+    apart, as slid under the piece's edge. Points behind a face at rest (the inner
+    mouth) are not counted.
     """
 
     def __init__(self, model, skull, vertices):
@@ -143,32 +157,49 @@ class SkullCheck:
         self.model = model
         self.v = np.asarray(vertices, float)
         self.sv = np.ascontiguousarray(skull.vertices, dtype=np.float64)
-        self.sf = np.ascontiguousarray(skull.faces, dtype=np.int64)
-        bf = igl.boundary_facets(self.sf)
-        bf = np.asarray(bf[0] if isinstance(bf, tuple) else bf)
-        on_rim = np.zeros(len(self.sv), bool)
-        on_rim[bf.ravel()] = True
-        self.rim = on_rim[self.sf].any(axis=1)
-        from scipy.spatial import cKDTree
-
-        _, self.near = cKDTree(self.v).query(self.sv)
+        sf = np.ascontiguousarray(skull.faces, dtype=np.int64)
+        self.mand = model.skull_mandible
+        self.pieces = []
+        for jaw, keep in ((False, ~self.mand[sf].any(axis=1)), (True, self.mand[sf].all(axis=1))):
+            faces = sf[keep]
+            if len(faces) == 0:
+                continue
+            bf = igl.boundary_facets(faces)
+            on_rim = np.zeros(len(self.sv), bool)
+            on_rim[np.asarray(bf[0] if isinstance(bf, tuple) else bf).ravel()] = True
+            self.pieces.append((jaw, faces, on_rim[faces].any(axis=1)))
         self.skin = np.flatnonzero(model.parts.skin)
         self.backed = np.isin(self.skin, model.skull_idx)
-        self.rest_behind = self._behind(self.sv, self.v[self.skin])
+        self.rest = [self._side(self.sv, faces, rim, self.v[self.skin]) for _jaw, faces, rim in self.pieces]
 
-    def _behind(self, sv, points):
+    @staticmethod
+    def _side(sv, faces, rim, points):
+        """Per point: (behind a face of the piece, not a rim one; on the piece's back side at all)."""
         import igl
 
-        s, tri, _c, _n = igl.signed_distance(np.ascontiguousarray(points), np.ascontiguousarray(sv), self.sf,
+        s, tri, _c, _n = igl.signed_distance(np.ascontiguousarray(points), np.ascontiguousarray(sv), faces,
                                              igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)
-        return (s < 0) & ~self.rim[tri]
+        return (s < 0) & ~rim[tri], s < 0
 
-    def __call__(self, recipe, displacement) -> tuple[int, int]:
-        """(bone-backed skin points, all skin points) behind the moved skull after the shape."""
-        m = self.model
-        bone = (m._bone_targets(recipe) - m.v0) * m.scale
-        now = self._behind(self.sv + bone[self.near], (self.v + displacement)[self.skin]) & ~self.rest_behind
-        return int(np.sum(now & self.backed)), int(np.sum(now))
+    def __call__(self, recipe, displacement) -> tuple[int, int, int]:
+        """(bone-backed skin points, all skin points) pushed through the moved skull by the shape, and the
+        points slid under its edge."""
+        from usd_autorig.controls import rotate_about
+
+        c = self.model.controls
+        moved = self.sv.copy()
+        idx = np.flatnonzero(self.mand)
+        moved[idx] = rotate_about(moved[idx], c.jaw_pivot, c.left, np.full(len(idx), np.radians(recipe.jaw_open)))
+        moved[idx] += (recipe.jaw_forward * c.forward + recipe.jaw_sideways * c.left) * c.face_width
+        pts = (self.v + displacement)[self.skin]
+        through = np.zeros(len(pts), bool)
+        under = np.zeros(len(pts), bool)
+        for (jaw, faces, rim), (rest_behind, rest_back) in zip(self.pieces, self.rest):
+            now, _back = self._side(moved if jaw else self.sv, faces, rim, pts)
+            through |= now & ~rest_back
+            under |= now & rest_back & ~rest_behind
+        under &= ~through
+        return int(np.sum(through & self.backed)), int(np.sum(through)), int(np.sum(under))
 
 
 _RIG = {}
@@ -286,10 +317,11 @@ def main(argv=None) -> int:
         res["quality"] = quality(args.quick)
         print("\n## Quality on the shared heads (stages of usdautorig rig, every library shape)")
         print("| head | triangles | shapes | folded (inverted) triangles | shapes with folds | turned > 90 deg | "
-              "behind skull (bone-backed / all skin) | largest disp / face | lips |")
-        print("|---|---|---|---|---|---|---|---|---|")
+              "pushed through skull (bone-backed / all skin) | slid under skull edge | largest disp / face | lips |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for n, q in res["quality"].items():
-            inside = "n/a (no skull)" if q["inside_skull"] is None else f"{q['inside_skull']} / {q['inside_skull_all_skin']}"
+            inside = ("n/a (no skull) | n/a" if q["inside_skull"] is None else
+                      f"{q['inside_skull']} / {q['inside_skull_all_skin']} | {q['slid_under_skull_edge']}")
             lips = "separate" if q["lips_separate"] else "fused"
             print(f"| {n} | {q['triangles']} | {q['shapes']} | {q['inverted_triangles']} | "
                   f"{len(q['shapes_with_inversions'])} | {q['turned_over_90deg']} | {inside} | "

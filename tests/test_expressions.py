@@ -60,6 +60,7 @@ def test_recipes_json_round_trip():
 
 def test_recipes_survive_usd_round_trip(tmp_path):
     recipes = default_recipes()
+    assert {r.name: r.corrective_of for r in recipes if r.corrective_of} == {"mouthClose": "jawOpen"}
     stage = Usd.Stage.CreateNew(str(tmp_path / "rig.usda"))
     prims = author_expressions(stage, "/Rig/Expressions", recipes)
     assert all(p.GetTypeName() == "AutorigExpression" for p in prims)
@@ -70,7 +71,7 @@ def test_recipes_survive_usd_round_trip(tmp_path):
     for a, b in zip(recipes, back):
         assert a.muscles == b.muscles
         np.testing.assert_allclose(a.activations, b.activations, rtol=1e-6)
-        assert (a.category, a.support, a.note) == (b.category, b.support, b.note)
+        assert (a.category, a.support, a.note, a.corrective_of) == (b.category, b.support, b.note, b.corrective_of)
         np.testing.assert_allclose([a.jaw_open, a.jaw_forward, a.jaw_sideways, *a.eyelid_upper, *a.eyelid_lower,
                                     *a.eye_yaw, *a.eye_pitch],
                                    [b.jaw_open, b.jaw_forward, b.jaw_sideways, *b.eyelid_upper, *b.eyelid_lower,

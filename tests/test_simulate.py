@@ -294,3 +294,76 @@ def test_follower_parts_move_with_the_closest_skin_point():
     model = build_model(v2, f2, ms, None, c)
     (d,) = model.solve([Recipe("smile", "arkit", ("zyg_major_L", "zyg_major_R"), (1.0, 1.0), jaw_open=8.0)])
     np.testing.assert_allclose(d[fol], np.einsum("kc,kcj->kj", w, d[corners]), atol=1e-12)
+
+
+def test_rigid_patches_settle_a_fold_and_keep_the_motion_around_it():
+    """A rotated sheet with one vertex dragged across its neighbours: the settled sheet has no fold,
+    the fold's patch moves rigidly with the rest of the sheet, and far vertices keep their motion."""
+    from usd_autorig.simulate import _FoldPatches
+
+    v, f = _sheet(31)
+    angle = np.radians(20.0)
+    rot = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+    moved = v @ rot.T + [0.1, 0.0, 0.3]
+    centre = int(np.argmin(np.linalg.norm(v, axis=1)))
+    edge = np.linalg.norm(v[1] - v[0])
+    moved[centre] += 3.0 * edge * rot[:, 0]
+    border = (np.abs(v[:, :2]).max(axis=1) > 0.999)
+    patches = _FoldPatches(v, f, np.ones(len(f), bool), ~border)
+    x = moved.T[:, :, None].copy()
+    assert patches.count(x)[0] > 0
+    out, touched, left = patches.settle(x.copy())
+    assert left[0] == 0 and 0 < touched[0] < len(v) // 4
+    assert (patches.folded(out)[:, 0] & patches.counted).sum() == 0
+    rigid = v @ rot.T + [0.1, 0.0, 0.3]
+    far = np.linalg.norm(v - v[centre], axis=1) > 12 * edge
+    np.testing.assert_allclose(out[:, far, 0].T, rigid[far], atol=1e-12)
+    assert np.linalg.norm(out[:, centre, 0] - rigid[centre]) < 0.25 * edge  # was 3 edges off: back with the sheet
+
+
+def test_skull_guard_keeps_the_skin_outside_the_skull():
+    """A sheet over a flat skull plate: points pushed through the plate come back out with the clearance,
+    their neighbours lift with them (never inward), and a slide along the plate is left alone."""
+    v, f = _sheet(21)
+    plate_v, plate_f = _sheet(5, size=3.0)
+    plate_v[:, 2] = -0.1
+    from usd_autorig.muscles import Skull
+
+    skull = Skull(plate_v, plate_f, np.full(len(plate_v), 0.1))
+    model = build_model(v, f, [_waters_muscle()], skull, None)
+    ((jaw, _cp, _rim, guarded, _clear, _reach),) = model.guard_pieces  # no controls: one piece, the cranium
+    assert not jaw and len(guarded) > 0
+    rest = model.v0[model.loc].T[:, :, None]
+    x = np.repeat(rest, 2, axis=2).copy()
+    inner = guarded[np.abs(v[model.loc[guarded], :2]).max(axis=1) < 0.7]  # over the plate, off its rim
+    g = inner[: len(inner) // 2]
+    x[2, g, 0] -= 0.3 / model.scale  # through the plate
+    x[0, g, 1] += 0.05 / model.scale  # a slide along it: untouched
+    recipes = [Recipe("a"), Recipe("b")]
+    out, moved = model._guard(x.copy(), rest.repeat(2, axis=2), recipes)
+    assert moved[0] >= len(g) and moved[1] == 0
+    depth_w = 0.1 / model.scale
+    np.testing.assert_allclose(out[2, g, 0], rest[2, g, 0] - depth_w + model.settings.skull_clearance * depth_w,
+                               atol=1e-9)
+    lift = out[:, :, 0] - x[:, :, 0]
+    assert np.abs(lift[:2]).max() < 1e-12 and lift[2].min() >= 0.0  # only ever outward, along the plate normal
+    others = np.setdiff1d(np.arange(len(model.loc)), g)
+    assert lift[2, others].max() > 0  # the neighbours lift too
+    assert (out[2, :, 0] >= -depth_w).all()
+    np.testing.assert_array_equal(out[:, :, 1], x[:, :, 1])
+
+
+def test_corrective_is_solved_over_its_base(caplog):
+    v, f = _sheet(31)
+    model = build_model(v, f, [_waters_muscle()], None, None)
+    base = Recipe("base", "custom", ("test_linear",), (0.6,))
+    corr = Recipe("fix", "custom", ("test_linear",), (0.4,), corrective_of="base")
+    d_base, d_fix = model.solve([base, corr])
+    (together,) = model.solve([base.plus(corr, "both")])
+    np.testing.assert_allclose(d_base + d_fix, together, atol=1e-12)
+    (alone_direct,) = model.solve([Recipe("fix", "custom", ("test_linear",), (0.4,))])
+    assert np.abs(d_fix - alone_direct).max() > 1e-6  # the nonlinear solve makes the two differ
+    with caplog.at_level("WARNING"):
+        (alone,) = model.solve([corr])
+    assert "fix corrects base" in caplog.text
+    np.testing.assert_allclose(alone, alone_direct, atol=1e-12)

@@ -145,3 +145,23 @@ def test_muscle_origins_on_skull_insertions_on_skin(shared_data):
     re = [(np.linalg.norm(m.origin - t.origin) + np.linalg.norm(m.insertion - t.insertion)) / 2 / t.length
           for m, t in zip(linear, truth)]
     assert np.mean(re) < 0.1
+
+
+def test_signed_distance_with_a_built_tree_matches_libigl():
+    import igl
+    import trimesh
+
+    from usd_autorig.surface import ClosestPoints
+
+    box = trimesh.creation.box(extents=(2.0, 1.0, 1.5))  # edges and corners, convex
+    bowl = trimesh.creation.icosphere(subdivisions=2)
+    bowl.vertices[:, 2] *= np.where(bowl.vertices[:, 2] > 0, -0.3, 1.0)  # a dent: concave edges and saddles
+    rng = np.random.default_rng(3)
+    for mesh in (box, bowl):
+        v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+        pts = np.vstack([rng.uniform(-1.5, 1.5, (3000, 3)), v + 1e-3 * rng.normal(size=v.shape),
+                         v * 1.2, v * 0.8])
+        want = igl.signed_distance(pts, v, f, igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)
+        got = ClosestPoints(v, f).signed(pts)
+        np.testing.assert_allclose(got[0], want[0], atol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(got[3], axis=1), 1.0, atol=1e-12)

@@ -86,6 +86,10 @@ class Recipe:
         ``"full"``, ``"approximated"`` or ``"unsupported"``.
     note : str
         Why the shape is approximated or unsupported.
+    corrective_of : str
+        Name of the shape this one corrects (``mouthClose`` over ``jawOpen``), or
+        empty. A corrective is solved together with that shape and baked as the
+        difference, so both at weight 1 give the combined solve.
     """
 
     name: str
@@ -101,6 +105,7 @@ class Recipe:
     eye_pitch: tuple[float, float] = (0.0, 0.0)
     support: str = "full"
     note: str = ""
+    corrective_of: str = ""
     extra: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
@@ -112,6 +117,24 @@ class Recipe:
         for m, a in zip(self.muscles, self.activations):
             out[m] = out.get(m, 0.0) + float(a)
         return out
+
+    def plus(self, other: "Recipe", name: str | None = None) -> "Recipe":
+        """The two recipes at once: activations and controls added (named ``name``, default this one's)."""
+        acts = self.activation_dict()
+        for t, a in other.activation_dict().items():
+            acts[t] = acts.get(t, 0.0) + a
+        keys = tuple(sorted(acts))
+
+        def pair(f):
+            return tuple(float(x + y) for x, y in zip(getattr(self, f), getattr(other, f)))
+
+        return Recipe(
+            name or self.name, self.category, keys, tuple(acts[k] for k in keys),
+            jaw_open=self.jaw_open + other.jaw_open, jaw_forward=self.jaw_forward + other.jaw_forward,
+            jaw_sideways=self.jaw_sideways + other.jaw_sideways, eyelid_upper=pair("eyelid_upper"),
+            eyelid_lower=pair("eyelid_lower"), eye_yaw=pair("eye_yaw"), eye_pitch=pair("eye_pitch"),
+            support=self.support, note=self.note,
+        )
 
     @property
     def is_zero(self) -> bool:
@@ -194,7 +217,7 @@ def default_recipes(muscle_names=None) -> list[Recipe]:
         _r("jawForward", "arkit", {}, jaw_forward=0.05),
         _r("jawLeft", "arkit", {}, jaw_sideways=0.06),
         _r("jawRight", "arkit", {}, jaw_sideways=-0.06),
-        _r("mouthClose", "arkit", {"orb_oris:press": 0.6, "mentalis": 0.3},
+        _r("mouthClose", "arkit", {"orb_oris:press": 0.6, "mentalis": 0.3}, corrective_of="jawOpen",
            note="corrective: lips sealed over jawOpen; alone it presses the lips"),
         _r("mouthFunnel", "arkit", {"orb_oris:funnel": 1.0}, jaw_open=2.0),
         _r("mouthPucker", "arkit", {"orb_oris:pucker": 1.0}),
@@ -299,6 +322,8 @@ def recipes_to_json(recipes, meta: dict | None = None) -> str:
         for f in _PAIRS:
             d[f] = [round(float(x), 5) for x in getattr(r, f)]
         d["support"], d["note"] = r.support, r.note
+        if r.corrective_of:
+            d["corrective_of"] = r.corrective_of
         if r.extra:
             d["extra"] = r.extra
         items.append(d)
@@ -316,7 +341,8 @@ def recipes_from_json(text: str) -> list[Recipe]:
             d["name"], d.get("category", "custom"), keys, tuple(float(acts[k]) for k in keys),
             **{f: float(d.get(f, 0.0)) for f in _FIELDS},
             **{f: tuple(float(x) for x in d.get(f, (0.0, 0.0))) for f in _PAIRS},
-            support=d.get("support", "full"), note=d.get("note", ""), extra=d.get("extra", {}),
+            support=d.get("support", "full"), note=d.get("note", ""), corrective_of=d.get("corrective_of", ""),
+            extra=d.get("extra", {}),
         ))
     return out
 
@@ -390,6 +416,8 @@ def author_expressions(stage, path: str, recipes) -> list:
             prim.GetAttribute(attr).Set(tuple(float(x) for x in val))
         prim.GetAttribute("support").Set(r.support)
         prim.GetAttribute("note").Set(r.note)
+        if r.corrective_of:
+            prim.GetAttribute("correctiveOf").Set(r.corrective_of)
         if r.name != name:
             prim.SetCustomDataByKey("autorig:shapeName", r.name)
         prims.append(prim)
@@ -419,6 +447,7 @@ def _read_one(prim) -> Recipe:
         eye_pitch=tuple(float(x) for x in get("eyePitch", (0, 0))),
         support=str(get("support", "full")),
         note=str(get("note", "")),
+        corrective_of=str(get("correctiveOf", "")),
     )
 
 

@@ -261,7 +261,10 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
                        "factor_seconds": round(float(sim.factor_seconds), 4),
                        "solve_seconds": round(float(sim.solve_seconds), 4),
                        "relaxed_vertices": {n: k for n, k in sorted(sim.relaxed.items()) if k},
-                       "folded_triangles": {n: k for n, k in sorted(sim.folded.items()) if k}},
+                       "settled_vertices": {n: k for n, k in sorted(sim.settled.items()) if k},
+                       "skull_guarded_points": {n: k for n, k in sorted(sim.guarded.items()) if k},
+                       "folded_triangles": {n: k for n, k in sorted(sim.folded.items()) if k},
+                       "correctives": {r.name: r.corrective_of for r in recipes if r.corrective_of}},
         "seconds": dict(progress.seconds),
         "warnings": list(dict.fromkeys(list(head.warnings) + trap.messages)),
     }

@@ -62,7 +62,7 @@ from .controls import (
 )
 from .expressions import Recipe
 from .muscles import Muscle, Skull
-from .surface import vertex_normals
+from .surface import ClosestPoints, vertex_normals
 
 __all__ = [
     "SolverSettings",
@@ -108,7 +108,14 @@ class SolverSettings:
         iterations), the displacement around it is relaxed toward its
         neighbours' mean, over a growing ring, until no triangle is folded.
     untangle_smoothing : int
-        Relaxation sweeps per round of the fold repair.
+        Relaxation sweeps per round of the fold repair. Folds the relaxation leaves
+        are settled by rigid patches (:meth:`_FoldPatches.settle`).
+    skull_clearance : float
+        Fraction of its rest tissue depth that every skin point keeps between itself
+        and the skull, whatever the shape (the hard non-penetration guard).
+    skull_spread : int
+        Rings over which a guard push is spread with a fall-off around the pushed
+        points.
     """
 
     membrane: float = 1.0
@@ -123,6 +130,8 @@ class SolverSettings:
     margin: float = 0.08
     untangle_rounds: int = 6
     untangle_smoothing: int = 10
+    skull_clearance: float = 0.3
+    skull_spread: int = 5
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -146,6 +155,12 @@ class SimulationReport:
         Per shape, how many vertices the fold repair relaxed (0: none folded).
     folded : dict[str, int]
         Per shape, triangles still folded over after the repair (target 0).
+    settled : dict[str, int]
+        Per shape, how many vertices were moved by a rigid patch because relaxing
+        did not unfold them (0: none).
+    guarded : dict[str, int]
+        Per shape, skin points the skull guard moved: pushed back out of the skull, or lifted
+        with a pushed neighbour.
     """
 
     lips_separate: bool
@@ -160,6 +175,8 @@ class SimulationReport:
     notes: dict = field(default_factory=dict)
     relaxed: dict = field(default_factory=dict)
     folded: dict = field(default_factory=dict)
+    settled: dict = field(default_factory=dict)
+    guarded: dict = field(default_factory=dict)
 
 
 def _membrane_projection(fa, fb, k1: float, k2: float, lo: float, hi: float, nref, ncur):
@@ -223,6 +240,129 @@ def _folded(x: NDArray, tris: NDArray, inc, inc_t) -> NDArray[np.bool_]:
     return sum(k * (inc @ (inc_t @ k) - 3.0 * k) for k in normals) <= 0
 
 
+def _kabsch(p: NDArray, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """The rotation R (3, 3) and centroids (p_c, q_c) of the rigid motion that best maps points
+    ``p`` (k, 3) onto ``q`` (k, 3): ``q ~ (p - p_c) @ R.T + q_c`` (least squares, no reflection)."""
+    pc, qc = p.mean(axis=0), q.mean(axis=0)
+    u, _s, vt = np.linalg.svd((p - pc).T @ (q - qc))
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    return vt.T @ np.diag([1.0, 1.0, d]) @ u.T, pc, qc
+
+
+class _FoldPatches:
+    """A triangle sub-mesh on which folds are found and settled, one shape at a time.
+
+    ``rest`` (k, 3) are its rest positions, ``tris`` (t, 3) its triangles (local
+    indices), ``counted`` (t,) the triangles whose folds count (not folded at rest,
+    not degenerate, and with every triangle around them in ``tris``), ``movable``
+    (k,) the vertices a repair may move.
+    """
+
+    def __init__(self, rest: NDArray, tris: NDArray, counted: NDArray, movable: NDArray):
+        k, t = len(rest), len(tris)
+        self.rest, self.tris, self.movable = rest, tris, movable
+        rows = np.repeat(np.arange(t), 3)
+        self.inc = coo_matrix((np.ones(3 * t), (rows, tris.ravel())), shape=(t, k)).tocsr()
+        self.inc_t = self.inc.T.tocsr()
+        ok = np.linalg.norm(np.cross(rest[tris[:, 1]] - rest[tris[:, 0]], rest[tris[:, 2]] - rest[tris[:, 0]]),
+                            axis=1) > 0
+        self.counted = counted & ok & ~self.folded(rest.T[:, :, None])[:, 0]
+        e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+        adj = coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
+                         shape=(k, k)).tocsr()
+        adj.data[:] = 1.0
+        self.adj = adj
+
+    def folded(self, x: NDArray) -> NDArray[np.bool_]:
+        """(t, S) bool: triangles folded over at positions ``x`` (3, k, S) (see :func:`_folded`)."""
+        return _folded(x, self.tris, self.inc, self.inc_t)
+
+    def count(self, x: NDArray) -> NDArray[np.int64]:
+        """(S,) counted folded triangles at positions ``x`` (3, k, S)."""
+        return (self.folded(x) & self.counted[:, None]).sum(axis=0)
+
+    def _grow(self, mask: NDArray, rings: int) -> NDArray:
+        for _ in range(rings):
+            mask = mask | ((self.adj @ mask.astype(np.float64)) > 0)
+        return mask
+
+    def _rigid_patches(self, pos: NDArray, bad: NDArray, core_rings: int, blend_rings: int) -> tuple[NDArray, int]:
+        """``pos`` (k, 3) with each connected patch around the ``bad`` (t,) triangles (grown by
+        ``core_rings``) moved by its best rigid motion, blended back over ``blend_rings`` rings.
+        Returns the new positions and how many vertices moved."""
+        core = np.zeros(len(self.rest), bool)
+        core[self.tris[bad].ravel()] = True
+        core = self._grow(core, core_rings) & self.movable
+        n_patch, label = csgraph.connected_components(self.adj[core][:, core], directed=False)
+        idx_core = np.flatnonzero(core)
+        out = pos.copy()
+        touched = np.zeros(len(self.rest), bool)
+        for c in range(n_patch):
+            idx = idx_core[label == c]
+            if len(idx) < 3:
+                rot, pc, qc = np.eye(3), self.rest[idx].mean(axis=0), out[idx].mean(axis=0)
+            else:
+                rot, pc, qc = _kabsch(self.rest[idx], out[idx])
+            phi = np.zeros(len(self.rest))
+            reach = np.zeros(len(self.rest), bool)
+            reach[idx] = True
+            phi[idx] = 1.0
+            for ring in range(1, blend_rings + 1):
+                new = self._grow(reach, 1) & ~reach
+                phi[new] = 1.0 - ring / (blend_rings + 1.0)
+                reach |= new
+            sel = np.flatnonzero(reach & self.movable)
+            target = (self.rest[sel] - pc) @ rot.T + qc
+            out[sel] += phi[sel, None] * (target - out[sel])
+            touched[sel] = True
+        return out, int(touched.sum())
+
+    def settle(self, x: NDArray, finish=None, steps=((1, 3), (2, 5), (4, 8), (8, 12))) -> tuple[NDArray, NDArray, NDArray]:
+        """Replace each patch of folded skin by its best rigid motion, blended in over a few rings.
+
+        ``x`` (3, k, S) positions. For each shape with counted folds, the movable
+        vertices of its folded triangles (grown by a few rings) are split into
+        connected patches; each patch is moved by the rigid motion that best fits
+        its solved positions (a rigid motion folds nothing), blended back into the
+        solved field over the rings around it. Each step ``(core rings, blend rings)``
+        is tried from the same state, widening the patch, until no counted fold
+        remains; a second pass starts from the best trial. ``finish`` (optional)
+        post-processes every candidate ``(3, k, 1) -> (3, k, 1)`` (the skull guard)
+        before it is counted. Each shape keeps its state with the fewest folds.
+        Returns the positions, per shape the vertices moved and the folds left.
+        """
+        counts = self.count(x)
+        moved = np.zeros(x.shape[2], np.int64)
+        for j in np.flatnonzero(counts):
+            seen = set()
+            for _pass in range(3):  # later passes start from the best state of the one before
+                start = x[:, :, j].T.copy()
+                bad = self.folded(start.T[:, :, None])[:, 0] & self.counted
+                seen.add(tuple(np.flatnonzero(bad)))
+                best = None
+                for core_rings, blend_rings in steps:
+                    trial, touched = self._rigid_patches(start, bad, core_rings, blend_rings)
+                    trial = trial.T[:, :, None]
+                    if finish is not None:
+                        trial = finish(trial, j)
+                    now = self.folded(trial)[:, 0] & self.counted
+                    left = int(now.sum())
+                    # fewer folds; or as many, elsewhere (a fold moved out of a spot no patch could
+                    # settle may be settled from where it went in the next pass)
+                    sideways = best is None and left == counts[j] and tuple(np.flatnonzero(now)) not in seen
+                    if left < counts[j] or sideways:
+                        best, counts[j] = trial[:, :, 0], left
+                        moved[j] = max(moved[j], touched)
+                    if left == 0:
+                        break
+                if best is None:
+                    break
+                x[:, :, j] = best
+                if counts[j] == 0:
+                    break
+        return x, moved, counts
+
+
 class SkinModel:
     """The factored skin model of one head for a fixed set of actuators.
 
@@ -284,6 +424,8 @@ class SkinModel:
         self.fields: dict[str, ActuatorField] = {}
         self.relaxed: dict[str, int] = {}  # per solved shape: vertices the fold repair relaxed
         self.folded: dict[str, int] = {}  # per solved shape: triangles still folded after the repair
+        self.settled: dict[str, int] = {}  # per solved shape: vertices moved by a rigid patch
+        self.guarded: dict[str, int] = {}  # per solved shape: skin points pushed out of the skull
         wm = [self._muscle_working(m) for m in self.muscles.values()]
         wm = {m.name: m for m in wm}
         self._tree, self._wm = tree, wm
@@ -307,6 +449,7 @@ class SkinModel:
         self.region = region
         self._skull_setup(skull)
         self._build_system(region, fs)
+        self._follower_setup(f_all)
         self.factor_seconds = time.perf_counter() - t0
         log.debug("skin model: %d region vertices, %d triangles, %.2fs", int(region.sum()), len(self.tri), self.factor_seconds)
 
@@ -345,7 +488,11 @@ class SkinModel:
         if not self.has_skull:
             return
         sv = (np.asarray(skull.vertices, float) - self.centre) / self.scale
-        sn = vertex_normals(sv, np.asarray(skull.faces, np.int64))
+        sf = np.ascontiguousarray(skull.faces, dtype=np.int64)
+        sn = vertex_normals(sv, sf)
+        self.skull_w = (np.ascontiguousarray(sv), sf)
+        src = None if skull.skin_vertex is None else np.asarray(skull.skin_vertex, np.int64)
+        self.skull_src = src if src is not None and len(src) == len(sv) and (src < n).all() and (src >= 0).all() else None
         idx = np.flatnonzero(self.region)
         _, j = cKDTree(sv).query(self.v0[idx])
         anchor, normal = sv[j], sn[j]
@@ -431,27 +578,73 @@ class SkinModel:
         self.lu = splu(kff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         # fold repair: every skin triangle within the solved vertices, their incidence and edge adjacency
         ext = pos[fs[np.all(pos[fs] >= 0, axis=1)]]
-        me = len(ext)
-        er = np.repeat(np.arange(me), 3)
         self.ext = ext
-        self.ext_inc = coo_matrix((np.ones(3 * me), (er, ext.ravel())), shape=(me, len(loc))).tocsr()
-        self.ext_inc_t = self.ext_inc.T.tocsr()
-        e = np.concatenate([ext[:, [0, 1]], ext[:, [1, 2]], ext[:, [2, 0]]])
-        adj = coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
-                         shape=(len(loc), len(loc))).tocsr()
-        adj.data[:] = 1.0  # repeated edges count once
-        self.adj = adj
-        self.adj_deg = np.maximum(np.asarray(adj.sum(axis=1)).ravel(), 1.0)
         self.loc_is_free = np.zeros(len(loc), bool)
         self.loc_is_free[lf] = True
-        rest = v0[loc]
-        self.ext_ok = np.linalg.norm(np.cross(rest[ext[:, 1]] - rest[ext[:, 0]], rest[ext[:, 2]] - rest[ext[:, 0]]),
-                                     axis=1) > 0
-        self.ext_rest_folded = self._ext_folded(rest.T[:, :, None])[:, 0]
+        self.patches = _FoldPatches(v0[loc], ext, np.ones(len(ext), bool), self.loc_is_free)
+        self.adj = self.patches.adj
+        self.adj_deg = np.maximum(np.asarray(self.adj.sum(axis=1)).ravel(), 1.0)
+        self._guard_setup()
 
-    def _ext_folded(self, x: NDArray) -> NDArray[np.bool_]:
-        """(me, S) bool: the fold-check triangles folded over at positions ``x`` (3, nl, S)."""
-        return _folded(x, self.ext, self.ext_inc, self.ext_inc_t)
+    def _guard_setup(self) -> None:
+        """The skull guard: the skull in two rigid pieces, and the skin points each piece guards.
+
+        The mandible is the part of the skull whose skin moves with the jaw (jaw
+        weight of the skin point it lies under at least one half); the cranium is
+        the rest; triangles joining the two are dropped (the gap between the
+        jaws). Each piece guards the free skin points on its front side at rest
+        (positive signed distance): none may end behind one of its faces.
+        """
+        self.guard_pieces = []
+        self.skull_mandible = np.zeros(0, bool)
+        if not self.has_skull:
+            return
+        import igl
+
+        sv, sf = self.skull_w
+        _, src = cKDTree(self.v0).query(sv) if self.skull_src is None else (None, self.skull_src)
+        mandible = self.w_jaw[src] >= 0.5
+        self.skull_mandible = mandible
+        lf = self.loc_free
+        rest = self.v0[self.loc[lf]]
+        for jaw, keep in ((False, ~mandible[sf].any(axis=1)), (True, mandible[sf].all(axis=1))):
+            faces = sf[keep]
+            if len(faces) == 0:
+                continue
+            rim_v = np.zeros(len(sv), bool)
+            bf = igl.boundary_facets(faces)
+            rim_v[np.asarray(bf[0] if isinstance(bf, tuple) else bf).ravel()] = True
+            rim = rim_v[faces].any(axis=1)
+            cp = ClosestPoints(sv, faces)
+            sd, _c, _face, _n = cp.signed(rest)
+            ok = sd > 0  # on the piece's front side (over its footprint or beyond its rim)
+            clear = self.settings.skull_clearance * sd[ok]
+            # a point that moved (relative to the piece) less than reach cannot have come within its clearance
+            self.guard_pieces.append((jaw, cp, rim, lf[ok], clear, sd[ok] - clear))
+
+    def _jaw_motion(self, r: Recipe):
+        """The rigid jaw motion of a recipe as (angle radians, translation (3,)), working frame."""
+        cw = self.cw
+        if cw is None:
+            return 0.0, np.zeros(3)
+        return np.radians(r.jaw_open), (r.jaw_forward * cw.forward + r.jaw_sideways * cw.left) * cw.face_width
+
+    def _follower_setup(self, f_all: NDArray) -> None:
+        """Fold patches of the follower parts (their triangles and the ring around them), file space."""
+        self.follower_patches = None
+        fol = self.parts.follow >= 0
+        if not fol.any():
+            return
+        touch = fol[f_all].any(axis=1)
+        near = np.zeros(self.n, bool)
+        near[f_all[touch].ravel()] = True
+        ring = near[f_all].any(axis=1)
+        sub_v = np.unique(f_all[ring])
+        lut = np.full(self.n, -1, np.int64)
+        lut[sub_v] = np.arange(len(sub_v))
+        self.follower_sub = sub_v
+        self.follower_patches = _FoldPatches(self.v0[sub_v] * self.scale + self.centre, lut[f_all[ring]],
+                                             touch[ring], fol[sub_v])
 
     def _untangle(self, x: NDArray) -> tuple[NDArray, NDArray[np.int64], NDArray[np.int64]]:
         """Reduce folded triangles by relaxing the displacement around them.
@@ -468,7 +661,7 @@ class SkinModel:
         """
         rounds = self.settings.untangle_rounds
         relaxed = np.zeros(x.shape[2], np.int64)
-        bad = self._ext_folded(x) & ~self.ext_rest_folded[:, None] & self.ext_ok[:, None]
+        bad = self.patches.folded(x) & self.patches.counted[:, None]
         best_count = bad.sum(axis=0)
         todo = np.flatnonzero(best_count)
         if len(todo) == 0 or rounds <= 0:
@@ -494,7 +687,7 @@ class SkinModel:
         inc = coo_matrix((np.ones(3 * len(tri3)), (np.repeat(np.arange(len(tri3)), 3), sub_t.ravel())),
                          shape=(len(tri3), len(sub_v))).tocsr()
         inc_t = inc.T.tocsr()
-        keep = (~self.ext_rest_folded & self.ext_ok)[tri3] & counted
+        keep = self.patches.counted[tri3] & counted
         sadj = adj[sub_v][:, sub_v].tocsr()
         sdeg = self.adj_deg[sub_v][:, None]
         movable = (zone & self.loc_is_free)[sub_v]
@@ -602,21 +795,39 @@ class SkinModel:
     def solve(self, recipes, chunk: int = 8, threads: int | None = None) -> list[NDArray[np.float64]]:
         """Solve recipes; returns per recipe the (n, 3) file-space displacement of every head vertex.
 
+        A recipe whose ``corrective_of`` names another recipe of the list is solved
+        together with it and returned as the difference from it alone (so the two
+        shapes at weight 1 give the combined solve); its fold counts in the report
+        are those of the combined state.
+
         Recipes are solved in batches of ``chunk`` (one multi-right-hand-side
         solve per iteration); batches run on ``threads`` threads (default: up to
         the machine's cores, at most 4). Every batch is independent, so the
         result does not depend on the thread count.
         """
         recipes = list(recipes)
-        for r in recipes:  # evaluate every field first: the batches only read them
+        position = {r.name: k for k, r in enumerate(recipes)}
+        jobs, bases = [], []
+        for r in recipes:  # a corrective is solved on top of its base; its shape is the difference
+            b = position.get(r.corrective_of) if r.corrective_of else None
+            if r.corrective_of and b is None:
+                log.warning("%s corrects %s, which is not among the shapes solved: it is solved alone",
+                            r.name, r.corrective_of)
+            if b is not None and recipes[b].corrective_of:
+                b = None  # one level only: a corrective of a corrective is solved alone
+            jobs.append(recipes[b].plus(r, r.name) if b is not None else r)
+            bases.append(b)
+        for r in jobs:  # evaluate every field first: the batches only read them
             for tok in r.muscles:
                 self.field(tok)
-        batches = [recipes[start : start + chunk] for start in range(0, len(recipes), chunk)]
+        batches = [jobs[start : start + chunk] for start in range(0, len(jobs), chunk)]
         threads = min(os.cpu_count() or 1, 4) if threads is None else max(int(threads), 1)
         if threads == 1 or len(batches) == 1:
-            return [d for b in batches for d in self._solve_batch(b)]
-        with ThreadPoolExecutor(min(threads, len(batches))) as pool:
-            return [d for done in pool.map(self._solve_batch, batches) for d in done]
+            out = [d for b in batches for d in self._solve_batch(b)]
+        else:
+            with ThreadPoolExecutor(min(threads, len(batches))) as pool:
+                out = [d for done in pool.map(self._solve_batch, batches) for d in done]
+        return [d - out[b] if b is not None else d for d, b in zip(out, bases)]
 
     def _solve_batch(self, recipes) -> list[NDArray]:
         s = self.settings
@@ -681,22 +892,98 @@ class SkinModel:
             active = active[change > s.tolerance]
             if len(active) == 0:
                 break
-        x, relaxed, folded = self._untangle(x)
-        for r, k, left in zip(recipes, relaxed, folded):
-            self.relaxed[r.name] = int(k)
-            self.folded[r.name] = int(left)
-        if self.has_skull:
-            xs = x[:, si]
-            d = np.einsum("jis,jis->is", xs - anchor, nrm)
-            push = np.maximum(0.3 * depth - d, 0.0)
-            x[:, si] = xs + push[None] * nrm
+        x, relaxed, _ = self._untangle(x)
+        x, guarded = self._guard(x, bones, recipes)
+        x, settled, folded = self.patches.settle(
+            x, finish=lambda xx, j: self._guard(xx, bones[:, :, j : j + 1], recipes[j : j + 1])[0])
         results = []
         free_full = loc[lf]
         for k, r in enumerate(recipes):
             disp = np.zeros((self.n, 3))
             disp[free_full] = (x[:, lf, k].T - v0[free_full]) * self.scale
-            results.append(self._parts(disp, r))
+            disp, fol_moved, fol_left = self._settle_followers(self._parts(disp, r))
+            results.append(disp)
+            self.relaxed[r.name] = int(relaxed[k])
+            self.settled[r.name] = int(settled[k] + fol_moved)
+            self.folded[r.name] = int(folded[k] + fol_left)
+            self.guarded[r.name] = int(guarded[k])
         return results
+
+    def _guard(self, x: NDArray, bones: NDArray, recipes) -> tuple[NDArray, NDArray[np.int64]]:
+        """Keep the skin outside the skull: ``x``, ``bones`` (3, nl, S) local positions and control targets.
+
+        The skull is rigid in two pieces (:meth:`_guard_setup`): the cranium stays,
+        the mandible moves with each recipe's jaw rotation and shift. A guarded
+        point inside a piece, or closer to it than ``skull_clearance`` of its rest
+        distance, is moved to the closest point of the piece plus that clearance
+        along the piece's normal (signed distance with pseudonormals, in the
+        piece's own frame). Only points that moved farther relative to a piece
+        than their rest clearance allows are queried. Bone-backed points also keep
+        that fraction of their depth along their anchor's normal (the anchors move
+        with their point's controls). Returns the positions and, per shape, how
+        many points were moved.
+        """
+        if not self.has_skull:
+            return x, np.zeros(x.shape[2], np.int64)
+        v0, loc, clear = self.v0, self.loc, self.settings.skull_clearance
+        si = np.searchsorted(loc, self.skull_idx)
+        anchor = self.skull_anchor.T[:, :, None] + (bones[:, si] - v0[self.skull_idx].T[:, :, None])
+        nrm = self.skull_normal.T[:, :, None]
+        d = np.einsum("jis,jis->is", x[:, si] - anchor, nrm)
+        lift = np.maximum(clear * self.skull_depth[:, None] - d, 0.0)
+        before = x.copy()
+        x[:, si] += lift[None] * nrm
+        cw = self.cw
+        for jaw, cp, rim, g, g_clear, reach in self.guard_pieces:
+            rest = self.patches.rest[g]
+            for j, r in enumerate(recipes):
+                pts = x[:, g, j].T
+                angle, shift = self._jaw_motion(r) if jaw else (0.0, np.zeros(3))
+                if angle or shift.any():  # into the mandible's rest frame
+                    pts = rotate_about(pts - shift, cw.jaw_pivot, cw.left, np.full(len(pts), -angle))
+                k = np.flatnonzero(np.linalg.norm(pts - rest, axis=1) > reach)
+                if len(k) == 0:
+                    continue
+                sd, closest, face, normal = cp.signed(pts[k])
+                hit = (sd < g_clear[k]) & ~rim[face]
+                if not hit.any():
+                    continue
+                k = k[hit]
+                out = closest[hit] + g_clear[k, None] * normal[hit]
+                if angle or shift.any():  # back to the moved mandible
+                    out = rotate_about(out, cw.jaw_pivot, cw.left, np.full(len(out), angle)) + shift
+                x[:, g[k], j] = out.T
+        # every push, spread with a fall-off over the rings around the pushed points so that the skin
+        # lifts off the bone as a smooth bump instead of a kink (pushes point out of the skull, and a
+        # neighbour takes the largest of its neighbours' mean pushes, so none is pushed in)
+        push = x - before
+        hold = np.abs(push).sum(axis=0) > 0  # (nl, S)
+        for j in np.flatnonzero(hold.any(axis=0)):
+            spread = push[:, :, j].T.copy()
+            for _ring in range(self.settings.skull_spread):
+                mean = (self.adj @ spread) / self.adj_deg[:, None]
+                take = ~hold[:, j] & (np.einsum("ij,ij->i", mean, mean) > np.einsum("ij,ij->i", spread, spread))
+                spread[take] = mean[take]
+            spread[~self.loc_is_free] = 0.0
+            x[:, :, j] = before[:, :, j] + spread.T
+        moved = np.abs(x - before).sum(axis=0) > 0
+        return x, moved.sum(axis=0)
+
+    def _settle_followers(self, disp: NDArray) -> tuple[NDArray, int, int]:
+        """Settle folds of the follower parts of one shape's (n, 3) file-space displacement.
+
+        Returns the displacement, the vertices moved and the follower folds left.
+        """
+        fp = self.follower_patches
+        if fp is None:
+            return disp, 0, 0
+        sub = self.follower_sub
+        x = (fp.rest + disp[sub]).T[:, :, None]
+        if fp.count(x)[0] == 0:
+            return disp, 0, 0
+        x, moved, left = fp.settle(x)
+        disp[sub] = x[:, :, 0].T - fp.rest
+        return disp, int(moved[0]), int(left[0])
 
     def _parts(self, disp: NDArray, r: Recipe) -> NDArray:
         """Move eyeballs, lower teeth and follower parts (file space)."""
@@ -733,6 +1020,8 @@ class SkinModel:
             factor_seconds=self.factor_seconds,
             relaxed=dict(self.relaxed),
             folded=dict(self.folded),
+            settled=dict(self.settled),
+            guarded=dict(self.guarded),
         )
 
 
