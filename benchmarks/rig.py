@@ -1,7 +1,8 @@
 """``usdautorig rig`` end to end: seconds per stage, peak memory and output sizes.
 
 Runs on every shared head source and on about 10k, 50k and 200k-triangle versions of the ICT-FaceKit
-identity 0 head (subdivided or decimated with trimesh / fast-simplification when available), each in a
+identity 0 head (Loop-subdivided and decimated with trimesh / fast-simplification when available), plus a
+50k version full of slivers (midpoint subdivision, then decimation) as a badly meshed case, each in a
 fresh process so the peak resident memory is that run's own. Target: <= 10 s total for a 50k-triangle
 head on 2 cores.
 
@@ -36,21 +37,27 @@ print(json.dumps({"seconds": rep["seconds"], "total": total,
 """
 
 
-def _resized(data: Path, folder: Path, target: int) -> Path:
-    """The ICT identity-0 skin at about ``target`` triangles, as OBJ."""
+def _resized(data: Path, folder: Path, target: int, midpoint: bool = False) -> Path:
+    """The ICT identity-0 skin at about ``target`` triangles, as OBJ.
+
+    Loop subdivision (smooth, so the decimation that follows keeps well-shaped triangles:
+    0.4 % with an angle under 5 degrees at 50k, as in the original), then quadric decimation.
+    ``midpoint``: midpoint subdivision instead, whose flat quadruples the decimation turns into
+    slivers (11 % under 5 degrees at 50k): a robustness case for badly meshed input.
+    """
     import numpy as np
     import trimesh
 
     src = data / "heads" / "ict_facekit" / "samples_public" / "ict_id_seed0000.obj"
     mesh = trimesh.load(src, process=False, force="mesh")
     while len(mesh.faces) < target * 0.7:
-        mesh = mesh.subdivide()
+        mesh = mesh.subdivide() if midpoint else mesh.subdivide_loop(1)
     if len(mesh.faces) > target * 1.3:
         try:
             mesh = mesh.simplify_quadric_decimation(face_count=target)
         except Exception as error:  # no decimation backend: keep the nearest subdivision level
             print(f"note: decimation unavailable ({error}); using {len(mesh.faces)} triangles", file=sys.stderr)
-    path = folder / f"ict_{target // 1000}k.obj"
+    path = folder / f"ict_{target // 1000}k{'_slivers' if midpoint else ''}.obj"
     with open(path, "w") as f:
         np.savetxt(f, mesh.vertices, fmt="v %.6f %.6f %.6f")
         np.savetxt(f, mesh.faces + 1, fmt="f %d %d %d")
@@ -76,6 +83,7 @@ def main(argv=None) -> int:
         if not args.quick:
             for target in (10_000, 50_000, 200_000):
                 cases[f"ict_{target // 1000}k"] = _resized(args.data, tmp, target)
+            cases["ict_50k_slivers"] = _resized(args.data, tmp, 50_000, midpoint=True)
         for name, path in cases.items():
             proc = subprocess.run([sys.executable, "-c", _RUN, str(path), str(tmp / name)],
                                   capture_output=True, text=True)

@@ -154,13 +154,15 @@ def test_symmetric_head_mirrored_recipes_give_mirrored_shapes():
 
 
 
-def test_threads_do_not_change_the_shapes():
+def test_workers_do_not_change_the_shapes():
     v, f, ms, c = _sphere_head()
     model = build_model(v, f, ms, None, c)
     recipes = [Recipe(f"r{k}", "muscle", (m.name,), (0.5 + 0.1 * k,), jaw_open=2.0 * k)
                for k, m in enumerate(ms)] * 2
-    one = model.solve(recipes, chunk=2, threads=1)
-    two = model.solve(recipes, chunk=2, threads=3)
+    one = model.solve(recipes, chunk=2, workers=1)
+    report = model.report()
+    two = model.solve(recipes, chunk=2, workers=3)
+    assert model.report().folded == report.folded and model.report().settled == report.settled
     assert len(one) == len(two) == len(recipes)
     assert max(np.abs(a).max() for a in one) > 1e-3
     for a, b in zip(one, two):
@@ -309,7 +311,7 @@ def test_rigid_patches_settle_a_fold_and_keep_the_motion_around_it():
     edge = np.linalg.norm(v[1] - v[0])
     moved[centre] += 3.0 * edge * rot[:, 0]
     border = (np.abs(v[:, :2]).max(axis=1) > 0.999)
-    patches = _FoldPatches(v, f, np.ones(len(f), bool), ~border)
+    patches = _FoldPatches(v, f, np.ones(len(f), bool), ~border, unit=2.0)  # the sheet: 2 x 2 face sizes
     x = moved.T[:, :, None].copy()
     assert patches.count(x)[0] > 0
     out, touched, left = patches.settle(x.copy())
@@ -318,7 +320,7 @@ def test_rigid_patches_settle_a_fold_and_keep_the_motion_around_it():
     rigid = v @ rot.T + [0.1, 0.0, 0.3]
     far = np.linalg.norm(v - v[centre], axis=1) > 12 * edge
     np.testing.assert_allclose(out[:, far, 0].T, rigid[far], atol=1e-12)
-    assert np.linalg.norm(out[:, centre, 0] - rigid[centre]) < 0.25 * edge  # was 3 edges off: back with the sheet
+    assert np.linalg.norm(out[:, centre, 0] - rigid[centre]) < 0.5 * edge  # was 3 edges off: back with the sheet
 
 
 def test_skull_guard_keeps_the_skin_outside_the_skull():

@@ -423,15 +423,18 @@ def analyse_lips(
 
 def jaw_weights(
     vertices: NDArray, controls: FaceControls, lips: LipAnalysis | None = None, faces: NDArray | None = None,
-    smoothing: int = 40,
+    smoothing: float = 0.16,
 ) -> NDArray[np.float64]:
     """(n,) float64 jaw skin weights in [0, 1]: 1 on the chin and lower lip, 0 above the lip line.
 
     The weight is a smooth function of the angle about the jaw-joint axis
     (0 above the mouth line, 1 below it, fading out again under the chin
-    toward the neck), and of the distance in front of the joints. Where the
-    lips are separate surfaces the lower-lip label takes over around the
-    mouth, so the lips part cleanly.
+    toward the neck), and of the distance in front of the joints, then
+    diffused over the surface (when ``faces`` are given) with a spread of
+    ``smoothing`` face sizes, whatever the mesh resolution: as many half-step
+    Laplacian sweeps as the median edge length asks for (2 (spread / edge)^2;
+    40 on ICT-FaceKit's 22k-triangle head). Where the lips are separate surfaces
+    the lower-lip label takes over around the mouth, so the lips part cleanly.
     """
     c = controls
     v = np.asarray(vertices, float)
@@ -450,7 +453,10 @@ def jaw_weights(
     w *= _smoothstep((fwd + 0.1 * c.face_size) / (0.6 * c.face_size))
     if faces is not None and smoothing:
         # diffuse the weights over the surface so no triangle is sheared or folded by a steep blend
-        w = _smooth_on_mesh(w, faces, len(v), smoothing)
+        f = np.asarray(faces, np.int64)
+        edge = float(np.median(np.linalg.norm(v[f[:, 1]] - v[f[:, 0]], axis=1))) / c.face_size
+        sweeps = int(np.clip(round(2.0 * (smoothing / max(edge, 1e-9)) ** 2), 1, 5000))
+        w = _smooth_on_mesh(w, f, len(v), sweeps)
     if lips is not None and lips.separate:
         lr = v - c.mouth_centre
         x = lr @ c.left / (0.5 * c.mouth_width * 1.35)

@@ -255,10 +255,12 @@ class _FoldPatches:
     ``rest`` (k, 3) are its rest positions, ``tris`` (t, 3) its triangles (local
     indices), ``counted`` (t,) the triangles whose folds count (not folded at rest,
     not degenerate, and with every triangle around them in ``tris``), ``movable``
-    (k,) the vertices a repair may move.
+    (k,) the vertices a repair may move, ``unit`` the face size in the units of
+    ``rest`` (patch sizes are fractions of it, so they do not depend on the mesh
+    resolution).
     """
 
-    def __init__(self, rest: NDArray, tris: NDArray, counted: NDArray, movable: NDArray):
+    def __init__(self, rest: NDArray, tris: NDArray, counted: NDArray, movable: NDArray, unit: float = 1.0):
         k, t = len(rest), len(tris)
         self.rest, self.tris, self.movable = rest, tris, movable
         rows = np.repeat(np.arange(t), 3)
@@ -272,6 +274,9 @@ class _FoldPatches:
                          shape=(k, k)).tocsr()
         adj.data[:] = 1.0
         self.adj = adj
+        lengths = adj.tocoo()
+        self.adj_len = coo_matrix((np.linalg.norm(rest[lengths.row] - rest[lengths.col], axis=1) / unit + 1e-12,
+                                   (lengths.row, lengths.col)), shape=(k, k)).tocsr()
 
     def folded(self, x: NDArray) -> NDArray[np.bool_]:
         """(t, S) bool: triangles folded over at positions ``x`` (3, k, S) (see :func:`_folded`)."""
@@ -281,85 +286,129 @@ class _FoldPatches:
         """(S,) counted folded triangles at positions ``x`` (3, k, S)."""
         return (self.folded(x) & self.counted[:, None]).sum(axis=0)
 
-    def _grow(self, mask: NDArray, rings: int) -> NDArray:
-        for _ in range(rings):
-            mask = mask | ((self.adj @ mask.astype(np.float64)) > 0)
-        return mask
+    def _reach(self, seeds: NDArray, limit: float) -> tuple[NDArray, NDArray]:
+        """Distance (k,) along mesh edges from the nearest of the ``seeds`` (vertex indices), in face
+        sizes, up to ``limit`` (inf beyond), and that nearest seed (k,) (negative beyond)."""
+        dist, _pred, source = csgraph.dijkstra(self.adj_len, indices=seeds, limit=limit, min_only=True,
+                                               return_predecessors=True)
+        return dist, source
 
-    def _rigid_patches(self, pos: NDArray, bad: NDArray, core_rings: int, blend_rings: int) -> tuple[NDArray, int]:
-        """``pos`` (k, 3) with each connected patch around the ``bad`` (t,) triangles (grown by
-        ``core_rings``) moved by its best rigid motion, blended back over ``blend_rings`` rings.
-        Returns the new positions and how many vertices moved."""
-        core = np.zeros(len(self.rest), bool)
-        core[self.tris[bad].ravel()] = True
-        core = self._grow(core, core_rings) & self.movable
-        n_patch, label = csgraph.connected_components(self.adj[core][:, core], directed=False)
-        idx_core = np.flatnonzero(core)
+    def _local_flags(self, pos: NDArray, changed: NDArray) -> tuple[NDArray, NDArray]:
+        """The triangles whose fold flag a change of the ``changed`` (k,) vertices can alter (those with a
+        vertex within one ring of them) and their counted flags at positions ``pos`` (k, 3)."""
+        inc_t = self.inc_t
+        near = np.zeros(len(pos), bool)
+        near[changed] = True
+        near[self.adj[changed].indices] = True
+
+        def marked(n, idx):
+            m = np.zeros(n, bool)
+            m[idx] = True
+            return np.flatnonzero(m)
+
+        tri_a = marked(len(self.tris), inc_t[np.flatnonzero(near)].indices)  # the triangles that can change
+        va = marked(len(pos), self.tris[tri_a].ravel())
+        tri_b = marked(len(self.tris), inc_t[va].indices)  # every triangle around them
+        t = self.tris[tri_b]
+        nb = np.cross(pos[t[:, 1]] - pos[t[:, 0]], pos[t[:, 2]] - pos[t[:, 0]])
+        lut = np.full(len(pos), -1, np.int64)
+        lut[va] = np.arange(len(va))
+        vsum = np.zeros((len(va), 3))
+        for k in range(3):
+            i = lut[t[:, k]]
+            ok = i >= 0
+            np.add.at(vsum, i[ok], nb[ok])
+        pos_b = np.full(len(self.tris), -1, np.int64)
+        pos_b[tri_b] = np.arange(len(tri_b))
+        na = nb[pos_b[tri_a]]
+        ring = vsum[lut[self.tris[tri_a]]].sum(axis=1) - 3.0 * na
+        return tri_a, (np.einsum("ij,ij->i", na, ring) <= 0) & self.counted[tri_a]
+
+    def _rigid_patches(self, pos: NDArray, bad: NDArray, core_size: float, blend_size: float) -> NDArray:
+        """``pos`` (k, 3) with each connected patch around the ``bad`` (t,) triangles (their vertices
+        and what lies within ``core_size`` of them, face sizes) moved by its best rigid motion, blended
+        back with a smooth fall-off over ``blend_size`` around it (each vertex there follows the patch
+        of its nearest folded vertex)."""
+        seeds = np.flatnonzero(np.bincount(self.tris[bad].ravel(), minlength=len(pos)))
+        dist, source = self._reach(seeds, core_size + blend_size)
+        core = (dist <= core_size) & self.movable
+        n_patch, label_core = csgraph.connected_components(self.adj[core][:, core], directed=False)
+        label = np.full(len(pos), -1, np.int64)
+        label[core] = label_core
+        reach = np.isfinite(dist) & self.movable & ~core
+        src = source[reach]
+        label[reach] = np.where(src >= 0, label[np.maximum(src, 0)], -1)  # the patch of the nearest seed
+        t = np.clip((np.where(np.isfinite(dist), dist, np.inf) - core_size) / blend_size, 0.0, 1.0)
+        phi = np.where(core, 1.0, 1.0 - t * t * (3.0 - 2.0 * t))
         out = pos.copy()
-        touched = np.zeros(len(self.rest), bool)
+        sel = np.flatnonzero(label >= 0)
+        order = np.argsort(label[sel], kind="stable")
+        sel = sel[order]
+        bounds = np.searchsorted(label[sel], np.arange(n_patch + 1))
         for c in range(n_patch):
-            idx = idx_core[label == c]
+            members = sel[bounds[c] : bounds[c + 1]]
+            idx = members[core[members]]
             if len(idx) < 3:
-                rot, pc, qc = np.eye(3), self.rest[idx].mean(axis=0), out[idx].mean(axis=0)
+                rot, pc, qc = np.eye(3), self.rest[idx].mean(axis=0), pos[idx].mean(axis=0)
             else:
-                rot, pc, qc = _kabsch(self.rest[idx], out[idx])
-            phi = np.zeros(len(self.rest))
-            reach = np.zeros(len(self.rest), bool)
-            reach[idx] = True
-            phi[idx] = 1.0
-            for ring in range(1, blend_rings + 1):
-                new = self._grow(reach, 1) & ~reach
-                phi[new] = 1.0 - ring / (blend_rings + 1.0)
-                reach |= new
-            sel = np.flatnonzero(reach & self.movable)
-            target = (self.rest[sel] - pc) @ rot.T + qc
-            out[sel] += phi[sel, None] * (target - out[sel])
-            touched[sel] = True
-        return out, int(touched.sum())
+                rot, pc, qc = _kabsch(self.rest[idx], pos[idx])
+            target = (self.rest[members] - pc) @ rot.T + qc
+            out[members] += phi[members, None] * (target - pos[members])
+        return out
 
-    def settle(self, x: NDArray, finish=None, steps=((1, 3), (2, 5), (4, 8), (8, 12))) -> tuple[NDArray, NDArray, NDArray]:
+    def settle(self, x: NDArray, finish=None,
+               steps=((0.02, 0.05), (0.04, 0.1), (0.06, 0.15), (0.08, 0.2), (0.1, 0.25), (0.15, 0.3), (0.2, 0.4))
+               ) -> tuple[NDArray, NDArray, NDArray]:
         """Replace each patch of folded skin by its best rigid motion, blended in over a few rings.
 
         ``x`` (3, k, S) positions. For each shape with counted folds, the movable
         vertices of its folded triangles (grown by a few rings) are split into
         connected patches; each patch is moved by the rigid motion that best fits
         its solved positions (a rigid motion folds nothing), blended back into the
-        solved field over the rings around it. Each step ``(core rings, blend rings)``
+        solved field around it. Each step ``(core size, blend size)`` (face sizes)
         is tried from the same state, widening the patch, until no counted fold
-        remains; a second pass starts from the best trial. ``finish`` (optional)
-        post-processes every candidate ``(3, k, 1) -> (3, k, 1)`` (the skull guard)
-        before it is counted. Each shape keeps its state with the fewest folds.
+        remains; up to three passes follow a fold that moves. ``finish`` (optional)
+        post-processes every candidate, ``finish(trial (3, k, 1), shape, changed (k,) bool)
+        -> (3, k, 1)`` (the skull guard on the vertices the trial moved), before it is
+        counted. Only the triangles a trial can change are re-tested.
+        Each shape keeps its state with the fewest folds.
         Returns the positions, per shape the vertices moved and the folds left.
         """
-        counts = self.count(x)
+        all_flags = self.folded(x) & self.counted[:, None]
+        counts = all_flags.sum(axis=0)
         moved = np.zeros(x.shape[2], np.int64)
         for j in np.flatnonzero(counts):
             seen = set()
+            origin = x[:, :, j].T.copy()
+            flags = all_flags[:, j].copy()
             for _pass in range(3):  # later passes start from the best state of the one before
                 start = x[:, :, j].T.copy()
-                bad = self.folded(start.T[:, :, None])[:, 0] & self.counted
-                seen.add(tuple(np.flatnonzero(bad)))
+                seen.add(tuple(np.flatnonzero(flags)))
                 best = None
-                for core_rings, blend_rings in steps:
-                    trial, touched = self._rigid_patches(start, bad, core_rings, blend_rings)
-                    trial = trial.T[:, :, None]
+                for core_size, blend_size in steps:
+                    trial = self._rigid_patches(start, flags, core_size, blend_size)
                     if finish is not None:
-                        trial = finish(trial, j)
-                    now = self.folded(trial)[:, 0] & self.counted
-                    left = int(now.sum())
-                    # fewer folds; or as many, elsewhere (a fold moved out of a spot no patch could
-                    # settle may be settled from where it went in the next pass)
-                    sideways = best is None and left == counts[j] and tuple(np.flatnonzero(now)) not in seen
-                    if left < counts[j] or sideways:
-                        best, counts[j] = trial[:, :, 0], left
-                        moved[j] = max(moved[j], touched)
+                        trial = finish(trial.T[:, :, None], j, np.any(trial != start, axis=1))[:, :, 0].T
+                    changed = np.flatnonzero(np.any(trial != start, axis=1))
+                    tri_a, now_a = self._local_flags(trial, changed)
+                    left = int(flags.sum() - flags[tri_a].sum() + now_a.sum())
+                    now = None
+                    if best is None and left == counts[j]:  # as many folds, elsewhere: followed next pass
+                        now = flags.copy()
+                        now[tri_a] = now_a
+                    if left < counts[j] or (now is not None and tuple(np.flatnonzero(now)) not in seen):
+                        best, counts[j] = trial, left
+                        best_flags = flags.copy()
+                        best_flags[tri_a] = now_a
                     if left == 0:
                         break
                 if best is None:
                     break
-                x[:, :, j] = best
+                x[:, :, j] = best.T
+                flags = best_flags
                 if counts[j] == 0:
                     break
+            moved[j] = int(np.any(x[:, :, j].T != origin, axis=1).sum())
         return x, moved, counts
 
 
@@ -450,6 +499,11 @@ class SkinModel:
         self._skull_setup(skull)
         self._build_system(region, fs)
         self._follower_setup(f_all)
+        p = self.parts
+        can_move = np.zeros(n, bool)
+        can_move[self.loc[self.loc_free]] = True
+        can_move |= p.eyes[0] | p.eyes[1] | p.jaw_rigid | (p.follow >= 0)
+        self.moving = np.flatnonzero(can_move)  # the only vertices a shape can displace
         self.factor_seconds = time.perf_counter() - t0
         log.debug("skin model: %d region vertices, %d triangles, %.2fs", int(region.sum()), len(self.tri), self.factor_seconds)
 
@@ -644,7 +698,7 @@ class SkinModel:
         lut[sub_v] = np.arange(len(sub_v))
         self.follower_sub = sub_v
         self.follower_patches = _FoldPatches(self.v0[sub_v] * self.scale + self.centre, lut[f_all[ring]],
-                                             touch[ring], fol[sub_v])
+                                             touch[ring], fol[sub_v], unit=self.scale)
 
     def _untangle(self, x: NDArray) -> tuple[NDArray, NDArray[np.int64], NDArray[np.int64]]:
         """Reduce folded triangles by relaxing the displacement around them.
@@ -792,7 +846,7 @@ class SkinModel:
         used = {t for r in recipes for t in r.muscles}
         return sorted(t for t in used if self.field(t) is None)
 
-    def solve(self, recipes, chunk: int = 8, threads: int | None = None) -> list[NDArray[np.float64]]:
+    def solve(self, recipes, chunk: int = 8, workers: int | None = None) -> list[NDArray[np.float64]]:
         """Solve recipes; returns per recipe the (n, 3) file-space displacement of every head vertex.
 
         A recipe whose ``corrective_of`` names another recipe of the list is solved
@@ -801,9 +855,11 @@ class SkinModel:
         are those of the combined state.
 
         Recipes are solved in batches of ``chunk`` (one multi-right-hand-side
-        solve per iteration); batches run on ``threads`` threads (default: up to
-        the machine's cores, at most 4). Every batch is independent, so the
-        result does not depend on the thread count.
+        solve per iteration); batches run on ``workers`` threads (default: the
+        machine's cores, at most 4). Every batch is independent, so the result
+        does not depend on the number of workers. (Forked processes were tried:
+        on two cores the memory-bound solve gained 1.33x, no more than threads,
+        and a fork inside a process with other threads can deadlock.)
         """
         recipes = list(recipes)
         position = {r.name: k for k, r in enumerate(recipes)}
@@ -821,15 +877,30 @@ class SkinModel:
             for tok in r.muscles:
                 self.field(tok)
         batches = [jobs[start : start + chunk] for start in range(0, len(jobs), chunk)]
-        threads = min(os.cpu_count() or 1, 4) if threads is None else max(int(threads), 1)
-        if threads == 1 or len(batches) == 1:
-            out = [d for b in batches for d in self._solve_batch(b)]
+        workers = min(os.cpu_count() or 1, 4) if workers is None else max(int(workers), 1)
+        workers = min(workers, len(batches))
+        if workers == 1:
+            done = [self._solve_batch(b) for b in batches]
         else:
-            with ThreadPoolExecutor(min(threads, len(batches))) as pool:
-                out = [d for done in pool.map(self._solve_batch, batches) for d in done]
+            with ThreadPoolExecutor(workers) as pool:
+                done = list(pool.map(self._solve_batch, batches))
+        out = []
+        for shapes, stats in done:
+            out.extend(self._full(d) for d in shapes)
+            for name, (relaxed, settled, folded, guarded) in stats.items():
+                self.relaxed[name], self.settled[name] = relaxed, settled
+                self.folded[name], self.guarded[name] = folded, guarded
         return [d - out[b] if b is not None else d for d, b in zip(out, bases)]
 
-    def _solve_batch(self, recipes) -> list[NDArray]:
+    def _full(self, rows: NDArray) -> NDArray[np.float64]:
+        """(n, 3) displacement from its (len(self.moving), 3) rows of the vertices that can move."""
+        disp = np.zeros((self.n, 3))
+        disp[self.moving] = rows
+        return disp
+
+    def _solve_batch(self, recipes) -> tuple[list[NDArray], dict]:
+        """Solve one batch: per recipe the displacement rows of ``self.moving`` (file space), and per
+        name (relaxed, settled, folded, guarded) counts."""
         s = self.settings
         v0, loc, lf, lx = self.v0, self.loc, self.loc_free, self.loc_fixed
         nb = len(recipes)
@@ -895,21 +966,18 @@ class SkinModel:
         x, relaxed, _ = self._untangle(x)
         x, guarded = self._guard(x, bones, recipes)
         x, settled, folded = self.patches.settle(
-            x, finish=lambda xx, j: self._guard(xx, bones[:, :, j : j + 1], recipes[j : j + 1])[0])
-        results = []
+            x, finish=lambda xx, j, changed: self._guard(xx, bones[:, :, j : j + 1], recipes[j : j + 1], changed)[0])
+        results, stats = [], {}
         free_full = loc[lf]
         for k, r in enumerate(recipes):
             disp = np.zeros((self.n, 3))
             disp[free_full] = (x[:, lf, k].T - v0[free_full]) * self.scale
             disp, fol_moved, fol_left = self._settle_followers(self._parts(disp, r))
-            results.append(disp)
-            self.relaxed[r.name] = int(relaxed[k])
-            self.settled[r.name] = int(settled[k] + fol_moved)
-            self.folded[r.name] = int(folded[k] + fol_left)
-            self.guarded[r.name] = int(guarded[k])
-        return results
+            results.append(disp[self.moving])
+            stats[r.name] = (int(relaxed[k]), int(settled[k] + fol_moved), int(folded[k] + fol_left), int(guarded[k]))
+        return results, stats
 
-    def _guard(self, x: NDArray, bones: NDArray, recipes) -> tuple[NDArray, NDArray[np.int64]]:
+    def _guard(self, x: NDArray, bones: NDArray, recipes, only: NDArray | None = None) -> tuple[NDArray, NDArray[np.int64]]:
         """Keep the skin outside the skull: ``x``, ``bones`` (3, nl, S) local positions and control targets.
 
         The skull is rigid in two pieces (:meth:`_guard_setup`): the cranium stays,
@@ -921,20 +989,28 @@ class SkinModel:
         than their rest clearance allows are queried. Bone-backed points also keep
         that fraction of their depth along their anchor's normal (the anchors move
         with their point's controls). Returns the positions and, per shape, how
-        many points were moved.
+        many points were moved. ``only`` (nl,) bool, optional: consider only these
+        points (the others are known to be clear).
         """
         if not self.has_skull:
             return x, np.zeros(x.shape[2], np.int64)
         v0, loc, clear = self.v0, self.loc, self.settings.skull_clearance
         si = np.searchsorted(loc, self.skull_idx)
-        anchor = self.skull_anchor.T[:, :, None] + (bones[:, si] - v0[self.skull_idx].T[:, :, None])
-        nrm = self.skull_normal.T[:, :, None]
+        b_anchor, b_normal, b_depth = self.skull_anchor, self.skull_normal, self.skull_depth
+        if only is not None:
+            keep = only[si]
+            si, b_anchor, b_normal, b_depth = si[keep], b_anchor[keep], b_normal[keep], b_depth[keep]
+        anchor = b_anchor.T[:, :, None] + (bones[:, si] - v0[loc[si]].T[:, :, None])
+        nrm = b_normal.T[:, :, None]
         d = np.einsum("jis,jis->is", x[:, si] - anchor, nrm)
-        lift = np.maximum(clear * self.skull_depth[:, None] - d, 0.0)
+        lift = np.maximum(clear * b_depth[:, None] - d, 0.0)
         before = x.copy()
         x[:, si] += lift[None] * nrm
         cw = self.cw
         for jaw, cp, rim, g, g_clear, reach in self.guard_pieces:
+            if only is not None:
+                keep = only[g]
+                g, g_clear, reach = g[keep], g_clear[keep], reach[keep]
             rest = self.patches.rest[g]
             for j, r in enumerate(recipes):
                 pts = x[:, g, j].T
