@@ -49,6 +49,31 @@ def test_mirror_recipe_swaps_sides():
     assert mirror_recipe(m) == r
 
 
+def test_library_pairs_are_mirror_images_and_gains_symmetric():
+    from usd_autorig.expressions import muscle_gains, symmetric_gains, symmetric_recipes
+
+    by = {r.name: r for r in library()}
+    pairs = [n for n in ARKIT_52 if n.endswith("Left")]
+    assert len(pairs) == 20  # ARKit has twenty ...Left names (their ...Right twins)
+    for n in pairs:
+        right = by[n[:-4] + "Right"]
+        m = mirror_recipe(right, n)
+        assert m.activation_dict() == by[n].activation_dict(), n
+        assert (m.jaw_open, m.jaw_forward, m.jaw_sideways) == (by[n].jaw_open, by[n].jaw_forward, by[n].jaw_sideways)
+        assert (m.eyelid_upper, m.eyelid_lower, m.eye_yaw, m.eye_pitch) == (
+            by[n].eyelid_upper, by[n].eyelid_lower, by[n].eye_yaw, by[n].eye_pitch)
+    gains = muscle_gains()
+    assert all(gains[k] == gains[k[:-2] + "_R"] for k in gains if k.endswith("_L"))
+    assert symmetric_gains({"a_L": 1.0, "a_R": 3.0, "b": 2.0}) == {"a_L": 2.0, "a_R": 2.0, "b": 2.0}
+    # a pair made of unequal recipes meets in the middle; other shapes are left alone
+    left = Recipe("fooLeft", "arkit", ("zyg_major_L",), (0.4,), jaw_sideways=0.02)
+    right = Recipe("fooRight", "arkit", ("risorius_R", "zyg_major_R"), (0.2, 0.8), jaw_sideways=-0.04)
+    other = Recipe("joy", "emotion", ("zyg_major_L",), (0.3,))
+    a, b, c = symmetric_recipes([left, right, other])
+    assert a.activation_dict() == {"risorius_L": 0.1, "zyg_major_L": 0.6} and a.jaw_sideways == 0.03
+    assert b == mirror_recipe(a, "fooRight") and c == other
+
+
 def test_recipes_json_round_trip():
     recipes = default_recipes()
     back = recipes_from_json(recipes_to_json(recipes))

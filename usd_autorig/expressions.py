@@ -358,13 +358,56 @@ def muscle_gains() -> dict[str, float]:
         text = resources.files("usd_autorig").joinpath("_data/expressions.json").read_text()
     except FileNotFoundError:
         return {}
-    return {str(k): float(v) for k, v in json.loads(text).get("meta", {}).get("muscle_gains", {}).items()}
+    gains = {str(k): float(v) for k, v in json.loads(text).get("meta", {}).get("muscle_gains", {}).items()}
+    return symmetric_gains(gains)
+
+
+def symmetric_gains(gains: dict[str, float]) -> dict[str, float]:
+    """Each mirrored pair (``X_L`` / ``X_R``) at the mean of its two gains, so a symmetric head moves
+    symmetrically (the calibration fits each side on its own, on shapes that are not quite mirror
+    images); unpaired muscles as they are."""
+    out = {}
+    for name, g in gains.items():
+        twin = name[:-2] + {"_L": "_R", "_R": "_L"}[name[-2:]] if name.endswith(("_L", "_R")) else None
+        out[name] = round(0.5 * (g + gains[twin]), 6) if twin in gains else g
+    return out
+
+
+def symmetric_recipes(recipes) -> list[Recipe]:
+    """Each ARKit ``...Left`` / ``...Right`` pair replaced by the mean of the recipe and the mirror of
+    its twin (and that mean's mirror), so the two shapes of a pair are mirror images; the rest as is."""
+    by = {r.name: r for r in recipes}
+    out = []
+    for r in recipes:
+        side = "Left" if r.name.endswith("Left") else "Right" if r.name.endswith("Right") else None
+        twin = by.get(r.name[: -len(side)] + {"Left": "Right", "Right": "Left"}[side]) if side else None
+        if r.category != "arkit" or twin is None:
+            out.append(r)
+            continue
+        m = mirror_recipe(twin, r.name)
+        a, b = r.activation_dict(), m.activation_dict()
+        keys = tuple(sorted(set(a) | set(b)))
+
+        def mean(x, y):
+            return round(0.5 * (float(x) + float(y)), 6)
+
+        def pair(f):
+            return tuple(mean(x, y) for x, y in zip(getattr(r, f), getattr(m, f)))
+
+        out.append(replace(
+            r, muscles=keys, activations=tuple(mean(a.get(k, 0.0), b.get(k, 0.0)) for k in keys),
+            jaw_open=mean(r.jaw_open, m.jaw_open), jaw_forward=mean(r.jaw_forward, m.jaw_forward),
+            jaw_sideways=mean(r.jaw_sideways, m.jaw_sideways), eyelid_upper=pair("eyelid_upper"),
+            eyelid_lower=pair("eyelid_lower"), eye_yaw=pair("eye_yaw"), eye_pitch=pair("eye_pitch"),
+        ))
+    return out
 
 
 def library(muscle_names=None) -> list[Recipe]:
     """The shipped library: calibrated recipes where ``_data/expressions.json`` has them, defaults elsewhere.
 
-    Order: ARKit 52 (Apple's order), the six emotions, one per muscle.
+    Order: ARKit 52 (Apple's order), the six emotions, one per muscle. Left/right
+    pairs are made mirror images of each other (:func:`symmetric_recipes`).
     """
     defaults = default_recipes(muscle_names)
     try:
@@ -373,7 +416,7 @@ def library(muscle_names=None) -> list[Recipe]:
     except FileNotFoundError:
         log.debug("no calibrated expressions.json: using the default recipes")
         calibrated = {}
-    return [calibrated.get(r.name, r) if r.category != "muscle" else r for r in defaults]
+    return symmetric_recipes([calibrated.get(r.name, r) if r.category != "muscle" else r for r in defaults])
 
 
 # ----------------------------------------------------------------------------- USD
