@@ -41,7 +41,8 @@ from usd_autorig.anatomy import ict_muscles  # noqa: E402
 from usd_autorig.calibrate import _seeds, evaluate, ict_heads  # noqa: E402
 from usd_autorig.controls import controls_from_multipie68  # noqa: E402
 from usd_autorig.expressions import ARKIT_52, library  # noqa: E402
-from usd_autorig.simulate import build_model, inverted_triangles  # noqa: E402
+from usd_autorig.folds import inverted_triangles  # noqa: E402
+from usd_autorig.simulate import build_model  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
 if not SHARED.is_dir():

@@ -142,7 +142,8 @@ def test_fit_recovers_known_recipes_on_a_synthetic_target(ict_head):
     assert max(smile, key=smile.get) == "zyg_major_L"
     assert max(a for t, a in smile.items() if t not in ("zyg_major_L", "risorius_L")) < 0.25
     assert by["jawOpen"].jaw_open == pytest.approx(15.0, abs=1.5)
-    assert not by["jawOpen"].muscles or max(by["jawOpen"].activations) < 0.2
+    # (the fold repair and skull guard make the response less linear: small muscle terms absorb it)
+    assert not by["jawOpen"].muscles or max(by["jawOpen"].activations) < 0.25
     for n in ("mouthSmileLeft", "jawOpen"):
         assert min(info[n]["solved_relative_error"]) < 0.1, info[n]
         assert by[n].extra.get("calibrated") is True

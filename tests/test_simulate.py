@@ -11,8 +11,9 @@ import trimesh
 from usd_autorig.actuators import muscle_field, vertex_normals
 from usd_autorig.controls import controls_from_multipie68, face_controls
 from usd_autorig.expressions import Recipe, mirror_recipe
+from usd_autorig.folds import inverted_triangles
 from usd_autorig.muscles import Muscle
-from usd_autorig.simulate import build_model, inverted_triangles, simulate_expressions
+from usd_autorig.simulate import build_model, simulate_expressions
 
 
 def _sheet(n: int = 41, size: float = 2.0):
@@ -301,7 +302,7 @@ def test_follower_parts_move_with_the_closest_skin_point():
 def test_rigid_patches_settle_a_fold_and_keep_the_motion_around_it():
     """A rotated sheet with one vertex dragged across its neighbours: the settled sheet has no fold,
     the fold's patch moves rigidly with the rest of the sheet, and far vertices keep their motion."""
-    from usd_autorig.simulate import _FoldPatches
+    from usd_autorig.folds import FoldPatches
 
     v, f = _sheet(31)
     angle = np.radians(20.0)
@@ -311,7 +312,7 @@ def test_rigid_patches_settle_a_fold_and_keep_the_motion_around_it():
     edge = np.linalg.norm(v[1] - v[0])
     moved[centre] += 3.0 * edge * rot[:, 0]
     border = (np.abs(v[:, :2]).max(axis=1) > 0.999)
-    patches = _FoldPatches(v, f, np.ones(len(f), bool), ~border, unit=2.0)  # the sheet: 2 x 2 face sizes
+    patches = FoldPatches(v, f, np.ones(len(f), bool), ~border, unit=2.0)  # the sheet: 2 x 2 face sizes
     x = moved.T[:, :, None].copy()
     assert patches.count(x)[0] > 0
     out, touched, left = patches.settle(x.copy())

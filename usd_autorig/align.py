@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Similarity", "fit_similarity", "generalized_procrustes"]
+__all__ = ["Similarity", "fit_similarity", "generalized_procrustes", "kabsch_rotations"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -56,7 +56,7 @@ class Similarity:
         return np.einsum("npi,nij->npj", unscaled, self.rotation) + self.centroid[:, None, :]
 
 
-def _kabsch(source: NDArray[np.float64], target: NDArray[np.float64]) -> NDArray[np.float64]:
+def kabsch_rotations(source: NDArray[np.float64], target: NDArray[np.float64]) -> NDArray[np.float64]:
     """Rotations (n, 3, 3) best turning centred ``source`` (n, p, 3) onto ``target`` (p, 3)."""
     cov = np.einsum("npi,pj->nij", source, target)  # sum_p s_p t_p^T
     u, _, vt = np.linalg.svd(cov)
@@ -86,7 +86,7 @@ def fit_similarity(points: NDArray[np.float64], reference: NDArray[np.float64]) 
     points = np.asarray(points, dtype=np.float64)
     centroid = points.mean(axis=1)
     centred = points - centroid[:, None, :]
-    rotation = _kabsch(centred, reference)
+    rotation = kabsch_rotations(centred, reference)
     rotated = np.einsum("npj,nij->npi", centred, rotation)
     norm2 = np.einsum("npi,npi->n", centred, centred)
     if np.any(norm2 <= np.finfo(np.float64).tiny):

@@ -22,7 +22,6 @@ import logging
 from dataclasses import dataclass, field, replace
 from importlib import resources
 
-import numpy as np
 
 __all__ = [
     "Recipe",
