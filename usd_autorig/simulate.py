@@ -316,11 +316,6 @@ class SkinModel:
         self._skull_setup(skull)
         self._build_system(region, fs)
         self._follower_setup(f_all)
-        p = self.parts
-        can_move = np.zeros(n, bool)
-        can_move[self.loc[self.loc_free]] = True
-        can_move |= p.eyes[0] | p.eyes[1] | p.jaw_rigid | (p.follow >= 0)
-        self.moving = np.flatnonzero(can_move)  # the only vertices a shape can displace
         self.factor_seconds = time.perf_counter() - t0
         log.debug("skin model: %d region vertices, %d triangles, %.2fs", int(region.sum()), len(self.tri), self.factor_seconds)
 
@@ -703,21 +698,15 @@ class SkinModel:
                 done = list(pool.map(self._solve_batch, batches))
         out = []
         for shapes, stats in done:
-            out.extend(self._full(d) for d in shapes)
+            out.extend(shapes)
             for name, (relaxed, settled, folded, guarded) in stats.items():
                 self.relaxed[name], self.settled[name] = relaxed, settled
                 self.folded[name], self.guarded[name] = folded, guarded
         return [d - out[b] if b is not None else d for d, b in zip(out, bases)]
 
-    def _full(self, rows: NDArray) -> NDArray[np.float64]:
-        """(n, 3) displacement from its (len(self.moving), 3) rows of the vertices that can move."""
-        disp = np.zeros((self.n, 3))
-        disp[self.moving] = rows
-        return disp
-
     def _solve_batch(self, recipes) -> tuple[list[NDArray], dict]:
-        """Solve one batch: per recipe the displacement rows of ``self.moving`` (file space), and per
-        name (relaxed, settled, folded, guarded) counts."""
+        """Solve one batch: per recipe the (n, 3) file-space displacement, and per name the
+        (relaxed, settled, folded, guarded) counts of its repairs."""
         s = self.settings
         v0, loc, lf, lx = self.v0, self.loc, self.loc_free, self.loc_fixed
         nb = len(recipes)
@@ -790,7 +779,7 @@ class SkinModel:
             disp = np.zeros((self.n, 3))
             disp[free_full] = (x[:, lf, k].T - v0[free_full]) * self.scale
             disp, fol_moved, fol_left = self._settle_followers(self._parts(disp, r))
-            results.append(disp[self.moving])
+            results.append(disp)
             stats[r.name] = (int(relaxed[k]), int(settled[k] + fol_moved), int(folded[k] + fol_left), int(guarded[k]))
         return results, stats
 
