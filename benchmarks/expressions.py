@@ -90,6 +90,16 @@ def _rig_inputs(path):
     return head.vertices, head.faces, list(layer.muscles), layer.skull, controls_from_mediapipe(lm.dense)
 
 
+def _as_used(recipes, shapes: dict) -> dict:
+    """Per name (recipe, displacement) as the shape is used: a corrective on top of its base."""
+    by_name = {r.name: r for r in recipes}
+    out = {}
+    for n, d in shapes.items():
+        base = by_name[n].corrective_of
+        out[n] = (by_name[base].plus(by_name[n]), d + shapes[base]) if base in shapes else (by_name[n], d)
+    return out
+
+
 def quality(quick: bool) -> dict:
     """Every shared head (and the bundled sample) through the rig's own stages, every library shape."""
     out = {}
@@ -102,10 +112,7 @@ def quality(quick: bool) -> dict:
             recipes = recipes[::6]
         model = build_model(v, f, ms, skull, c)
         shapes = dict(zip([r.name for r in recipes], model.solve(recipes)))
-        # a corrective is checked as it is used, on top of its base
-        by_name = {r.name: r for r in recipes}
-        used = {n: (by_name[by_name[n].corrective_of].plus(by_name[n]), d + shapes[by_name[n].corrective_of])
-                if by_name[n].corrective_of in shapes else (by_name[n], d) for n, d in shapes.items()}
+        used = _as_used(recipes, shapes)
         inv = {n: inverted_triangles(v, f, d) for n, (_r, d) in used.items()}
         rep = model.report()
         behind = [0, 0, 0]
@@ -284,10 +291,11 @@ def repair(quick: bool) -> list[dict]:
         settings = replace(SolverSettings(), untangle_rounds=rounds, untangle_smoothing=sweeps)
         model = build_model(v, f, ms, skull, c, settings=settings)
         t0 = time.perf_counter()
-        shapes = model.solve(recipes)
+        shapes = dict(zip([r.name for r in recipes], model.solve(recipes)))
         seconds = time.perf_counter() - t0
+        used = _as_used(recipes, shapes)
         rows.append({"rounds": rounds, "sweeps": sweeps, "triangles": int(len(f)), "solve_seconds": seconds,
-                     "folded": int(sum(inverted_triangles(v, f, d)[0] for d in shapes))})
+                     "folded": int(sum(inverted_triangles(v, f, d)[0] for _r, d in used.values()))})
     for r in rows:
         r["ratio"] = r["solve_seconds"] / rows[0]["solve_seconds"]
     return rows

@@ -187,3 +187,25 @@ def test_expressions_command_rejects_bad_input(tmp_path):
     assert main(["-q", "expressions", str(bad), "-o", str(tmp_path / "o.usda")]) == 2
     assert not (tmp_path / "o.usda").exists()
     assert main(["-q", "expressions", str(tmp_path / "missing.usda")]) == 2
+
+
+def test_contact_sheet_draws_a_corrective_over_its_base():
+    import trimesh
+
+    from usd_autorig.contact_sheet import render_contact_sheet
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    push = np.where(v[:, 2:3] > 0.5, [0.0, 0.0, 0.3], 0.0)  # the front cap pushed out
+    shapes = {"base": push, "fix": push, "both": 2 * push}
+    tile = 64
+    sheet = render_contact_sheet(v, f, shapes, centre=np.zeros(3), up=np.array([0.0, 1.0, 0.0]),
+                                 forward=np.array([0.0, 0.0, 1.0]), face_size=1.0, tile=tile, columns=4,
+                                 over={"fix": "base"})
+
+    def tile_of(k):
+        return sheet[:tile, k * tile : (k + 1) * tile]
+
+    neutral, base, fix, both = (tile_of(k) for k in range(4))
+    assert np.array_equal(fix, both)  # drawn on top of its base
+    assert not np.array_equal(fix, base) and not np.array_equal(base, neutral)

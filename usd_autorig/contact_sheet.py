@@ -45,6 +45,7 @@ def render_contact_sheet(
     tile: int = 256,
     columns: int = 10,
     labels: dict[str, str] | None = None,
+    over: dict[str, str] | None = None,
 ) -> NDArray[np.uint8]:
     """Render the neutral head and every shape; returns the sheet as (h, w, 3) uint8.
 
@@ -65,6 +66,9 @@ def render_contact_sheet(
         Tiles per row.
     labels : dict[str, str], optional
         Extra text under a tile's name (e.g. the support level).
+    over : dict[str, str], optional
+        Per corrective shape, the shape it corrects: its tile shows the two together, the way it
+        is used (``mouthClose`` over ``jawOpen``), and says so.
     """
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     import pyrender
@@ -89,6 +93,9 @@ def render_contact_sheet(
     draw = ImageDraw.Draw(sheet)
     for k, name in enumerate(names):
         pts = v if name == "neutral" else v + np.asarray(shapes[name], float)
+        base = (over or {}).get(name)
+        if base in shapes:
+            pts = pts + np.asarray(shapes[base], float)
         mesh = trimesh.Trimesh(pts, f, process=False)
         scene = pyrender.Scene(bg_color=(1.0, 1.0, 1.0, 1.0), ambient_light=(0.25, 0.25, 0.25))
         scene.add(pyrender.Mesh.from_trimesh(mesh, material=material, smooth=True))
@@ -102,6 +109,7 @@ def render_contact_sheet(
         x0, y0 = c * tile, r * (tile + label_h)
         sheet.paste(Image.fromarray(color[:, :, :3]), (x0, y0))
         draw.text((x0 + 4, y0 + tile + 2), name, fill=(0, 0, 0))
-        if labels and name in labels and labels[name]:
-            draw.text((x0 + 4, y0 + tile + 14), labels[name], fill=(160, 40, 40))
+        extra = "; ".join(t for t in ((labels or {}).get(name, ""), f"over {base}" if base in shapes else "") if t)
+        if extra:
+            draw.text((x0 + 4, y0 + tile + 14), extra, fill=(160, 40, 40))
     return np.asarray(sheet)

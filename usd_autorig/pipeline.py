@@ -231,7 +231,8 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
         from .contact_sheet import render_contact_sheet
 
         sheet = render_contact_sheet(head.vertices, head.faces, shapes, centre=controls.centre, up=controls.up,
-                                     forward=controls.forward, face_size=controls.face_size)
+                                     forward=controls.forward, face_size=controls.face_size,
+                                     over={r.name: r.corrective_of for r in recipes if r.corrective_of})
         buf = io.BytesIO()
         Image.fromarray(sheet).save(buf, format="PNG")
         extra[str(Path(preview).absolute())] = buf.getvalue()

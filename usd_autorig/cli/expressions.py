@@ -193,7 +193,8 @@ def run(args) -> int:
 
         labels = {n: s for n, s in report.support.items() if s != "full"}
         sheet = render_contact_sheet(v, f, shapes, centre=controls.centre, up=controls.up, forward=controls.forward,
-                                     face_size=controls.face_size, tile=args.tile, labels=labels)
+                                     face_size=controls.face_size, tile=args.tile, labels=labels,
+                                     over={r.name: r.corrective_of for r in recipes if r.corrective_of})
     with staged_many([out, args.preview]) as (tmp_out, tmp_png):
         out_stage.GetRootLayer().Export(str(tmp_out))
         if sheet is not None:
