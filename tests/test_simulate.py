@@ -370,3 +370,57 @@ def test_corrective_is_solved_over_its_base(caplog):
         (alone,) = model.solve([corr])
     assert "fix corrects base" in caplog.text
     np.testing.assert_allclose(alone, alone_direct, atol=1e-12)
+
+
+@pytest.mark.parametrize("source", ["lee_perry_smith", "ict_facekit", "makehuman", "meshmonk_template"])
+def test_every_library_shape_on_a_shared_head_has_no_fold_and_keeps_the_skin_off_the_skull(heads, source):
+    """The rig's own stages on a shared head: no triangle folds in any library shape (a corrective
+    checked on top of its base), and no skin point in front of the skull at rest ends behind it
+    (the two-piece skull the guard uses, checked with libigl's own signed distance)."""
+    import igl
+
+    from usd_autorig.controls import controls_from_mediapipe, rotate_about
+    from usd_autorig.expressions import library
+    from usd_autorig.landmarks import detect_landmarks
+    from usd_autorig.load import load
+    from usd_autorig.muscle_layer import build_muscles
+    from usd_autorig.predict import MusclePredictor
+
+    head = load(heads[source])
+    marks = detect_landmarks(head)
+    layer = build_muscles(head, marks, predictor=MusclePredictor.load_default())
+    c = controls_from_mediapipe(marks.dense)
+    v, f = head.vertices, head.faces
+    recipes = library([m.name for m in layer.muscles])
+    model = build_model(v, f, layer.muscles, layer.skull, c)
+    shapes = dict(zip([r.name for r in recipes], model.solve(recipes)))
+    by = {r.name: r for r in recipes}
+    sv = np.ascontiguousarray(layer.skull.vertices, dtype=np.float64)
+    sf = np.ascontiguousarray(layer.skull.faces, dtype=np.int64)
+    mand = model.skull_mandible
+    skin = np.flatnonzero(model.parts.skin)
+    pieces = [(jaw, sf[keep]) for jaw, keep in ((False, ~mand[sf].any(axis=1)), (True, mand[sf].all(axis=1)))]
+    pseudo = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
+
+    def rim_of(faces):
+        bf = igl.boundary_facets(faces)
+        on = np.zeros(len(sv), bool)
+        on[np.asarray(bf[0] if isinstance(bf, tuple) else bf).ravel()] = True
+        return on[faces].any(axis=1)
+
+    rims = [rim_of(faces) for _jaw, faces in pieces]
+    front = [igl.signed_distance(np.ascontiguousarray(v[skin]), sv, faces, pseudo)[0] > 0 for _jaw, faces in pieces]
+    assert sum(model.report().folded.values()) == 0
+    for name, d in shapes.items():
+        r = by[name]
+        if r.corrective_of:
+            r, d = by[r.corrective_of].plus(r), d + shapes[r.corrective_of]
+        assert inverted_triangles(v, f, d)[0] == 0, name
+        moved = sv.copy()
+        idx = np.flatnonzero(mand)
+        moved[idx] = rotate_about(moved[idx], c.jaw_pivot, c.left, np.full(len(idx), np.radians(r.jaw_open)))
+        moved[idx] += (r.jaw_forward * c.forward + r.jaw_sideways * c.left) * c.face_width
+        for (jaw, faces), rim, was_front in zip(pieces, rims, front):
+            s, tri, _c, _n = igl.signed_distance(np.ascontiguousarray((v + d)[skin]), moved if jaw else sv, faces,
+                                                 pseudo)
+            assert not np.any((s < 0) & ~rim[tri] & was_front), (name, "jaw" if jaw else "cranium")
