@@ -424,3 +424,18 @@ def test_every_library_shape_on_a_shared_head_has_no_fold_and_keeps_the_skin_off
             s, tri, _c, _n = igl.signed_distance(np.ascontiguousarray((v + d)[skin]), moved if jaw else sv, faces,
                                                  pseudo)
             assert not np.any((s < 0) & ~rim[tri] & was_front), (name, "jaw" if jaw else "cranium")
+
+
+def test_large_regions_take_the_colamd_ordering_with_the_same_shapes(monkeypatch):
+    """Above ``_MMD_LIMIT`` free vertices the matrix is ordered by COLAMD (SuperLU's minimum degree
+    takes minutes there); the shapes agree with the minimum-degree solve to rounding."""
+    import usd_autorig.simulate as S
+
+    v, f, ms, c = _sphere_head()
+    recipes = [Recipe(f"r{k}", "muscle", (m.name,), (0.8,), jaw_open=3.0 * k) for k, m in enumerate(ms[:4])]
+    mmd = build_model(v, f, ms, None, c).solve(recipes, workers=1)
+    monkeypatch.setattr(S, "_MMD_LIMIT", 0)
+    colamd = build_model(v, f, ms, None, c).solve(recipes, workers=1)
+    assert max(np.abs(a).max() for a in mmd) > 1e-3
+    for a, b in zip(mmd, colamd):
+        np.testing.assert_allclose(a, b, atol=1e-9 * max(np.abs(a).max(), 1.0))

@@ -229,6 +229,9 @@ def _membrane_projection(fa, fb, k1: float, k2: float, lo: float, hi: float, nre
     return pa, pb
 
 
+_MMD_LIMIT = 60_000  # free vertices up to which the solve's matrix is ordered by minimum degree
+
+
 class SkinModel:
     """The factored skin model of one head for a fixed set of actuators.
 
@@ -441,7 +444,11 @@ class SkinModel:
         kff = kmat[lf][:, lf].tocsc()
         self.kfx = kmat[lf][:, lx].tocsr()
         self.gtw = sparse_hstack([g[lf] for g in gtw]).tocsr()  # (free, 2m): both columns' rows stacked
-        self.lu = splu(kff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        # SuperLU's minimum-degree ordering of A + A^T gives the least fill on face regions, but its
+        # ordering time explodes on large ones (minutes for a 105k-vertex region, against 1.5 s for
+        # the whole factorisation with COLAMD, at 40 % more fill)
+        order = "MMD_AT_PLUS_A" if len(free) <= _MMD_LIMIT else "COLAMD"
+        self.lu = splu(kff, permc_spec=order, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         # fold repair: every skin triangle within the solved vertices, their incidence and edge adjacency
         ext = pos[fs[np.all(pos[fs] >= 0, axis=1)]]
         self.ext = ext
