@@ -160,22 +160,11 @@ class SkullCheck:
     """
 
     def __init__(self, model, skull, vertices):
-        import igl
-
         self.model = model
         self.v = np.asarray(vertices, float)
         self.sv = np.ascontiguousarray(skull.vertices, dtype=np.float64)
-        sf = np.ascontiguousarray(skull.faces, dtype=np.int64)
         self.mand = model.skull_mandible
-        self.pieces = []
-        for jaw, keep in ((False, ~self.mand[sf].any(axis=1)), (True, self.mand[sf].all(axis=1))):
-            faces = sf[keep]
-            if len(faces) == 0:
-                continue
-            bf = igl.boundary_facets(faces)
-            on_rim = np.zeros(len(self.sv), bool)
-            on_rim[np.asarray(bf[0] if isinstance(bf, tuple) else bf).ravel()] = True
-            self.pieces.append((jaw, faces, on_rim[faces].any(axis=1)))
+        self.pieces = model.skull_pieces
         self.skin = np.flatnonzero(model.parts.skin)
         self.backed = np.isin(self.skin, model.skull_idx)
         self.rest = [self._side(self.sv, faces, rim, self.v[self.skin]) for _jaw, faces, rim in self.pieces]
@@ -192,13 +181,10 @@ class SkullCheck:
     def __call__(self, recipe, displacement) -> tuple[int, int, int]:
         """(bone-backed skin points, all skin points) pushed through the moved skull by the shape, and the
         points slid under its edge."""
-        from usd_autorig.controls import rotate_about
+        from usd_autorig.controls import move_with_jaw
 
-        c = self.model.controls
         moved = self.sv.copy()
-        idx = np.flatnonzero(self.mand)
-        moved[idx] = rotate_about(moved[idx], c.jaw_pivot, c.left, np.full(len(idx), np.radians(recipe.jaw_open)))
-        moved[idx] += (recipe.jaw_forward * c.forward + recipe.jaw_sideways * c.left) * c.face_width
+        moved[self.mand] = move_with_jaw(moved[self.mand], self.model.controls, recipe)
         pts = (self.v + displacement)[self.skin]
         through = np.zeros(len(pts), bool)
         under = np.zeros(len(pts), bool)

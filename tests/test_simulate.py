@@ -379,7 +379,7 @@ def test_every_library_shape_on_a_shared_head_has_no_fold_and_keeps_the_skin_off
     (the two-piece skull the guard uses, checked with libigl's own signed distance)."""
     import igl
 
-    from usd_autorig.controls import controls_from_mediapipe, rotate_about
+    from usd_autorig.controls import controls_from_mediapipe, move_with_jaw
     from usd_autorig.expressions import library
     from usd_autorig.landmarks import detect_landmarks
     from usd_autorig.load import load
@@ -396,20 +396,12 @@ def test_every_library_shape_on_a_shared_head_has_no_fold_and_keeps_the_skin_off
     shapes = dict(zip([r.name for r in recipes], model.solve(recipes)))
     by = {r.name: r for r in recipes}
     sv = np.ascontiguousarray(layer.skull.vertices, dtype=np.float64)
-    sf = np.ascontiguousarray(layer.skull.faces, dtype=np.int64)
     mand = model.skull_mandible
     skin = np.flatnonzero(model.parts.skin)
-    pieces = [(jaw, sf[keep]) for jaw, keep in ((False, ~mand[sf].any(axis=1)), (True, mand[sf].all(axis=1)))]
+    pieces = model.skull_pieces  # (moves with the jaw, faces, rim)
+    assert [jaw for jaw, _f, _r in pieces] == [False, True]
     pseudo = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
-
-    def rim_of(faces):
-        bf = igl.boundary_facets(faces)
-        on = np.zeros(len(sv), bool)
-        on[np.asarray(bf[0] if isinstance(bf, tuple) else bf).ravel()] = True
-        return on[faces].any(axis=1)
-
-    rims = [rim_of(faces) for _jaw, faces in pieces]
-    front = [igl.signed_distance(np.ascontiguousarray(v[skin]), sv, faces, pseudo)[0] > 0 for _jaw, faces in pieces]
+    front = [igl.signed_distance(np.ascontiguousarray(v[skin]), sv, faces, pseudo)[0] > 0 for _j, faces, _r in pieces]
     assert sum(model.report().folded.values()) == 0
     for name, d in shapes.items():
         r = by[name]
@@ -417,10 +409,8 @@ def test_every_library_shape_on_a_shared_head_has_no_fold_and_keeps_the_skin_off
             r, d = by[r.corrective_of].plus(r), d + shapes[r.corrective_of]
         assert inverted_triangles(v, f, d)[0] == 0, name
         moved = sv.copy()
-        idx = np.flatnonzero(mand)
-        moved[idx] = rotate_about(moved[idx], c.jaw_pivot, c.left, np.full(len(idx), np.radians(r.jaw_open)))
-        moved[idx] += (r.jaw_forward * c.forward + r.jaw_sideways * c.left) * c.face_width
-        for (jaw, faces), rim, was_front in zip(pieces, rims, front):
+        moved[mand] = move_with_jaw(moved[mand], c, r)
+        for (jaw, faces, rim), was_front in zip(pieces, front):
             s, tri, _c, _n = igl.signed_distance(np.ascontiguousarray((v + d)[skin]), moved if jaw else sv, faces,
                                                  pseudo)
             assert not np.any((s < 0) & ~rim[tri] & was_front), (name, "jaw" if jaw else "cranium")
@@ -439,3 +429,21 @@ def test_large_regions_take_the_colamd_ordering_with_the_same_shapes(monkeypatch
     assert max(np.abs(a).max() for a in mmd) > 1e-3
     for a, b in zip(mmd, colamd):
         np.testing.assert_allclose(a, b, atol=1e-9 * max(np.abs(a).max(), 1.0))
+
+
+def test_move_with_jaw_turns_shifts_and_undoes():
+    from usd_autorig.controls import move_with_jaw
+
+    _v, _f, _ms, c = _sphere_head()
+    pts = np.random.default_rng(1).normal(size=(20, 3))
+    r = Recipe("j", "arkit", jaw_open=25.0, jaw_forward=0.05, jaw_sideways=-0.02)
+    moved = move_with_jaw(pts, c, r)
+    # a rigid motion: distances kept; undone by the inverse; no weight, no motion
+    d0 = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    np.testing.assert_allclose(np.linalg.norm(moved[:, None] - moved[None], axis=2), d0, atol=1e-12)
+    np.testing.assert_allclose(move_with_jaw(moved, c, r, inverse=True), pts, atol=1e-12)
+    np.testing.assert_allclose(move_with_jaw(pts, c, r, weight=np.zeros(20)), pts, atol=1e-15)
+    # the jaw-joint axis itself only shifts
+    on_axis = c.jaw_pivot + np.outer([0.0, 1.0], c.left)
+    shift = (0.05 * c.forward - 0.02 * c.left) * c.face_width
+    np.testing.assert_allclose(move_with_jaw(on_axis, c, r), on_axis + shift, atol=1e-12)

@@ -25,6 +25,7 @@ from scipy.spatial import cKDTree
 
 __all__ = [
     "FaceControls",
+    "move_with_jaw",
     "LipAnalysis",
     "Parts",
     "face_controls",
@@ -322,6 +323,23 @@ def rotate_about(points: NDArray, pivot: NDArray, axis: NDArray, angle: NDArray)
     kxp = np.cross(k, p)
     kdp = (p @ k)[:, None]
     return pivot + p * c + kxp * s + k * kdp * (1 - c)
+
+
+def move_with_jaw(points: NDArray, controls: "FaceControls", recipe, weight=1.0, inverse: bool = False) -> NDArray:
+    """Points (k, 3) moved by a recipe's jaw: turned by ``jaw_open`` degrees about the jaw-joint axis,
+    then shifted by ``jaw_forward`` / ``jaw_sideways`` face widths, all scaled by ``weight`` (a scalar
+    or (k,) skin weights). ``recipe``: anything with those three attributes (a Recipe). ``inverse``
+    takes moved points back to rest (a rigid motion, ``weight`` scalar). Same space as ``controls``.
+    """
+    c = controls
+    p = np.asarray(points, float)
+    w = np.broadcast_to(np.asarray(weight, float), (len(p),))
+    shift = (w * recipe.jaw_forward * c.face_width)[:, None] * c.forward
+    shift = shift + (w * recipe.jaw_sideways * c.face_width)[:, None] * c.left
+    angle = np.radians(recipe.jaw_open) * w
+    if inverse:
+        return rotate_about(p - shift, c.jaw_pivot, c.left, -angle)
+    return rotate_about(p, c.jaw_pivot, c.left, angle) + shift
 
 
 def _smoothstep(t: NDArray) -> NDArray:

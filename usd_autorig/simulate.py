@@ -57,6 +57,7 @@ from .controls import (
     eyelid_weights,
     find_parts,
     jaw_weights,
+    move_with_jaw,
     rotate_about,
 )
 from .expressions import Recipe
@@ -227,6 +228,10 @@ def _membrane_projection(fa, fb, k1: float, k2: float, lo: float, hi: float, nre
     pa = [u0[k] * vx - u1[k] * vy for k in range(3)]
     pb = [u0[k] * vy + u1[k] * vx for k in range(3)]
     return pa, pb
+
+
+def _moves_jaw(r: Recipe) -> bool:
+    return bool(r.jaw_open or r.jaw_forward or r.jaw_sideways)
 
 
 _MMD_LIMIT = 60_000  # free vertices up to which the solve's matrix is ordered by minimum degree
@@ -469,6 +474,7 @@ class SkinModel:
         (positive signed distance): none may end behind one of its faces.
         """
         self.guard_pieces = []
+        self.skull_pieces = []  # (moves with the jaw, faces (t, 3), rim (t,) bool), skull file indices
         self.skull_mandible = np.zeros(0, bool)
         if not self.has_skull:
             return
@@ -488,19 +494,13 @@ class SkinModel:
             bf = igl.boundary_facets(faces)
             rim_v[np.asarray(bf[0] if isinstance(bf, tuple) else bf).ravel()] = True
             rim = rim_v[faces].any(axis=1)
+            self.skull_pieces.append((jaw, faces, rim))
             cp = ClosestPoints(sv, faces)
             sd, _c, _face, _n = cp.signed(rest)
             ok = sd > 0  # on the piece's front side (over its footprint or beyond its rim)
             clear = self.settings.skull_clearance * sd[ok]
             # a point that moved (relative to the piece) less than reach cannot have come within its clearance
             self.guard_pieces.append((jaw, cp, rim, lf[ok], clear, sd[ok] - clear))
-
-    def _jaw_motion(self, r: Recipe):
-        """The rigid jaw motion of a recipe as (angle radians, translation (3,)), working frame."""
-        cw = self.cw
-        if cw is None:
-            return 0.0, np.zeros(3)
-        return np.radians(r.jaw_open), (r.jaw_forward * cw.forward + r.jaw_sideways * cw.left) * cw.face_width
 
     def _follower_setup(self, f_all: NDArray) -> None:
         """Fold patches of the follower parts (their triangles and the ring around them), file space."""
@@ -607,12 +607,8 @@ class SkinModel:
         out = v0.copy()
         wj = self.w_jaw
         jaw_idx = np.flatnonzero(wj > 0)
-        if len(jaw_idx) and (r.jaw_open or r.jaw_forward or r.jaw_sideways):
-            w = wj[jaw_idx]
-            p = rotate_about(v0[jaw_idx], cw.jaw_pivot, cw.left, np.radians(r.jaw_open) * w)
-            p += (w * r.jaw_forward * cw.face_width)[:, None] * cw.forward
-            p += (w * r.jaw_sideways * cw.face_width)[:, None] * cw.left
-            out[jaw_idx] = p
+        if len(jaw_idx) and _moves_jaw(r):
+            out[jaw_idx] = move_with_jaw(v0[jaw_idx], cw, r, wj[jaw_idx])
         for i in range(2):
             wu, wl = self.w_lid[i]
             up_angle = r.eyelid_upper[i] * self.close_angle[i] * (1.0 if r.eyelid_upper[i] > 0 else 0.35)
@@ -827,9 +823,9 @@ class SkinModel:
             rest = self.patches.rest[g]
             for j, r in enumerate(recipes):
                 pts = x[:, g, j].T
-                angle, shift = self._jaw_motion(r) if jaw else (0.0, np.zeros(3))
-                if angle or shift.any():  # into the mandible's rest frame
-                    pts = rotate_about(pts - shift, cw.jaw_pivot, cw.left, np.full(len(pts), -angle))
+                moves = jaw and _moves_jaw(r)
+                if moves:  # into the mandible's rest frame
+                    pts = move_with_jaw(pts, cw, r, inverse=True)
                 k = np.flatnonzero(np.linalg.norm(pts - rest, axis=1) > reach)
                 if len(k) == 0:
                     continue
@@ -839,8 +835,8 @@ class SkinModel:
                     continue
                 k = k[hit]
                 out = closest[hit] + g_clear[k, None] * normal[hit]
-                if angle or shift.any():  # back to the moved mandible
-                    out = rotate_about(out, cw.jaw_pivot, cw.left, np.full(len(out), angle)) + shift
+                if moves:  # back to the moved mandible
+                    out = move_with_jaw(out, cw, r)
                 x[:, g[k], j] = out.T
         # every push, spread with a fall-off over the rings around the pushed points so that the skin
         # lifts off the bone as a smooth bump instead of a kink (pushes point out of the skull, and a
@@ -888,10 +884,8 @@ class SkinModel:
                 q = rotate_about(q, c.eye_centres[i], c.left, np.full(len(idx), -np.radians(r.eye_pitch[i])))
                 disp[idx] = q - v[idx]
         idx = np.flatnonzero(p.jaw_rigid)
-        if len(idx) and (r.jaw_open or r.jaw_forward or r.jaw_sideways):
-            q = rotate_about(v[idx], c.jaw_pivot, c.left, np.full(len(idx), np.radians(r.jaw_open)))
-            q += r.jaw_forward * c.face_width * c.forward + r.jaw_sideways * c.face_width * c.left
-            disp[idx] = q - v[idx]
+        if len(idx) and _moves_jaw(r):
+            disp[idx] = move_with_jaw(v[idx], c, r) - v[idx]
         fol = np.flatnonzero(p.follow >= 0)
         if len(fol):
             disp[fol] = np.einsum("kc,kcj->kj", p.follow_weights[fol], disp[p.follow_corners[fol]])
