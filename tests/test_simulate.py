@@ -416,19 +416,24 @@ def test_every_library_shape_on_a_shared_head_has_no_fold_and_keeps_the_skin_off
             assert not np.any((s < 0) & ~rim[tri] & was_front), (name, "jaw" if jaw else "cranium")
 
 
-def test_large_regions_take_the_colamd_ordering_with_the_same_shapes(monkeypatch):
-    """Above ``_MMD_LIMIT`` free vertices the matrix is ordered by COLAMD (SuperLU's minimum degree
-    takes minutes there); the shapes agree with the minimum-degree solve to rounding."""
-    import usd_autorig.simulate as S
+def test_cholesky_factor_solves_many_right_hand_sides_and_refuses_an_indefinite_matrix():
+    """The solve's factor (CHOLMOD through cholespy) against a dense solve; a matrix that is not
+    positive definite (a free patch with nothing holding it) is refused with a clear error."""
+    import scipy.sparse as sp
 
-    v, f, ms, c = _sphere_head()
-    recipes = [Recipe(f"r{k}", "muscle", (m.name,), (0.8,), jaw_open=3.0 * k) for k, m in enumerate(ms[:4])]
-    mmd = build_model(v, f, ms, None, c).solve(recipes, workers=1)
-    monkeypatch.setattr(S, "_MMD_LIMIT", 0)
-    colamd = build_model(v, f, ms, None, c).solve(recipes, workers=1)
-    assert max(np.abs(a).max() for a in mmd) > 1e-3
-    for a, b in zip(mmd, colamd):
-        np.testing.assert_allclose(a, b, atol=1e-9 * max(np.abs(a).max(), 1.0))
+    from usd_autorig.simulate import _Cholesky
+
+    rng = np.random.default_rng(3)
+    n = 300
+    g = sp.random(n, n, density=0.02, random_state=4, format="csr")
+    a = (g @ g.T + sp.identity(n) * 0.5).tocsr()
+    b = rng.normal(size=(n, 24))
+    x = _Cholesky(a).solve(b)
+    np.testing.assert_allclose(x, np.linalg.solve(a.toarray(), b), rtol=1e-9, atol=1e-12)
+    lap = sp.diags([-np.ones(n - 1), 2 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1]).tolil()
+    lap[0, 0] = lap[n - 1, n - 1] = 1.0  # a free chain: translation is in the null space
+    with pytest.raises(ValueError, match="cannot be factored"):
+        _Cholesky(lap.tocsr())
 
 
 def test_move_with_jaw_turns_shifts_and_undoes():

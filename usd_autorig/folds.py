@@ -38,6 +38,32 @@ def folded_over(x: NDArray, tris: NDArray, inc, inc_t) -> NDArray[np.bool_]:
     return sum(k * (inc @ (inc_t @ k) - 3.0 * k) for k in normals) <= 0
 
 
+def _normals(pos: NDArray, tris: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """The unnormalised normals of triangles ``tris`` (t, 3) at positions ``pos`` (k, 3), as their
+    three (t,) components."""
+    a, b, c = pos[tris[:, 0]], pos[tris[:, 1]], pos[tris[:, 2]]
+    e1, e2 = b - a, c - a
+    return (e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1], e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+            e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+
+def _row_entries(csr, rows: NDArray) -> NDArray[np.int64]:
+    """The column indices of the entries of rows ``rows`` of a CSR matrix, concatenated (a ragged gather,
+    without building the sub-matrix)."""
+    start, stop = csr.indptr[rows], csr.indptr[np.asarray(rows) + 1]
+    length = stop - start
+    offset = np.repeat(start - np.cumsum(length) + length, length)
+    return csr.indices[offset + np.arange(int(length.sum()))]
+
+
+def _marked(n: int, *indices: NDArray) -> NDArray[np.int64]:
+    """The sorted distinct values of ``indices`` (each in [0, n))."""
+    m = np.zeros(n, bool)
+    for idx in indices:
+        m[idx] = True
+    return np.flatnonzero(m)
+
+
 class FoldPatches:
     """A triangle sub-mesh on which folds are found and settled, one shape at a time.
 
@@ -75,6 +101,23 @@ class FoldPatches:
         """(S,) counted folded triangles at positions ``x`` (3, k, S)."""
         return (self.folded(x) & self.counted[:, None]).sum(axis=0)
 
+    def rings(self, seeds: NDArray, rings: int) -> NDArray[np.int64]:
+        """The vertices (sorted indices) within ``rings`` edge rings of the ``seeds`` (indices)."""
+        out = _marked(len(self.rest), seeds)
+        for _ in range(rings):
+            out = _marked(len(self.rest), out, _row_entries(self.adj, out))
+        return out
+
+    def _subgraph(self, keep: NDArray) -> coo_matrix:
+        """The edge adjacency among the vertices ``keep`` (sorted indices), in their order."""
+        lut = np.full(len(self.rest), -1, np.int64)
+        lut[keep] = np.arange(len(keep))
+        length = np.diff(self.adj.indptr)[keep]
+        col = lut[_row_entries(self.adj, keep)]
+        row = np.repeat(np.arange(len(keep)), length)
+        inside = col >= 0
+        return coo_matrix((np.ones(int(inside.sum())), (row[inside], col[inside])), shape=(len(keep), len(keep)))
+
     def _reach(self, seeds: NDArray, limit: float) -> tuple[NDArray, NDArray]:
         """Distance (k,) along mesh edges from the nearest of the ``seeds`` (vertex indices), in face
         sizes, up to ``limit`` (inf beyond), and that nearest seed (k,) (negative beyond)."""
@@ -85,43 +128,33 @@ class FoldPatches:
     def _local_flags(self, pos: NDArray, changed: NDArray) -> tuple[NDArray, NDArray]:
         """The triangles whose fold flag a change of the ``changed`` (k,) vertices can alter (those with a
         vertex within one ring of them) and their counted flags at positions ``pos`` (k, 3)."""
-        inc_t = self.inc_t
-        near = np.zeros(len(pos), bool)
-        near[changed] = True
-        near[self.adj[changed].indices] = True
-
-        def marked(n, idx):
-            m = np.zeros(n, bool)
-            m[idx] = True
-            return np.flatnonzero(m)
-
-        tri_a = marked(len(self.tris), inc_t[np.flatnonzero(near)].indices)  # the triangles that can change
-        va = marked(len(pos), self.tris[tri_a].ravel())
-        tri_b = marked(len(self.tris), inc_t[va].indices)  # every triangle around them
+        near = _marked(len(pos), changed, _row_entries(self.adj, changed))
+        tri_a = _marked(len(self.tris), _row_entries(self.inc_t, near))  # the triangles that can change
+        va = _marked(len(pos), self.tris[tri_a].ravel())
+        tri_b = _marked(len(self.tris), _row_entries(self.inc_t, va))  # every triangle around them
         t = self.tris[tri_b]
-        nb = np.cross(pos[t[:, 1]] - pos[t[:, 0]], pos[t[:, 2]] - pos[t[:, 0]])
+        nb = _normals(pos, t)  # three (len(tri_b),) components
         lut = np.full(len(pos), -1, np.int64)
         lut[va] = np.arange(len(va))
-        vsum = np.zeros((len(va), 3))
-        for k in range(3):
-            i = lut[t[:, k]]
-            ok = i >= 0
-            np.add.at(vsum, i[ok], nb[ok])
+        corner = lut[t.T.ravel()]  # corner by corner, as (3 t,)
+        ok = corner >= 0
+        vsum = [np.bincount(corner[ok], weights=np.tile(c, 3)[ok], minlength=len(va)) for c in nb]
         pos_b = np.full(len(self.tris), -1, np.int64)
         pos_b[tri_b] = np.arange(len(tri_b))
-        na = nb[pos_b[tri_a]]
-        ring = vsum[lut[self.tris[tri_a]]].sum(axis=1) - 3.0 * na
-        return tri_a, (np.einsum("ij,ij->i", na, ring) <= 0) & self.counted[tri_a]
+        at = pos_b[tri_a]
+        l0, l1, l2 = lut[self.tris[tri_a]].T
+        dot = sum(c[at] * (vs[l0] + vs[l1] + vs[l2] - 3.0 * c[at]) for c, vs in zip(nb, vsum))
+        return tri_a, (dot <= 0) & self.counted[tri_a]
 
     def _rigid_patches(self, pos: NDArray, bad: NDArray, core_size: float, blend_size: float) -> NDArray:
         """``pos`` (k, 3) with each connected patch around the ``bad`` (t,) triangles (their vertices
         and what lies within ``core_size`` of them, face sizes) moved by its best rigid motion, blended
         back with a smooth fall-off over ``blend_size`` around it (each vertex there follows the patch
         of its nearest folded vertex)."""
-        seeds = np.flatnonzero(np.bincount(self.tris[bad].ravel(), minlength=len(pos)))
+        seeds = np.unique(self.tris[bad])
         dist, source = self._reach(seeds, core_size + blend_size)
         core = (dist <= core_size) & self.movable
-        n_patch, label_core = csgraph.connected_components(self.adj[core][:, core], directed=False)
+        n_patch, label_core = csgraph.connected_components(self._subgraph(np.flatnonzero(core)), directed=False)
         label = np.full(len(pos), -1, np.int64)
         label[core] = label_core
         reach = np.isfinite(dist) & self.movable & ~core

@@ -21,8 +21,8 @@ Layers (``MUSCLES.md`` §1.5-1.6):
   rigidly; other parts follow the nearest skin.
 
 Every constraint's weight is fixed when the model is built, so the global
-matrix is factored once (``scipy.sparse.linalg.splu``) and every shape and
-iteration costs only triangular solves. The solve runs on the face region
+matrix is factored once (sparse Cholesky: CHOLMOD, through ``cholespy``) and
+every shape and iteration costs only triangular solves. The solve runs on the face region
 (vertices an actuator or control reaches, plus a margin) in a working frame
 centred on the face and scaled by the face size; everything else stays still.
 """
@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -39,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import coo_matrix, csgraph, diags
 from scipy.sparse import hstack as sparse_hstack
-from scipy.sparse.linalg import splu
+from scipy.sparse import vstack as sparse_vstack
 from scipy.spatial import cKDTree
 
 from .actuators import (
@@ -234,7 +235,37 @@ def _moves_jaw(r: Recipe) -> bool:
     return bool(r.jaw_open or r.jaw_forward or r.jaw_sideways)
 
 
-_MMD_LIMIT = 60_000  # free vertices up to which the solve's matrix is ordered by minimum degree
+
+
+class _Cholesky:
+    """Sparse Cholesky factor of a symmetric positive definite matrix (CHOLMOD through cholespy).
+
+    Against SuperLU's LU of the same matrix (``SymmetricMode``, minimum degree), the factorisation
+    is about 6x and each multi-right-hand-side solve about 4x faster on face regions, and its
+    ordering stays fast on large ones (SuperLU's minimum degree took minutes on a 105k-vertex region).
+    """
+
+    def __init__(self, a):
+        from cholespy import CholeskySolverD, MatrixType
+
+        a = a.tocsr()
+        a.sort_indices()
+        self.shape = a.shape
+        try:
+            self._factor = CholeskySolverD(a.shape[0], a.indptr.astype(np.int32), a.indices.astype(np.int32),
+                                           a.data.astype(np.float64), MatrixType.CSR)
+        except ValueError as error:
+            raise ValueError(f"the solve matrix ({a.shape[0]} free vertices) cannot be factored: {error}") from None
+        self._lock = threading.Lock()  # one factor, one CHOLMOD workspace: one solve at a time
+
+    def solve(self, b: NDArray) -> NDArray[np.float64]:
+        """``A^-1 b`` for ``b`` (n, k) float64."""
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        x = np.empty_like(b)
+        with self._lock:
+            self._factor.solve(b, x)
+        return x
+
 
 
 class SkinModel:
@@ -446,14 +477,11 @@ class SkinModel:
             self.c_pin[loc[lonely]] = float(np.median(diag[diag > 0])) if np.any(diag > 0) else 1.0
         kmat = kmat + diags(diag + self.c_pin[loc])
         lf, lx = self.loc_free, self.loc_fixed
-        kff = kmat[lf][:, lf].tocsc()
+        kff = kmat[lf][:, lf]
         self.kfx = kmat[lf][:, lx].tocsr()
         self.gtw = sparse_hstack([g[lf] for g in gtw]).tocsr()  # (free, 2m): both columns' rows stacked
-        # SuperLU's minimum-degree ordering of A + A^T gives the least fill on face regions, but its
-        # ordering time explodes on large ones (minutes for a 105k-vertex region, against 1.5 s for
-        # the whole factorisation with COLAMD, at 40 % more fill)
-        order = "MMD_AT_PLUS_A" if len(free) <= _MMD_LIMIT else "COLAMD"
-        self.lu = splu(kff, permc_spec=order, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        self.gstack = sparse_vstack(self.gops).tocsr()  # (2m, local): both columns of F in one product
+        self.lu = _Cholesky(kff)
         # fold repair: every skin triangle within the solved vertices, their incidence and edge adjacency
         ext = pos[fs[np.all(pos[fs] >= 0, axis=1)]]
         self.ext = ext
@@ -578,11 +606,16 @@ class SkinModel:
             for _ in range(growth[rnd]):
                 mark |= (sadj @ mark.astype(np.float64)) > 0
             mark &= movable[:, None]
-            d = cur - rest
+            # vertex-major (ns, 3, T), so that one product per sweep relaxes all three components
+            d = (cur - rest).transpose(1, 0, 2).copy()
+            flat = d.reshape(len(sub_v), -1)
+            # only the rows some shape marked change: relax those (their neighbours are read in full)
+            rows = np.flatnonzero(mark.any(axis=1))
+            radj, rdeg, rmark = sadj[rows], sdeg[rows][:, :, None], mark[rows][:, None, :]
             for _ in range(self.settings.untangle_smoothing):
-                for c in range(3):
-                    d[c] = np.where(mark, 0.5 * d[c] + 0.5 * (sadj @ d[c]) / sdeg, d[c])
-            cur = rest + d
+                mean = (radj @ flat).reshape(len(rows), 3, -1)
+                d[rows] = np.where(rmark, 0.5 * d[rows] + 0.5 * mean / rdeg, d[rows])
+            cur = rest + d.transpose(1, 0, 2)
             folded = folds(cur)
             count = folded.sum(axis=0) + outside
             relaxed[todo] = mark.sum(axis=0)
@@ -721,7 +754,8 @@ class SkinModel:
         c_mus = self.c_mus[loc]
         pt_rhs = c_pt[:, None] * bones + c_mus[:, None] * offs  # (3, nl, S)
         x = bones + offs
-        x_fixed = x[:, lx]
+        # the rim (fixed) vertices stay at their targets: their pull on the free ones is the same every iteration
+        rhs_fixed = np.stack([pt_rhs[k][lf] - self.kfx @ x[k][lx] for k in range(3)])  # (3, nf, S)
         # thickness planes move with their vertex's control transform (anchor displacement ~ bone displacement)
         if self.has_skull:
             si_full = self.skull_idx
@@ -737,31 +771,31 @@ class SkinModel:
         k1 = s.membrane
         k2 = s.membrane * s.stiffening
         lo, hi = 1.0 - s.strain_limit, 1.0 + s.strain_limit
-        g0, g1 = self.gops
+        gstack = self.gstack
+        m = gstack.shape[0] // 2
         inc, inc_t = self.incidence, self.incidence_t
         active = np.arange(nb)
         for it in range(max(s.iterations, 1)):
             na = len(active)
             xa = x[:, :, active] if na < nb else x
             # local step: membrane projections (rotation blended with the strain-limited stretch)
-            fa = [g0 @ xa[k] for k in range(3)]  # column 0 of F, per component (m, na)
-            fb = [g1 @ xa[k] for k in range(3)]
+            fab = [gstack @ xa[k] for k in range(3)]  # columns 0 and 1 of F, per component (2m, na)
+            fa = [c[:m] for c in fab]
+            fb = [c[m:] for c in fab]
             ax, ay, az = fa
             bx, by, bz = fb
             ncur = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
             # orientation reference: the deformed surface's normal around each triangle (its neighbours')
             nref = tuple(inc @ (inc_t @ c) - 3.0 * c for c in ncur)
             pa, pb = _membrane_projection(fa, fb, k1, k2, lo, hi, nref, ncur)
-            rhs = np.empty((3, nf, na))
+            rhs = rhs_fixed[:, :, active] if na < nb else rhs_fixed.copy()
             for k in range(3):
-                rhs[k] = self.gtw @ np.concatenate([pa[k], pb[k]]) + pt_rhs[k][lf][:, active]
+                rhs[k] += self.gtw @ np.concatenate([pa[k], pb[k]])
             if self.has_skull:
                 xs = xa[:, si]
                 d = np.einsum("jis,jis->is", xs - anchor[:, :, active], nrm)
                 rhs[:, si_free] += c_th * (xs - (d - depth)[None] * nrm)
-            for k in range(3):
-                rhs[k] -= self.kfx @ x_fixed[k][:, active]
-            sol = self.lu.solve(np.asfortranarray(rhs.transpose(1, 0, 2).reshape(nf, 3 * na)))
+            sol = self.lu.solve(rhs.transpose(1, 0, 2).reshape(nf, 3 * na))
             sol = sol.reshape(nf, 3, na).transpose(1, 0, 2)
             change = np.abs(sol - xa[:, lf]).max(axis=(0, 1))
             if na < nb:
@@ -843,12 +877,17 @@ class SkinModel:
         # neighbour takes the largest of its neighbours' mean pushes, so none is pushed in)
         push = x - before
         hold = np.abs(push).sum(axis=0) > 0  # (nl, S)
+        rings = self.settings.skull_spread
         for j in np.flatnonzero(hold.any(axis=0)):
             spread = push[:, :, j].T.copy()
-            for _ring in range(self.settings.skull_spread):
-                mean = (self.adj @ spread) / self.adj_deg[:, None]
-                take = ~hold[:, j] & (np.einsum("ij,ij->i", mean, mean) > np.einsum("ij,ij->i", spread, spread))
-                spread[take] = mean[take]
+            # the spread reaches ``rings`` rings around the pushed points: only those rows can change
+            near = self.patches.rings(np.flatnonzero(hold[:, j]), rings)
+            near_adj, near_deg, near_free = self.adj[near], self.adj_deg[near, None], ~hold[near, j]
+            for _ring in range(rings):
+                mean = (near_adj @ spread) / near_deg
+                cur = spread[near]
+                take = near_free & (np.einsum("ij,ij->i", mean, mean) > np.einsum("ij,ij->i", cur, cur))
+                spread[near[take]] = mean[take]
             spread[~self.loc_is_free] = 0.0
             x[:, :, j] = before[:, :, j] + spread.T
         moved = np.abs(x - before).sum(axis=0) > 0
