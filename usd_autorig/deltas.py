@@ -21,7 +21,9 @@ deformed normal minus the rest normal.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -333,19 +335,21 @@ def shape_deltas(
     tol = point_tolerance * max(diag, 1e-300)
     normals = [_Normals(_mesh_points(head, m, space), m.face_vertex_counts, m.face_vertex_indices) for m in head.meshes]
     to_local = [np.linalg.inv(m.transform[:3, :3]) if space == "local" else None for m in head.meshes]
-    per_mesh: list[list[MeshDelta]] = [[] for _ in head.meshes]
-    for name, field in items:
+
+    def cut(item) -> list[MeshDelta]:
+        name, field = item
         field = np.asarray(field, dtype=np.float64)
         if field.shape != (head.n_vertices, 3):
             raise ValueError(f"shape {name!r}: offsets must be ({head.n_vertices}, 3), got {field.shape}")
         if not np.isfinite(field).all():
             raise ValueError(f"shape {name!r}: offsets hold NaN or infinity")
+        out = []
         for i, m in enumerate(head.meshes):
             file_part = field[m.vertex_offset : m.vertex_offset + m.n_points]
             moved = np.flatnonzero(np.einsum("ij,ij->i", file_part, file_part) > tol * tol)
             if len(moved) == 0:
                 empty = np.zeros((0, 3))
-                per_mesh[i].append(MeshDelta(np.zeros(0, np.int32), empty, empty))
+                out.append(MeshDelta(np.zeros(0, np.int32), empty, empty))
                 continue
             # the same as Head.split_offsets, on the moved points only
             part = file_part[moved] @ to_local[i].T if to_local[i] is not None else file_part[moved]
@@ -359,7 +363,17 @@ def shape_deltas(
             keep[moved] = True
             keep[turned_idx] = True
             idx = np.flatnonzero(keep).astype(np.int32)
-            per_mesh[i].append(MeshDelta(idx, dense[idx], dn[idx]))
+            out.append(MeshDelta(idx, dense[idx], dn[idx]))
+        return out
+
+    # shapes are independent and their array work releases the GIL: cut them on the machine's cores
+    workers = min(os.cpu_count() or 1, 4, max(len(items), 1))
+    if workers > 1:
+        with ThreadPoolExecutor(workers) as pool:
+            cuts = list(pool.map(cut, items))
+    else:
+        cuts = [cut(item) for item in items]
+    per_mesh = [[c[i] for c in cuts] for i in range(len(head.meshes))]
     return ShapeDeltas(
         names=names,
         space=space,

@@ -146,13 +146,20 @@ class FoldPatches:
         dot = sum(c[at] * (vs[l0] + vs[l1] + vs[l2] - 3.0 * c[at]) for c, vs in zip(nb, vsum))
         return tri_a, (dot <= 0) & self.counted[tri_a]
 
-    def _rigid_patches(self, pos: NDArray, bad: NDArray, core_size: float, blend_size: float) -> NDArray:
+    def _rigid_patches(self, pos: NDArray, bad: NDArray, core_size: float, blend_size: float,
+                       reach: tuple[NDArray, NDArray] | None = None) -> NDArray:
         """``pos`` (k, 3) with each connected patch around the ``bad`` (t,) triangles (their vertices
         and what lies within ``core_size`` of them, face sizes) moved by its best rigid motion, blended
         back with a smooth fall-off over ``blend_size`` around it (each vertex there follows the patch
-        of its nearest folded vertex)."""
-        seeds = np.unique(self.tris[bad])
-        dist, source = self._reach(seeds, core_size + blend_size)
+        of its nearest folded vertex). ``reach``: the :meth:`_reach` of the ``bad`` triangles' vertices
+        up to at least ``core_size + blend_size``, when known (distances within a limit do not depend on
+        the limit)."""
+        if reach is None:
+            reach = self._reach(np.unique(self.tris[bad]), core_size + blend_size)
+        dist, source = reach
+        far = dist > core_size + blend_size
+        if far.any():
+            dist, source = np.where(far, np.inf, dist), np.where(far, -9999, source)
         core = (dist <= core_size) & self.movable
         n_patch, label_core = csgraph.connected_components(self._subgraph(np.flatnonzero(core)), directed=False)
         label = np.full(len(pos), -1, np.int64)
@@ -207,8 +214,9 @@ class FoldPatches:
                 start = x[:, :, j].T.copy()
                 seen.add(tuple(np.flatnonzero(flags)))
                 best = None
+                reach = self._reach(np.unique(self.tris[flags]), max(c + b for c, b in steps))
                 for core_size, blend_size in steps:
-                    trial = self._rigid_patches(start, flags, core_size, blend_size)
+                    trial = self._rigid_patches(start, flags, core_size, blend_size, reach)
                     if finish is not None:
                         trial = finish(trial.T[:, :, None], j, np.any(trial != start, axis=1))[:, :, 0].T
                     changed = np.flatnonzero(np.any(trial != start, axis=1))

@@ -12,9 +12,11 @@ transaction at the end, so a failure anywhere leaves nothing behind.
 
 from __future__ import annotations
 
+import importlib
 import io
 import json
 import logging
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -155,18 +157,38 @@ def rig(
         root_logger.removeHandler(trap)
 
 
+#: what the stages import, in the order they need it: imported on a background thread while the
+#: head loads and its landmarks are found (imports overlapped with file parsing, rendering and
+#: detection, which run in native code); ``render.gl_platform`` is chosen before pyrender loads
+_IMPORT_AHEAD = ("trimesh", "pyrender", "mediapipe", "mediapipe.tasks.python.vision", "usd_autorig.predict",
+                 "usd_autorig.muscle_layer", "usd_autorig.controls", "usd_autorig.simulate", "cholespy",
+                 "usd_autorig.expressions", "usd_autorig.asset", "usd_autorig.bake_usd", "usd_autorig.bake_gltf",
+                 "pygltflib", "usd_autorig.sizes")
+
+
+def _import_ahead(names=_IMPORT_AHEAD) -> threading.Thread:
+    """Import modules on a daemon thread. A failure is left for the stage's own import to raise,
+    where it is reported."""
+    def work():
+        try:
+            from .render import gl_platform
+
+            gl_platform()
+            for name in names:
+                importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - the stage's own import raises it, with its context
+            return
+
+    thread = threading.Thread(target=work, name="usd_autorig-import-ahead", daemon=True)
+    thread.start()
+    return thread
+
+
 def _run(input_path, output, gltf, preview, report_path, selection, predictor_path, progress, trap) -> RigResult:
-    from .asset import apply_rig_api, create_asset, save_asset
-    from .bake_gltf import bake_gltf
-    from .bake_usd import Joints, bake_usd
-    from .controls import controls_from_mediapipe
-    from .expressions import author_expressions, library
     from .landmarks import detect_landmarks
     from .load import load
-    from .muscle_layer import build_muscles
-    from .predict import MusclePredictor, default_predictor_path
-    from .simulate import simulate_expressions
-    from .sizes import size_report
+
+    _import_ahead()
 
     progress.start("load")
     head = load(input_path)
@@ -175,6 +197,16 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     progress.start("landmarks")
     landmarks = detect_landmarks(head)
     progress.done()
+
+    from .asset import apply_rig_api, create_asset, save_asset
+    from .bake_gltf import bake_gltf
+    from .bake_usd import Joints, bake_usd
+    from .controls import controls_from_mediapipe
+    from .expressions import author_expressions, library
+    from .muscle_layer import build_muscles
+    from .predict import MusclePredictor, default_predictor_path
+    from .simulate import simulate_expressions
+    from .sizes import size_report
 
     progress.start("muscles")
     if predictor_path is not None and str(predictor_path).lower() == "none":
