@@ -97,3 +97,26 @@ def test_bad_input_and_unwritable_output(tmp_path, heads, capsys):
     assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "r.usda"),
                  "--shapes", "arkit,notAShape"]) != 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.obj"]
+
+
+def test_import_ahead_imports_on_a_thread_and_leaves_failures_to_the_stage(monkeypatch):
+    """The later stages' modules are imported on a daemon thread; a module that fails to import
+    stops the thread quietly (the stage's own import raises it, with its context)."""
+    import sys
+    import threading
+
+    from usd_autorig.pipeline import _IMPORT_AHEAD, _import_ahead
+
+    for name in ("colorsys", "wave"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    raised = []
+    monkeypatch.setattr(threading, "excepthook", lambda args: raised.append(args.exc_value))
+    thread = _import_ahead(("colorsys", "usd_autorig_no_such_module", "wave"))
+    assert thread.daemon
+    thread.join(60)
+    assert not thread.is_alive() and raised == []
+    assert "colorsys" in sys.modules and "wave" not in sys.modules
+    # the list names what the stages after loading import, and each exists
+    import importlib.util
+
+    assert all(importlib.util.find_spec(name) is not None for name in _IMPORT_AHEAD)

@@ -203,31 +203,35 @@ def _membrane_projection(fa, fb, k1: float, k2: float, lo: float, hi: float, nre
     disc = np.sqrt(np.maximum(0.25 * (a - d) ** 2 + b * b, 0.0))
     s0 = np.sqrt(np.maximum(half + disc, 0.0))
     s1 = np.sqrt(np.maximum(half - disc, 0.0))
-    # eigenvector (vx, vy) of the larger eigenvalue; the other is (-vy, vx)
+    # eigenvector (vx, vy) of the larger eigenvalue, unnormalised; the other is (-vy, vx)
     offdiag = np.abs(b) > 1e-14 * np.maximum(half, 1e-300)
     wide = a >= d
     vx = np.where(offdiag, half + disc - d, wide.astype(np.float64))
     vy = np.where(offdiag, b, (~wide).astype(np.float64))
-    nv = np.sqrt(vx * vx + vy * vy)
-    vx /= nv
-    vy /= nv
     scale = 1.0 / (k1 + k2)
     c0 = (k1 + k2 * np.clip(s0, lo, hi)) * scale / np.maximum(s0, 1e-12)
     c1 = (k1 + k2 * np.clip(s1, lo, hi)) * scale / np.maximum(s1, 1e-12)
-    # u_i * scale_i = F v_i * c_i
-    p, q = vx * c0, vy * c0
-    u0 = [ax * p + bx * q, ay * p + by * q, az * p + bz * q]
-    p, q = vx * c1, vy * c1
-    u1 = [bx * p - ax * q, by * p - ay * q, bz * p - az * q]
+    # P = U diag(t) V^T = F V diag(c) V^T = F M, with M = V diag(c0, c1) V^T symmetric 2x2
+    xx, yy, xy = vx * vx, vy * vy, vx * vy
+    inv = 1.0 / (xx + yy)
+    m00 = (c0 * xx + c1 * yy) * inv
+    m11 = (c0 * yy + c1 * xx) * inv
+    m01 = (c0 - c1) * xy * inv
+    pa = [fa[k] * m00 + fb[k] * m01 for k in range(3)]
+    pb = [fa[k] * m01 + fb[k] * m11 for k in range(3)]
     flipped = ncur[0] * nref[0] + ncur[1] * nref[1] + ncur[2] * nref[2] < 0
     if flipped.any():
+        # there the second column u1 = F v1 c1 is replaced by the orientation-preserving one,
+        # n_ref x u0 scaled to |u1|: P = u0 v0^T + u1' v1^T
         fi = np.nonzero(flipped)
-        alt = np.cross(np.stack([c[fi] for c in nref], axis=1), np.stack([u[fi] for u in u0], axis=1))
+        nv = np.sqrt(xx[fi] + yy[fi])
+        ux, uy = vx[fi] / nv, vy[fi] / nv
+        u0 = np.stack([(fa[k][fi] * ux + fb[k][fi] * uy) * c0[fi] for k in range(3)], axis=1)
+        alt = np.cross(np.stack([c[fi] for c in nref], axis=1), u0)
         alt *= ((c1 * s1)[fi] / np.maximum(np.linalg.norm(alt, axis=1), 1e-12))[:, None]
         for k in range(3):
-            u1[k][fi] = alt[:, k]
-    pa = [u0[k] * vx - u1[k] * vy for k in range(3)]
-    pb = [u0[k] * vy + u1[k] * vx for k in range(3)]
+            pa[k][fi] = u0[:, k] * ux - alt[:, k] * uy
+            pb[k][fi] = u0[:, k] * uy + alt[:, k] * ux
     return pa, pb
 
 
@@ -490,6 +494,7 @@ class SkinModel:
         self.patches = FoldPatches(v0[loc], ext, np.ones(len(ext), bool), self.loc_is_free)
         self.adj = self.patches.adj
         self.adj_deg = np.maximum(np.asarray(self.adj.sum(axis=1)).ravel(), 1.0)
+        self.skull_loc = np.searchsorted(loc, self.skull_idx) if self.has_skull else np.zeros(0, np.int64)
         self._guard_setup()
 
     def _guard_setup(self) -> None:
@@ -838,7 +843,7 @@ class SkinModel:
         if not self.has_skull:
             return x, np.zeros(x.shape[2], np.int64)
         v0, loc, clear = self.v0, self.loc, self.settings.skull_clearance
-        si = np.searchsorted(loc, self.skull_idx)
+        si = self.skull_loc
         b_anchor, b_normal, b_depth = self.skull_anchor, self.skull_normal, self.skull_depth
         if only is not None:
             keep = only[si]
