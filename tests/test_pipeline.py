@@ -100,7 +100,7 @@ def test_bad_input_and_unwritable_output(tmp_path, heads, capsys):
 
 
 def test_import_ahead_imports_on_a_thread_and_leaves_failures_to_the_stage(monkeypatch):
-    """The later stages' modules are imported on a daemon thread; a module that fails to import
+    """The later stages' modules are imported on a background thread; a module that fails to import
     stops the thread quietly (the stage's own import raises it, with its context)."""
     import sys
     import threading
@@ -112,7 +112,6 @@ def test_import_ahead_imports_on_a_thread_and_leaves_failures_to_the_stage(monke
     raised = []
     monkeypatch.setattr(threading, "excepthook", lambda args: raised.append(args.exc_value))
     thread = _import_ahead(("colorsys", "usd_autorig_no_such_module", "wave"))
-    assert thread.daemon
     thread.join(60)
     assert not thread.is_alive() and raised == []
     assert "colorsys" in sys.modules and "wave" not in sys.modules

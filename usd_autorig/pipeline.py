@@ -167,8 +167,9 @@ _IMPORT_AHEAD = ("trimesh", "pyrender", "mediapipe", "mediapipe.tasks.python.vis
 
 
 def _import_ahead(names=_IMPORT_AHEAD) -> threading.Thread:
-    """Import modules on a daemon thread. A failure is left for the stage's own import to raise,
-    where it is reported."""
+    """Import modules on a background thread. A failure is left for the stage's own import to raise,
+    where it is reported. Not a daemon: when a stage fails early, the interpreter lets the imports
+    finish before it exits instead of finalising under a half-loaded extension module."""
     def work():
         try:
             from .render import gl_platform
@@ -179,7 +180,7 @@ def _import_ahead(names=_IMPORT_AHEAD) -> threading.Thread:
         except Exception:  # noqa: BLE001 - the stage's own import raises it, with its context
             return
 
-    thread = threading.Thread(target=work, name="usd_autorig-import-ahead", daemon=True)
+    thread = threading.Thread(target=work, name="usd_autorig-import-ahead", daemon=False)
     thread.start()
     return thread
 
