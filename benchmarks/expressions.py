@@ -17,8 +17,10 @@
    its midpoint subdivisions (56k, 225k triangles), with its skull.
 4. **Fold repair**: solve seconds and folded triangles for several repair settings, side by
    side on the rigged sample subdivided once.
+5. **Factor**: SuperLU against the CHOLMOD Cholesky factor on the solve's matrix, side by side:
+   factorisation and 24-right-hand-side solve seconds.
 
-    PYTHONPATH=. python benchmarks/expressions.py [--only agreement,quality,speed,repair]
+    PYTHONPATH=. python benchmarks/expressions.py [--only agreement,quality,speed,repair,factor]
         [--seeds 1000-1004] [--json OUT.json] [--quick]
 """
 
@@ -287,12 +289,47 @@ def repair(quick: bool) -> list[dict]:
     return rows
 
 
+def factor(quick: bool) -> list[dict]:
+    """The solve's factor side by side in one process: SuperLU (``splu``, symmetric mode, minimum
+    degree, what the solve used before) against the CHOLMOD Cholesky factor it uses (``cholespy``),
+    on the system matrix of the rigged sample and its subdivision: factorisation seconds and the
+    seconds of one 24-right-hand-side solve (a batch of 8 shapes, 3 components; median of 15)."""
+    from scipy.sparse.linalg import splu
+
+    from usd_autorig.simulate import _Cholesky
+
+    v0, f0, ms, skull, c = _sample_rig()
+    rows = []
+    for times in (0,) if quick else (0, 1):
+        v, f = _subdivide(v0, f0, times)
+        a = build_model(v, f, ms, skull, c).matrix
+        b = np.random.default_rng(0).normal(size=(a.shape[0], 24))
+        row = {"triangles": int(len(f)), "free_vertices": int(a.shape[0]), "nonzeros": int(a.nnz)}
+        for name, make in (("superlu", lambda: splu(a.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                                        options={"SymmetricMode": True})),
+                           ("cholmod", lambda: _Cholesky(a))):
+            t0 = time.perf_counter()
+            fac = make()
+            row[f"{name}_factor_seconds"] = time.perf_counter() - t0
+            times_ = []
+            for _ in range(15):
+                t0 = time.perf_counter()
+                x = fac.solve(b)
+                times_.append(time.perf_counter() - t0)
+            row[f"{name}_solve_seconds"] = float(np.median(times_))
+            row[f"{name}_residual"] = float(np.abs(a @ x - b).max() / np.abs(b).max())
+        row["factor_ratio"] = row["superlu_factor_seconds"] / row["cholmod_factor_seconds"]
+        row["solve_ratio"] = row["superlu_solve_seconds"] / row["cholmod_solve_seconds"]
+        rows.append(row)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", default="1000-1004", help="held-out ICT identity seeds")
     ap.add_argument("--json", help="write the results here")
     ap.add_argument("--quick", action="store_true", help="fewer shapes and sizes (a smoke run)")
-    ap.add_argument("--only", default="agreement,quality,speed,repair", help="comma-separated sections to run")
+    ap.add_argument("--only", default="agreement,quality,speed,repair,factor", help="comma-separated sections to run")
     args = ap.parse_args(argv)
     parts = set(args.only.split(","))
     seeds = _seeds(args.seeds)
@@ -340,6 +377,15 @@ def main(argv=None) -> int:
         for r in res["repair"]:
             print(f"| {r['rounds']} x {r['sweeps']} | {r['triangles']} | {r['solve_seconds']:.2f} | "
                   f"{r['ratio']:.2f}x | {r['folded']} |")
+    if "factor" in parts:
+        res["factor"] = factor(args.quick)
+        print("\n## The solve's factor, side by side (SuperLU minimum degree vs CHOLMOD Cholesky)")
+        print("| triangles | free vertices | SuperLU factor s | CHOLMOD factor s | ratio | SuperLU 24-RHS solve ms | "
+              "CHOLMOD 24-RHS solve ms | ratio |\n|---|---|---|---|---|---|---|---|")
+        for r in res["factor"]:
+            print(f"| {r['triangles']} | {r['free_vertices']} | {r['superlu_factor_seconds']:.3f} | "
+                  f"{r['cholmod_factor_seconds']:.3f} | {r['factor_ratio']:.1f}x | {1e3 * r['superlu_solve_seconds']:.1f} | "
+                  f"{1e3 * r['cholmod_solve_seconds']:.1f} | {r['solve_ratio']:.1f}x |")
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=1, sort_keys=True) + "\n")
     return 0

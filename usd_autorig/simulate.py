@@ -244,9 +244,10 @@ def _moves_jaw(r: Recipe) -> bool:
 class _Cholesky:
     """Sparse Cholesky factor of a symmetric positive definite matrix (CHOLMOD through cholespy).
 
-    Against SuperLU's LU of the same matrix (``SymmetricMode``, minimum degree), the factorisation
-    is about 6x and each multi-right-hand-side solve about 4x faster on face regions, and its
-    ordering stays fast on large ones (SuperLU's minimum degree took minutes on a 105k-vertex region).
+    Against SuperLU's LU of the same matrix (``SymmetricMode``, minimum degree), each
+    24-right-hand-side solve is 4.5-4.8x faster on face regions and the factorisation 2x slower
+    (``benchmarks/expressions.py --only factor``); the solves are what the iterations repeat. Its
+    ordering also stays fast on large regions, where SuperLU's minimum degree took minutes.
     """
 
     def __init__(self, a):
@@ -485,6 +486,7 @@ class SkinModel:
         self.kfx = kmat[lf][:, lx].tocsr()
         self.gtw = sparse_hstack([g[lf] for g in gtw]).tocsr()  # (free, 2m): both columns' rows stacked
         self.gstack = sparse_vstack(self.gops).tocsr()  # (2m, local): both columns of F in one product
+        self.matrix = kff  # (free, free) CSR: the system every iteration solves
         self.lu = _Cholesky(kff)
         # fold repair: every skin triangle within the solved vertices, their incidence and edge adjacency
         ext = pos[fs[np.all(pos[fs] >= 0, axis=1)]]
