@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix, csgraph
+from scipy.sparse import coo_matrix, csgraph, csr_matrix
 
 from .align import kabsch_rotations
 
@@ -108,15 +108,18 @@ class FoldPatches:
             out = _marked(len(self.rest), out, _row_entries(self.adj, out))
         return out
 
-    def _subgraph(self, keep: NDArray) -> coo_matrix:
+    def _subgraph(self, keep: NDArray) -> csr_matrix:
         """The edge adjacency among the vertices ``keep`` (sorted indices), in their order."""
         lut = np.full(len(self.rest), -1, np.int64)
         lut[keep] = np.arange(len(keep))
         length = np.diff(self.adj.indptr)[keep]
         col = lut[_row_entries(self.adj, keep)]
-        row = np.repeat(np.arange(len(keep)), length)
         inside = col >= 0
-        return coo_matrix((np.ones(int(inside.sum())), (row[inside], col[inside])), shape=(len(keep), len(keep)))
+        # entries come row by row: the kept ones of each row make that row of the sub-matrix
+        row = np.repeat(np.arange(len(keep)), length)
+        indptr = np.zeros(len(keep) + 1, np.int64)
+        np.cumsum(np.bincount(row[inside], minlength=len(keep)), out=indptr[1:])
+        return csr_matrix((np.ones(int(indptr[-1])), col[inside], indptr), shape=(len(keep), len(keep)))
 
     def _reach(self, seeds: NDArray, limit: float) -> tuple[NDArray, NDArray]:
         """Distance (k,) along mesh edges from the nearest of the ``seeds`` (vertex indices), in face
