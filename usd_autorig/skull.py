@@ -153,12 +153,18 @@ def _adjacency(n: int, faces: NDArray[np.int64]) -> sp.csr_matrix:
     return a
 
 
-def _smooth(values: NDArray[np.float64], adjacency: sp.csr_matrix, iterations: int, mask=None) -> NDArray[np.float64]:
-    """Uniform Laplacian smoothing of per-vertex values (half step per iteration)."""
+def _averaging(adjacency: sp.csr_matrix) -> sp.csr_matrix:
+    """The neighbour-mean operator of an adjacency (rows scaled by 1 / degree; isolated rows zero)."""
     deg = np.asarray(adjacency.sum(axis=1)).ravel()
     deg[deg == 0] = 1.0
-    inv = sp.diags(1.0 / deg)
-    avg = inv @ adjacency
+    return (sp.diags(1.0 / deg) @ adjacency).tocsr()
+
+
+def _smooth(values: NDArray[np.float64], adjacency: sp.csr_matrix, iterations: int, mask=None,
+            avg: sp.csr_matrix | None = None) -> NDArray[np.float64]:
+    """Uniform Laplacian smoothing of per-vertex values (half step per iteration); ``avg``: the
+    :func:`_averaging` of ``adjacency`` when already built."""
+    avg = _averaging(adjacency) if avg is None else avg
     out = np.array(values, dtype=np.float64, copy=True)
     for _ in range(iterations):
         new = 0.5 * out + 0.5 * (avg @ out)
@@ -356,13 +362,10 @@ def _largest_component(faces: NDArray[np.int64], keep: NDArray[np.bool_]) -> NDA
     return out
 
 
-def _offset_and_smooth(v, normals, depth, adj, used, iterations):
-    """Offset skin points inward by depth, then Taubin-smooth (lambda 0.5, mu -0.53) over the region."""
-    offset = v - depth[:, None] * normals
-    sub_adj = adj[used][:, used]
-    pts = offset[used]
-    deg = np.asarray(sub_adj.sum(axis=1)).ravel().clip(1)
-    avg = sp.diags(1.0 / deg) @ sub_adj
+def _offset_and_smooth(v, normals, depth, avg, used, iterations):
+    """Offset skin points inward by depth, then Taubin-smooth (lambda 0.5, mu -0.53) over the region;
+    ``avg`` is the region's neighbour-mean operator (:func:`_averaging` of the adjacency among ``used``)."""
+    pts = (v - depth[:, None] * normals)[used]
     for _ in range(iterations):
         pts = pts + 0.5 * (avg @ pts - pts)
         pts = pts - 0.53 * (avg @ pts - pts)
@@ -385,10 +388,11 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
     mask[used] = True
     depth = np.zeros(len(v))
     depth[used] = tissue_depths(v[used], p, scale=scale, sex=sex)
-    depth = _smooth(depth, adj, 10, mask)
+    avg = _averaging(adj)
+    depth = _smooth(depth, adj, 10, mask, avg=avg)
     normals = vertex_normals(v, f)
     # smooth the offset direction heavily: offsets along raw normals cross in concave folds
-    n_s = _smooth(normals, adj, smoothing)
+    n_s = _smooth(normals, adj, smoothing, avg=avg)
     n_s /= np.linalg.norm(n_s, axis=1, keepdims=True).clip(1e-12)
     import trimesh
 
@@ -398,8 +402,9 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
     remap_used = -np.ones(len(v), dtype=np.int64)
     remap_used[used] = np.arange(len(used))
     skin_query = ClosestPoints(v, f)
+    region_avg = _averaging(adj[used][:, used])  # the attempts below only change the depths
     for _attempt in range(8):
-        pts = _offset_and_smooth(v, n_s, depth, adj, used, smoothing)
+        pts = _offset_and_smooth(v, n_s, depth, region_avg, used, smoothing)
         closest, dist, tri = skin_query(pts)
         side = np.einsum("ij,ij->i", pts - closest, skin.face_normals[tri])
         bad = (side > 0) | (dist < 0.5 * depth[used])
@@ -415,7 +420,7 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
         # not enough room under the skin here (open mouth/eye sockets): thin the tissue locally
         shrink = np.ones(len(v))
         shrink[used[bad]] = 0.6
-        shrink = _smooth(shrink, adj, 3, mask)
+        shrink = _smooth(shrink, adj, 3, mask, avg=avg)
         depth = depth * shrink
     else:
         # still no room: cut those points out of the skull
