@@ -287,3 +287,49 @@ def test_load_default_reports_missing_or_loads():
     else:
         with pytest.raises(InputError, match="default predictor"):
             MusclePredictor.load_default()
+
+
+@pytest.mark.parametrize("method", ["mean", "cca", "kcca"])
+def test_fitted_predictor_reads_and_predicts_as_the_estimator(method, rng, tmp_path):
+    """The scikit-learn-free reader gives the estimator's predictions exactly, checks its inputs,
+    and refuses the same broken files."""
+    from usd_autorig.fitted_predictor import read_predictor
+
+    lm, ends, _ = _heads(15, rng)
+    est = MusclePredictor(method, **_params(method)).fit(lm, ends)
+    path = est.save(tmp_path / "p.npz")
+    fitted = read_predictor(path)
+    assert fitted.method == method and fitted.name == f"MusclePredictor({method})"
+    assert np.array_equal(fitted.predict(lm), est.predict(lm))
+    assert np.array_equal(fitted.predict(lm.reshape(len(lm), -1, 3)), est.predict(lm))
+    with pytest.raises(ValueError, match="expects"):
+        fitted.predict(lm[:, :30])
+    bad = lm.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        fitted.predict(bad)
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays.pop("model.pca_x_mean" if method != "mean" else "model.y_mean")
+    np.savez(tmp_path / "broken.npz", **arrays)
+    with pytest.raises(InputError, match="corrupt"):
+        read_predictor(tmp_path / "broken.npz")
+    with pytest.raises(InputError, match="no such predictor"):
+        read_predictor(tmp_path / "missing.npz")
+
+
+def test_reading_and_applying_the_default_predictor_never_imports_sklearn():
+    """The rig reads the shipped predictor without scikit-learn (half a second of imports)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np\n"
+            "from usd_autorig.fitted_predictor import default_predictor_path, read_predictor\n"
+            "import usd_autorig.muscle_layer, usd_autorig.pipeline\n"
+            "p = default_predictor_path()\n"
+            "if p.is_file():\n"
+            "    f = read_predictor(p)\n"
+            "    assert f.predict(f.mean_shape[None]).shape == (1, 138)\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('sklearn', 'cca_zoo')))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -160,10 +160,10 @@ def rig(
 #: what the stages import, in the order they need it: imported on a background thread while the
 #: head loads and its landmarks are found (imports overlapped with file parsing, rendering and
 #: detection, which run in native code); ``render.gl_platform`` is chosen before pyrender loads
-_IMPORT_AHEAD = ("trimesh", "pyrender", "mediapipe", "mediapipe.tasks.python.vision", "usd_autorig.predict",
-                 "usd_autorig.muscle_layer", "usd_autorig.controls", "usd_autorig.simulate", "cholespy",
-                 "usd_autorig.expressions", "usd_autorig.asset", "usd_autorig.bake_usd", "usd_autorig.bake_gltf",
-                 "pygltflib", "usd_autorig.sizes")
+_IMPORT_AHEAD = ("trimesh", "pyrender", "mediapipe", "mediapipe.tasks.python.vision",
+                 "usd_autorig.fitted_predictor", "usd_autorig.muscle_layer", "usd_autorig.controls",
+                 "usd_autorig.simulate", "cholespy", "usd_autorig.expressions", "usd_autorig.asset",
+                 "usd_autorig.bake_usd", "usd_autorig.bake_gltf", "pygltflib", "usd_autorig.sizes")
 
 
 def _import_ahead(names=_IMPORT_AHEAD) -> threading.Thread:
@@ -205,7 +205,7 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     from .controls import controls_from_mediapipe
     from .expressions import author_expressions, library
     from .muscle_layer import build_muscles
-    from .predict import MusclePredictor, default_predictor_path
+    from .fitted_predictor import default_predictor_path, read_predictor
     from .simulate import simulate_expressions
     from .sizes import size_report
 
@@ -213,9 +213,9 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     if predictor_path is not None and str(predictor_path).lower() == "none":
         model = None  # asked for: muscles straight from the MediaPipe anchors
     elif predictor_path is not None and str(predictor_path).lower() != "default":
-        model = MusclePredictor.load(predictor_path)
+        model = read_predictor(predictor_path)
     elif default_predictor_path().is_file():
-        model = MusclePredictor.load_default()
+        model = read_predictor(default_predictor_path())
     else:
         log.warning("warning: no default muscle predictor is installed: muscles placed from MediaPipe anchors")
         model = None

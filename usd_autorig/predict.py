@@ -78,23 +78,14 @@ from .canonical import (
     median_gamma,
 )
 from .errors import InputError
+from .fitted_predictor import FORMAT, FORMAT_VERSION, METHODS, default_predictor_path, infer, read_predictor
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "METHODS", "MusclePredictor", "default_predictor_path"]
 
 log = logging.getLogger(__name__)
 
-#: identifier and version of the saved file layout
-FORMAT = "usd_autorig.MusclePredictor"
-FORMAT_VERSION = 1
-#: the predictor's methods (``"mean"`` is the template reference)
-METHODS = ("cca", "kcca", "mean")
 #: fewest heads ``fit`` accepts (cross-validation needs a few per fold)
 MIN_HEADS = 4
-
-
-def default_predictor_path() -> Path:
-    """Where the packaged default predictor lives (``usd_autorig/_data/predictor_default.npz``)."""
-    return Path(__file__).resolve().parent / "_data" / "predictor_default.npz"
 
 
 def _n_for_variance(ratio: NDArray[np.float64], fraction: float) -> int:
@@ -403,19 +394,7 @@ class MusclePredictor(RegressorMixin, BaseEstimator):
         check_is_fitted(self, "model_")
         X = self._flatten(X)
         X = validate_data(self, X, reset=False, dtype=np.float64)
-        m = X.shape[0]
-        state = self.model_
-        if self.align is not None:
-            xc, sim = self._to_canonical(X)
-        else:
-            xc, sim = X, None
-        if self.method == "mean":
-            yc = apply_model(state, xc)
-        else:
-            zx = (xc - state["pca_x_mean"]) @ state["pca_x_components"].T
-            yc = apply_model(state, zx) @ state["pca_y_components"] + state["pca_y_mean"]
-        if sim is not None:
-            yc = sim.invert(yc.reshape(m, -1, 3)).reshape(m, -1)
+        yc = infer(self.model_, self.method, self.mean_shape_ if self.align is not None else None, X)
         return yc.ravel() if self._y_1d_ else yc
 
     def predict_points(self, X) -> NDArray[np.float64]:
@@ -483,49 +462,24 @@ class MusclePredictor(RegressorMixin, BaseEstimator):
         InputError
             If the file is missing, not a predictor, corrupt, or from a newer format.
         """
-        path = Path(path)
-        if not path.is_file():
-            raise InputError("no such predictor file", path)
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-        except (zipfile.BadZipFile, ValueError, OSError, EOFError) as error:
-            raise InputError(f"not a readable predictor file (.npz): {error}", path) from None
-        if "meta" not in arrays:
-            raise InputError("not a usd_autorig predictor: no metadata", path)
-        try:
-            meta = json.loads(str(arrays.pop("meta")))
-        except json.JSONDecodeError as error:
-            raise InputError(f"corrupt predictor metadata: {error}", path) from None
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-            raise InputError(f"not a usd_autorig predictor (format {meta.get('format')!r})", path)
-        version = meta.get("format_version")
-        if not isinstance(version, int):
-            raise InputError("corrupt predictor metadata: no format_version", path)
-        if version > FORMAT_VERSION:
-            raise InputError(
-                f"written by a newer usd_autorig (predictor format {version}, this version reads up to "
-                f"{FORMAT_VERSION}, package {meta.get('package_version')}): upgrade usd_autorig",
-                path,
-            )
+        fitted = read_predictor(path)
+        meta = fitted.meta
         try:
             params = {k: (tuple(v) if isinstance(v, list) else v) for k, v in meta["params"].items()}
             model = cls(**params)
             model._check_params()
-            model.model_ = {name: arrays[f"model.{name}"] for name in meta["arrays"]}
-            model.mean_shape_ = arrays["mean_shape"]
-            model.hyperparameters_ = dict(meta["hyperparameters"])
-            model.cv_error_ = float("nan") if meta["cv_error"] is None else float(meta["cv_error"])
-            model.n_features_in_ = int(meta["n_features_in"])
-            model.n_outputs_ = int(meta["n_outputs"])
-            model._y_1d_ = bool(meta["y_1d"])
-            model.muscle_names_ = list(meta["muscle_names"])
-            model.landmark_names_ = list(meta["landmark_names"])
-            model.training_set_ = dict(meta["training_set"])
-        except (KeyError, TypeError, ValueError) as error:
-            raise InputError(f"corrupt predictor file: {type(error).__name__}: {error}", path) from None
-        if model.align is not None and model.mean_shape_.shape != (model.n_features_in_ // 3, 3):
-            raise InputError("corrupt predictor file: mean shape does not match the landmark count", path)
+        except (TypeError, ValueError) as error:
+            raise InputError(f"corrupt predictor file: {type(error).__name__}: {error}", fitted.path) from None
+        model.model_ = dict(fitted.model)
+        model.mean_shape_ = fitted.mean_shape
+        model.hyperparameters_ = dict(meta["hyperparameters"])
+        model.cv_error_ = float("nan") if meta["cv_error"] is None else float(meta["cv_error"])
+        model.n_features_in_ = int(meta["n_features_in"])
+        model.n_outputs_ = int(meta["n_outputs"])
+        model._y_1d_ = bool(meta["y_1d"])
+        model.muscle_names_ = list(meta["muscle_names"])
+        model.landmark_names_ = list(meta["landmark_names"])
+        model.training_set_ = dict(meta["training_set"])
         return model
 
     @classmethod
