@@ -74,3 +74,23 @@ def test_detection_on_a_render(head_render):
 
 def test_detector_is_shared():
     assert detector() is detector()
+
+
+def test_mediapipe_imports_without_pyplot_and_pyplot_still_works():
+    """MediaPipe's drawing helpers get a stand-in for pyplot while MediaPipe imports: the process
+    does not load pyplot for detection, and pyplot loads for real when first used."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from usd_autorig.detect import import_mediapipe\n"
+            "mp = import_mediapipe()\n"
+            "from mediapipe.tasks.python import vision\n"
+            "assert hasattr(vision, 'FaceLandmarker')\n"
+            "print('matplotlib.pyplot' in sys.modules, 'matplotlib.figure' in sys.modules)\n"
+            "plt = sys.modules['mediapipe.tasks.python.vision.drawing_utils'].plt\n"
+            "figure = plt.figure\n"
+            "import matplotlib.pyplot\n"
+            "print(type(matplotlib.pyplot).__name__, figure is matplotlib.pyplot.figure)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False", "module", "True"], out.stdout

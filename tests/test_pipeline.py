@@ -118,4 +118,7 @@ def test_import_ahead_imports_on_a_thread_and_leaves_failures_to_the_stage(monke
     # the list names what the stages after loading import, and each exists
     import importlib.util
 
-    assert all(importlib.util.find_spec(name) is not None for name in _IMPORT_AHEAD)
+    for entry in _IMPORT_AHEAD:
+        module, _, call = entry.partition(":")
+        assert importlib.util.find_spec(module) is not None, entry
+        assert not call or callable(getattr(importlib.import_module(module), call)), entry

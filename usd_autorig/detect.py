@@ -16,12 +16,15 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
+import importlib.util
 import io
 import logging
 import os
 import sys
 import tempfile
 import threading
+import types
 import zipfile
 from dataclasses import dataclass
 from importlib import resources
@@ -164,7 +167,7 @@ class Detector:
     """
 
     def __init__(self, path: str | Path | None = None, min_confidence: float = 0.3):
-        import mediapipe as mp
+        mp = import_mediapipe()
         from mediapipe.tasks.python import BaseOptions, vision
 
         data = model_bytes(path)
@@ -277,6 +280,48 @@ class Detector:
         h, w = image.height, image.width
         face_score = self.face_score(rgb) if score else 0.0
         return Detection(points, face_score, blend, transform, (int(w), int(h)))
+
+
+class _ImportedOnUse(types.ModuleType):
+    """Stands for a module until one of its attributes is asked for, then imports it and answers
+    from it (the stand-in is out of ``sys.modules`` by then)."""
+
+    def __init__(self, spec):
+        super().__init__(spec.name)
+        self.__spec__ = spec  # what the import system reads of a module it finds in sys.modules
+
+    def __getattr__(self, attr):
+        name = self.__spec__.name
+        if sys.modules.get(name) is self:
+            del sys.modules[name]
+        return getattr(importlib.import_module(name), attr)
+
+
+def import_mediapipe():
+    """Import MediaPipe with its tasks API and return the package.
+
+    MediaPipe's vision package imports its drawing helpers, and with them
+    ``matplotlib.pyplot``: 0.6 s of imports, every run, that detection never
+    uses. While MediaPipe imports (and only then), a process without pyplot gets
+    a stand-in that imports the real pyplot the first time anything is asked of
+    it; afterwards ``matplotlib.pyplot`` imports normally for everyone else.
+    """
+    stand_in = None
+    if "matplotlib.pyplot" not in sys.modules and "mediapipe.tasks.python.vision" not in sys.modules:
+        try:
+            spec = importlib.util.find_spec("matplotlib.pyplot")
+        except (ImportError, ValueError):
+            spec = None
+        if spec is not None:
+            stand_in = _ImportedOnUse(spec)
+            sys.modules["matplotlib.pyplot"] = stand_in
+    try:
+        import mediapipe
+        import mediapipe.tasks.python.vision  # noqa: F401 - the face landmarker
+    finally:
+        if stand_in is not None and sys.modules.get("matplotlib.pyplot") is stand_in:
+            del sys.modules["matplotlib.pyplot"]
+    return mediapipe
 
 
 _DETECTOR: Detector | None = None

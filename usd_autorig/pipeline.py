@@ -159,11 +159,12 @@ def rig(
 
 #: what the stages import, in the order they need it: imported on a background thread while the
 #: head loads and its landmarks are found (imports overlapped with file parsing, rendering and
-#: detection, which run in native code); ``render.gl_platform`` is chosen before pyrender loads
-_IMPORT_AHEAD = ("trimesh", "pyrender", "mediapipe", "mediapipe.tasks.python.vision",
-                 "usd_autorig.fitted_predictor", "usd_autorig.muscle_layer", "usd_autorig.controls",
-                 "usd_autorig.simulate", "cholespy", "usd_autorig.expressions", "usd_autorig.asset",
-                 "usd_autorig.bake_usd", "usd_autorig.bake_gltf", "pygltflib", "usd_autorig.sizes")
+#: detection, which run in native code); ``render.gl_platform`` is chosen before pyrender loads;
+#: ``module:function`` entries are imported, then called
+_IMPORT_AHEAD = ("trimesh", "pyrender", "usd_autorig.detect:import_mediapipe", "usd_autorig.fitted_predictor",
+                 "usd_autorig.muscle_layer", "usd_autorig.controls", "usd_autorig.simulate", "cholespy",
+                 "usd_autorig.expressions", "usd_autorig.asset", "usd_autorig.bake_usd", "usd_autorig.bake_gltf",
+                 "pygltflib", "usd_autorig.sizes")
 
 
 def _import_ahead(names=_IMPORT_AHEAD) -> threading.Thread:
@@ -176,7 +177,10 @@ def _import_ahead(names=_IMPORT_AHEAD) -> threading.Thread:
 
             gl_platform()
             for name in names:
-                importlib.import_module(name)
+                module, _, call = name.partition(":")
+                loaded = importlib.import_module(module)
+                if call:
+                    getattr(loaded, call)()
         except Exception:  # noqa: BLE001 - the stage's own import raises it, with its context
             return
 
