@@ -16,15 +16,12 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import importlib
-import importlib.util
 import io
 import logging
 import os
 import sys
 import tempfile
 import threading
-import types
 import zipfile
 from dataclasses import dataclass
 from importlib import resources
@@ -282,45 +279,19 @@ class Detector:
         return Detection(points, face_score, blend, transform, (int(w), int(h)))
 
 
-class _ImportedOnUse(types.ModuleType):
-    """Stands for a module until one of its attributes is asked for, then imports it and answers
-    from it (the stand-in is out of ``sys.modules`` by then)."""
-
-    def __init__(self, spec):
-        super().__init__(spec.name)
-        self.__spec__ = spec  # what the import system reads of a module it finds in sys.modules
-
-    def __getattr__(self, attr):
-        name = self.__spec__.name
-        if sys.modules.get(name) is self:
-            del sys.modules[name]
-        return getattr(importlib.import_module(name), attr)
-
-
 def import_mediapipe():
     """Import MediaPipe with its tasks API and return the package.
 
     MediaPipe's vision package imports its drawing helpers, and with them
-    ``matplotlib.pyplot``: 0.6 s of imports, every run, that detection never
-    uses. While MediaPipe imports (and only then), a process without pyplot gets
-    a stand-in that imports the real pyplot the first time anything is asked of
-    it; afterwards ``matplotlib.pyplot`` imports normally for everyone else.
+    matplotlib and ``matplotlib.pyplot``, which detection never uses: they get
+    stand-ins while MediaPipe imports (:func:`usd_autorig.deferred_imports.standing_in`),
+    which load the real modules if the drawing helpers are ever called.
     """
-    stand_in = None
-    if "matplotlib.pyplot" not in sys.modules and "mediapipe.tasks.python.vision" not in sys.modules:
-        try:
-            spec = importlib.util.find_spec("matplotlib.pyplot")
-        except (ImportError, ValueError):
-            spec = None
-        if spec is not None:
-            stand_in = _ImportedOnUse(spec)
-            sys.modules["matplotlib.pyplot"] = stand_in
-    try:
+    from .deferred_imports import standing_in
+
+    with standing_in("matplotlib", "matplotlib.pyplot"):
         import mediapipe
         import mediapipe.tasks.python.vision  # noqa: F401 - the face landmarker
-    finally:
-        if stand_in is not None and sys.modules.get("matplotlib.pyplot") is stand_in:
-            del sys.modules["matplotlib.pyplot"]
     return mediapipe
 
 
