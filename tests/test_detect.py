@@ -87,10 +87,11 @@ def test_mediapipe_imports_without_pyplot_and_pyplot_still_works():
             "mp = import_mediapipe()\n"
             "from mediapipe.tasks.python import vision\n"
             "assert hasattr(vision, 'FaceLandmarker')\n"
-            "print('matplotlib' in sys.modules, 'matplotlib.pyplot' in sys.modules)\n"
+            "print('matplotlib' in sys.modules, 'matplotlib.pyplot' in sys.modules, 'cv2' in sys.modules,\n"
+            "      'sounddevice' in sys.modules)\n"
             "plt = sys.modules['mediapipe.tasks.python.vision.drawing_utils'].plt\n"
             "figure = plt.figure\n"
             "import matplotlib.pyplot\n"
             "print(type(matplotlib.pyplot).__name__, figure is matplotlib.pyplot.figure)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["False", "False", "module", "True"], out.stdout
+    assert out.stdout.split() == ["False", "False", "False", "False", "module", "True"], out.stdout

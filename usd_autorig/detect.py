@@ -282,14 +282,15 @@ class Detector:
 def import_mediapipe():
     """Import MediaPipe with its tasks API and return the package.
 
-    MediaPipe's vision package imports its drawing helpers, and with them
-    matplotlib and ``matplotlib.pyplot``, which detection never uses: they get
-    stand-ins while MediaPipe imports (:func:`usd_autorig.deferred_imports.standing_in`),
-    which load the real modules if the drawing helpers are ever called.
+    MediaPipe imports its drawing helpers, and with them matplotlib,
+    ``matplotlib.pyplot`` and OpenCV, and its audio recorder with sounddevice,
+    none of which detection uses: they get stand-ins while MediaPipe imports
+    (:func:`usd_autorig.deferred_imports.standing_in`), which load the real
+    modules if those helpers are ever called.
     """
     from .deferred_imports import standing_in
 
-    with standing_in("matplotlib", "matplotlib.pyplot"):
+    with standing_in("matplotlib", "matplotlib.pyplot", "cv2", "sounddevice"):
         import mediapipe
         import mediapipe.tasks.python.vision  # noqa: F401 - the face landmarker
     return mediapipe
