@@ -34,6 +34,7 @@ from .head import Head, SourceMesh
 __all__ = [
     "DEFAULT_NORMAL_TOLERANCE",
     "DEFAULT_POINT_TOLERANCE",
+    "DeltaCutter",
     "MeshDelta",
     "ShapeDeltas",
     "fan_triangles",
@@ -331,13 +332,40 @@ def shape_deltas(
         return reuse
     if len(set(names)) != len(names):
         raise ValueError(f"duplicate shape names in {names}")
-    diag = float(np.linalg.norm(np.ptp(head.vertices, axis=0))) if head.n_vertices else 1.0
-    tol = point_tolerance * max(diag, 1e-300)
-    normals = [_Normals(_mesh_points(head, m, space), m.face_vertex_counts, m.face_vertex_indices) for m in head.meshes]
-    to_local = [np.linalg.inv(m.transform[:3, :3]) if space == "local" else None for m in head.meshes]
+    cutter = DeltaCutter(head, space=space, point_tolerance=point_tolerance, normal_tolerance=normal_tolerance)
+    # shapes are independent and their array work releases the GIL: cut them on the machine's cores
+    workers = min(os.cpu_count() or 1, 4, max(len(items), 1))
+    if workers > 1:
+        with ThreadPoolExecutor(workers) as pool:
+            cuts = list(pool.map(lambda item: cutter.cut(*item), items))
+    else:
+        cuts = [cutter.cut(name, field) for name, field in items]
+    return cutter.deltas(names, cuts)
 
-    def cut(item) -> list[MeshDelta]:
-        name, field = item
+
+class DeltaCutter:
+    """Cuts shapes of one head into sparse per-mesh deltas, one shape at a time (:func:`shape_deltas`
+    cuts a whole set; a caller that gets shapes one by one, as a solve finishes them, cuts each as it
+    comes and assembles at the end). :meth:`cut` only reads the cutter: threads may share it.
+
+    Parameters as :func:`shape_deltas`.
+    """
+
+    def __init__(self, head: Head, *, space: str = "local", point_tolerance: float = DEFAULT_POINT_TOLERANCE,
+                 normal_tolerance: float = DEFAULT_NORMAL_TOLERANCE):
+        if space not in ("local", "file"):
+            raise ValueError(f"space must be 'local' or 'file', got {space!r}")
+        self.head, self.space, self.normal_tolerance = head, space, normal_tolerance
+        diag = float(np.linalg.norm(np.ptp(head.vertices, axis=0))) if head.n_vertices else 1.0
+        self.tol = point_tolerance * max(diag, 1e-300)
+        self.normals = [_Normals(_mesh_points(head, m, space), m.face_vertex_counts, m.face_vertex_indices)
+                        for m in head.meshes]
+        self.to_local = [np.linalg.inv(m.transform[:3, :3]) if space == "local" else None for m in head.meshes]
+
+    def cut(self, name: str, field) -> tuple[MeshDelta, ...]:
+        """One shape: ``field`` (n, 3) float, file-space displacement of ``head.vertices``; per mesh
+        its sparse delta."""
+        head, tol = self.head, self.tol
         field = np.asarray(field, dtype=np.float64)
         if field.shape != (head.n_vertices, 3):
             raise ValueError(f"shape {name!r}: offsets must be ({head.n_vertices}, 3), got {field.shape}")
@@ -352,31 +380,29 @@ def shape_deltas(
                 out.append(MeshDelta(np.zeros(0, np.int32), empty, empty))
                 continue
             # the same as Head.split_offsets, on the moved points only
-            part = file_part[moved] @ to_local[i].T if to_local[i] is not None else file_part[moved]
+            part = file_part[moved] @ self.to_local[i].T if self.to_local[i] is not None else file_part[moved]
             dense = np.zeros((m.n_points, 3))
             dense[moved] = part
-            affected, turned = normals[i].deformed(moved, dense)
+            affected, turned = self.normals[i].deformed(moved, dense)
             dn = np.zeros((m.n_points, 3))
-            dn[affected] = turned - normals[i].rest[affected]
-            turned_idx = affected[np.linalg.norm(dn[affected], axis=1) > normal_tolerance]
+            dn[affected] = turned - self.normals[i].rest[affected]
+            turned_idx = affected[np.linalg.norm(dn[affected], axis=1) > self.normal_tolerance]
             keep = np.zeros(m.n_points, bool)
             keep[moved] = True
             keep[turned_idx] = True
             idx = np.flatnonzero(keep).astype(np.int32)
             out.append(MeshDelta(idx, dense[idx], dn[idx]))
-        return out
+        return tuple(out)
 
-    # shapes are independent and their array work releases the GIL: cut them on the machine's cores
-    workers = min(os.cpu_count() or 1, 4, max(len(items), 1))
-    if workers > 1:
-        with ThreadPoolExecutor(workers) as pool:
-            cuts = list(pool.map(cut, items))
-    else:
-        cuts = [cut(item) for item in items]
-    per_mesh = [[c[i] for c in cuts] for i in range(len(head.meshes))]
-    return ShapeDeltas(
-        names=names,
-        space=space,
-        meshes=tuple(tuple(s) for s in per_mesh),
-        rest_normals=tuple(n.rest for n in normals),
-    )
+    def deltas(self, names, cuts) -> ShapeDeltas:
+        """The :class:`ShapeDeltas` of shapes ``names`` (bake order) from their :meth:`cut` results."""
+        names = tuple(str(n) for n in names)
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate shape names in {names}")
+        cuts = list(cuts)
+        return ShapeDeltas(
+            names=names,
+            space=self.space,
+            meshes=tuple(tuple(c[i] for c in cuts) for i in range(len(self.head.meshes))),
+            rest_normals=tuple(n.rest for n in self.normals),
+        )
