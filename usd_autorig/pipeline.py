@@ -162,9 +162,10 @@ def rig(
 #: detection, which run in native code); ``render.gl_platform`` is chosen before pyrender loads;
 #: ``module:function`` entries are imported, then called
 _IMPORT_AHEAD = ("trimesh", "pyrender", "usd_autorig.detect:import_mediapipe", "usd_autorig.fitted_predictor",
-                 "usd_autorig.muscle_layer", "usd_autorig.controls", "usd_autorig.simulate", "cholespy",
-                 "usd_autorig.expressions", "usd_autorig.asset", "usd_autorig.bake_usd", "usd_autorig.bake_gltf",
-                 "pygltflib", "usd_autorig.sizes")
+                 "usd_autorig.muscle_layer", "igl", "usd_autorig.controls", "usd_autorig.simulate", "cholespy",
+                 "usd_autorig.expressions", "pxr.Usd", "pxr.UsdGeom", "pxr.UsdSkel", "pxr.UsdShade", "pxr.UsdUtils",
+                 "pxr.Kind", "usd_autorig.asset", "usd_autorig.bake_usd", "usd_autorig.bake_gltf", "pygltflib",
+                 "PIL.Image", "usd_autorig.sizes")
 
 
 def _import_ahead(names=_IMPORT_AHEAD) -> threading.Thread:
