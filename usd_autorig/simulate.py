@@ -641,11 +641,11 @@ class SkinModel:
     # ------------------------------------------------------------------ solve
 
     def _bone_targets(self, r: Recipe) -> NDArray:
-        """(n, 3) rest positions moved by the jaw and eyelid controls (working frame)."""
-        cw = self.cw
-        v0 = self.v0
+        """(nl, 3) rest positions of the local vertices moved by the jaw and eyelid controls (working frame)."""
+        cw, loc = self.cw, self.loc
+        v0 = self.v0[loc]
         out = v0.copy()
-        wj = self.w_jaw
+        wj = self.w_jaw[loc]
         jaw_idx = np.flatnonzero(wj > 0)
         if len(jaw_idx) and _moves_jaw(r):
             out[jaw_idx] = move_with_jaw(v0[jaw_idx], cw, r, wj[jaw_idx])
@@ -655,7 +655,7 @@ class SkinModel:
             lo_angle = -r.eyelid_lower[i] * self.close_angle[i] * 0.4
             pitch = np.radians(r.eye_pitch[i])
             yaw = np.radians(r.eye_yaw[i])
-            for w, ang in ((wu, up_angle - 0.5 * pitch), (wl, lo_angle - 0.35 * pitch)):
+            for w, ang in ((wu[loc], up_angle - 0.5 * pitch), (wl[loc], lo_angle - 0.35 * pitch)):
                 idx = np.flatnonzero(w > 0)
                 if len(idx) == 0 or (ang == 0 and yaw == 0):
                     continue
@@ -755,7 +755,7 @@ class SkinModel:
         nb = len(recipes)
         nf = len(lf)
         # every array of the loop is component-major, (3, vertices, shapes): contiguous per component
-        bones = np.stack([self._bone_targets(r)[loc].T for r in recipes], -1)  # (3, nl, S)
+        bones = np.stack([self._bone_targets(r).T for r in recipes], -1)  # (3, nl, S)
         offs = np.stack([self._muscle_offsets(r)[loc].T for r in recipes], -1)
         c_pt = (self.c_att + self.c_mus + self.c_pin)[loc]
         c_mus = self.c_mus[loc]
