@@ -273,3 +273,31 @@ def test_two_million_triangle_head_loads(tmp_path):
     head = load(path)
     assert head.n_faces == 2_000_000 and head.n_vertices == (n + 1) ** 2
     np.testing.assert_array_equal(head.faces[:3], tris[:3])
+
+
+@pytest.mark.parametrize("corners", ["positive", "negative"])
+def test_obj_corner_layouts_and_extra_vertex_numbers_read_alike(tmp_path, corners):
+    """The one-conversion reading of uniformly written corners and the corner-by-corner reading of
+    mixed ones (``v//vn`` beside ``v/vt/vn``) give the same faces; vertex lines with colours keep
+    their first three numbers."""
+    v = "v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 1 1 0 0 0 1\nv 0 1 0 1 1 1\n"
+    vt = "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+    vn = "vn 0 0 1\n"
+    faces = {"positive": "f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n",
+             "negative": "f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 -1/-1/-1\n"}[corners]
+    path = tmp_path / "corners.obj"
+    path.write_text(v + vt + vn + faces)
+    head = load(path)
+    m = head.meshes[0]
+    np.testing.assert_array_equal(head.vertices, [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    assert m.face_vertex_indices.tolist() == [0, 1, 2, 0, 2, 3]
+    np.testing.assert_allclose(m.normals, np.tile([0.0, 0.0, 1.0], (4, 1)))
+    assert m.uv is not None and len(m.uv) >= 4
+    # a corner without texture coordinates: UVs are dropped with a warning, the faces still read
+    path.write_text(v + vt + vn + "f 1/1/1 2/2/1 3/3/1\nf 1//1 3//1 4//1\n")
+    head = load(path)
+    assert head.meshes[0].uv is None and any("texture coordinates" in w for w in head.warnings)
+    assert head.meshes[0].face_vertex_indices.tolist() == [0, 1, 2, 0, 2, 3]
+    path.write_text(v + "f 1 2 x\n")
+    with pytest.raises(InputError, match="malformed face line"):
+        load(path)

@@ -271,49 +271,52 @@ def _read_obj(path: Path, textures: bool, warnings: list[str]):
     if b"\0" in data[:4096]:
         raise InputError("is not a text OBJ file (binary data)", path)
     text = data.decode("utf-8", errors="replace")
-    v_lines, vt_lines, vn_lines, faces = [], [], [], []
-    mtllibs, face_materials = [], []
-    material = None
-    for line in text.splitlines():
-        if len(line) < 2:
-            continue
-        head = line[:2]
-        if head == "v ":
-            v_lines.append(line[2:])
-        elif head == "vt":
-            vt_lines.append(line[3:])
-        elif head == "vn":
-            vn_lines.append(line[3:])
-        elif head == "f ":
-            faces.append(line[2:].split())
-            face_materials.append(material)
-        elif line.startswith("usemtl"):
-            material = line[6:].strip() or None
-        elif line.startswith("mtllib"):
-            mtllibs.append(line[6:].strip())
+    lines = text.splitlines()
+    if "usemtl" in text:
+        v_lines, vt_lines, vn_lines, f_lines = [], [], [], []
+        mtllibs, face_materials = [], []
+        material = None
+        for line in lines:
+            head = line[:2]
+            if head == "v ":
+                v_lines.append(line[2:])
+            elif head == "vt":
+                vt_lines.append(line[3:])
+            elif head == "vn":
+                vn_lines.append(line[3:])
+            elif head == "f ":
+                f_lines.append(line[2:])
+                face_materials.append(material)
+            elif line.startswith("usemtl"):
+                material = line[6:].strip() or None
+            elif line.startswith("mtllib"):
+                mtllibs.append(line[6:].strip())
+    else:  # one material at most: each kind of line gathered in one pass of its own
+        v_lines = [line[2:] for line in lines if line[:2] == "v "]
+        vt_lines = [line[3:] for line in lines if line[:2] == "vt"]
+        vn_lines = [line[3:] for line in lines if line[:2] == "vn"]
+        f_lines = [line[2:] for line in lines if line[:2] == "f "]
+        mtllibs = [line[6:].strip() for line in lines if line.startswith("mtllib")]
+        face_materials = [None] * len(f_lines)
     if not v_lines:
         raise InputError("the file holds no mesh (no vertices)", path)
     points = _parse_floats(v_lines, 3, "vertex", path)
     uv = _parse_floats(vt_lines, 2, "texture coordinate", path) if vt_lines else None
     normals_pool = _parse_floats(vn_lines, 3, "normal", path) if vn_lines else None
-    if not faces:
+    if not f_lines:
         raise InputError("the file has vertices but zero faces", path)
 
-    counts = np.fromiter((len(f) for f in faces), dtype=np.int64, count=len(faces))
-    tokens = [t for f in faces for t in f]
+    counts = np.fromiter((len(f.split()) for f in f_lines), dtype=np.int64, count=len(f_lines))
     n_v = len(points)
-    parts = [t.split("/") for t in tokens]
-    try:
-        v_idx = np.array([int(p[0]) for p in parts], dtype=np.int64)
-    except ValueError as error:
-        raise InputError(f"malformed face line ({error})", path) from None
+    columns = _face_columns(" ".join(f_lines).split(), path)  # per corner: v, vt, vn (None where absent)
+    v_idx = columns[0]
+    if v_idx is None:
+        raise InputError("malformed face line (a corner without a vertex index)", path)
     v_idx = np.where(v_idx < 0, v_idx + n_v, v_idx - 1)
     uv_idx = None
     if uv is not None:
-        has_uv = [len(p) > 1 and p[1] != "" for p in parts]
-        if all(has_uv):
-            uv_idx = np.array([int(p[1]) for p in parts], dtype=np.int64)
-            uv_idx = np.where(uv_idx < 0, uv_idx + len(uv), uv_idx - 1)
+        if columns[1] is not None:
+            uv_idx = np.where(columns[1] < 0, columns[1] + len(uv), columns[1] - 1)
         else:
             warnings.append("some faces have no texture coordinates; UVs ignored")
             uv = None
@@ -322,11 +325,18 @@ def _read_obj(path: Path, textures: bool, warnings: list[str]):
     if mtllibs:
         texture, texture_path, mat_name = _obj_texture(path, mtllibs, face_materials, textures, warnings)
     return [_RawMesh(path.stem, points, counts, v_idx, uv=uv, uv_indices=uv_idx,
-                     normals=_obj_point_normals(parts, normals_pool, v_idx, n_v),
+                     normals=_obj_point_normals(columns[2], normals_pool, v_idx, n_v),
                      texture=texture, texture_path=texture_path, material=mat_name)], None, None
 
 
 def _parse_floats(lines: list[str], width: int, what: str, path: Path) -> np.ndarray:
+    per_line = np.fromiter(map(len, map(str.split, lines)), dtype=np.int64, count=len(lines))
+    if np.all(per_line == width):  # exactly ``width`` numbers on every line: one conversion
+        flat = " ".join(lines).split()
+        try:
+            return np.array(flat, dtype=np.float64).reshape(len(lines), width)
+        except ValueError as error:
+            raise InputError(f"a {what} line is not numeric ({error})", path) from None
     rows = [line.split()[:width] for line in lines]
     if any(len(r) < width for r in rows):
         raise InputError(f"a {what} line has fewer than {width} numbers", path)
@@ -336,11 +346,38 @@ def _parse_floats(lines: list[str], width: int, what: str, path: Path) -> np.nda
         raise InputError(f"a {what} line is not numeric ({error})", path) from None
 
 
-def _obj_point_normals(parts, pool, v_idx, n_v):
-    """Per-point normals when every corner of a point uses the same normal."""
-    if pool is None or not all(len(p) > 2 and p[2] for p in parts):
+def _face_columns(tokens: list[str], path: Path) -> list[np.ndarray | None]:
+    """The v, vt and vn indices (1-based as written) of every face corner token ``v[/vt[/vn]]``;
+    a column is None unless every corner has it."""
+    if not tokens:
+        return [None, None, None]
+    slashes = tokens[0].count("/")
+    joined = " ".join(tokens)
+    try:
+        uniform = "//" not in joined and joined.count("/") == slashes * len(tokens) and "/ " not in joined + " "
+        if uniform and slashes == 1:  # (with at most two per corner, the count alone settles 0 and 2)
+            uniform = all(t.count("/") == 1 for t in tokens)
+        if uniform:
+            # every corner written the same way (the common case): one conversion for all of them
+            flat = np.array(joined.replace("/", " ").split(), dtype=np.int64).reshape(len(tokens), slashes + 1)
+            return [flat[:, k] if k <= slashes else None for k in range(3)]
+        parts = [t.split("/") for t in tokens]
+        out = []
+        for k in range(3):
+            if all(len(p) > k and p[k] for p in parts):
+                out.append(np.array([int(p[k]) for p in parts], dtype=np.int64))
+            else:
+                out.append(None)
+        return out
+    except ValueError as error:
+        raise InputError(f"malformed face line ({error})", path) from None
+
+
+def _obj_point_normals(n_idx, pool, v_idx, n_v):
+    """Per-point normals when every corner of a point uses the same normal (``n_idx``: each
+    corner's 1-based normal index, or None)."""
+    if pool is None or n_idx is None:
         return None
-    n_idx = np.array([int(p[2]) for p in parts], dtype=np.int64)
     n_idx = np.where(n_idx < 0, n_idx + len(pool), n_idx - 1)
     if n_idx.min() < 0 or n_idx.max() >= len(pool) or v_idx.min() < 0 or v_idx.max() >= n_v:
         return None
