@@ -152,10 +152,12 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
     scale = units_per_mm(dense)
     skull = fit_skull_mesh(v, f, dense)
     ends, placement = place_endpoints(dense, gao37, predictor)
-    # insertions: on the skin
-    ins, ins_face, ins_bary = anchor_on_skin(v, f, ends[:, 1])
-    # origins: from their skin anchor along the inward skin normal onto the skull
-    skin_o, o_face, o_bary = anchor_on_skin(v, f, ends[:, 0])
+    # insertions: on the skin; origins: from their skin anchor along the inward skin normal onto the
+    # skull (both anchored in one query of the skin)
+    k = len(ends)
+    points, faces_hit, bary = anchor_on_skin(v, f, np.concatenate([ends[:, 1], ends[:, 0]]))
+    ins, ins_face, ins_bary = points[:k], faces_hit[:k], bary[:k]
+    skin_o, o_face, o_bary = points[k:], faces_hit[k:], bary[k:]
     n = vertex_normals(v, f)
     normals = np.einsum("ij,ijk->ik", o_bary, n[f[o_face]])
     normals /= np.linalg.norm(normals, axis=1, keepdims=True).clip(1e-12)
