@@ -200,9 +200,10 @@ class FoldPatches:
         solved field around it. Each step ``(core size, blend size)`` (face sizes)
         is tried from the same state, widening the patch, until no counted fold
         remains; up to three passes follow a fold that moves. ``finish`` (optional)
-        post-processes every candidate, ``finish(trial (3, k, 1), shape, changed (k,) bool)
-        -> (3, k, 1)`` (the skull guard on the vertices the trial moved), before it is
-        counted. Only the triangles a trial can change are re-tested.
+        post-processes a candidate that would be kept, ``finish(trial (3, k, 1), shape,
+        changed (k,) bool) -> (3, k, 1)`` (the skull guard on the vertices the trial
+        moved; it may work in place); the finished candidate is counted again and kept
+        only if it still qualifies. Only the triangles a trial can change are re-tested.
         Each shape keeps its state with the fewest folds.
         Returns the positions, per shape the vertices moved and the folds left.
         """
@@ -218,21 +219,31 @@ class FoldPatches:
                 seen.add(tuple(np.flatnonzero(flags)))
                 best = None
                 reach = self._reach(np.unique(self.tris[flags]), max(c + b for c, b in steps))
+                def wanted(now, left):
+                    # fewer folds, or (first in the pass) as many elsewhere: followed next pass
+                    return left < counts[j] or (best is None and left == counts[j]
+                                                and tuple(np.flatnonzero(now)) not in seen)
+
                 for core_size, blend_size in steps:
                     trial = self._rigid_patches(start, flags, core_size, blend_size, reach)
-                    if finish is not None:
-                        trial = finish(trial.T[:, :, None], j, np.any(trial != start, axis=1))[:, :, 0].T
-                    changed = np.flatnonzero(np.any(trial != start, axis=1))
-                    tri_a, now_a = self._local_flags(trial, changed)
-                    left = int(flags.sum() - flags[tri_a].sum() + now_a.sum())
-                    now = None
-                    if best is None and left == counts[j]:  # as many folds, elsewhere: followed next pass
-                        now = flags.copy()
-                        now[tri_a] = now_a
-                    if left < counts[j] or (now is not None and tuple(np.flatnonzero(now)) not in seen):
-                        best, counts[j] = trial, left
-                        best_flags = flags.copy()
-                        best_flags[tri_a] = now_a
+                    changed = np.any(trial != start, axis=1)
+                    tri_a, now_a = self._local_flags(trial, np.flatnonzero(changed))
+                    now = flags.copy()
+                    now[tri_a] = now_a
+                    left = int(now.sum())
+                    if not wanted(now, left):
+                        continue  # not kept either way: no need to finish it
+                    if finish is not None:  # the finished candidate, re-tested where finishing moved it
+                        done = finish(np.ascontiguousarray(trial.T)[:, :, None], j, changed)[:, :, 0].T
+                        again = np.flatnonzero(np.any(done != trial, axis=1))
+                        if len(again):
+                            tri_b, now_b = self._local_flags(done, again)
+                            now[tri_b] = now_b
+                            left = int(now.sum())
+                        trial = done
+                        if not wanted(now, left):
+                            continue
+                    best, counts[j], best_flags = trial, left, now
                     if left == 0:
                         break
                 if best is None:
