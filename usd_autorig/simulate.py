@@ -621,7 +621,8 @@ class SkinModel:
             radj, rdeg, rmark = sadj[rows], sdeg[rows][:, :, None], mark[rows][:, None, :]
             for _ in range(self.settings.untangle_smoothing):
                 mean = (radj @ flat).reshape(len(rows), 3, -1)
-                d[rows] = np.where(rmark, 0.5 * d[rows] + 0.5 * mean / rdeg, d[rows])
+                now = d[rows]
+                d[rows] = np.where(rmark, 0.5 * now + 0.5 * mean / rdeg, now)
             cur = rest + d.transpose(1, 0, 2)
             folded = folds(cur)
             count = folded.sum(axis=0) + outside
