@@ -77,8 +77,8 @@ def test_detector_is_shared():
 
 
 def test_mediapipe_imports_without_pyplot_and_pyplot_still_works():
-    """MediaPipe's drawing helpers get stand-ins for matplotlib and pyplot while MediaPipe imports:
-    the process does not load them for detection, and pyplot loads for real when first used."""
+    """MediaPipe's drawing helpers get stand-ins for matplotlib, pyplot and OpenCV while MediaPipe
+    imports: the process does not load them for detection, and pyplot loads for real when first used."""
     import subprocess
     import sys
 
@@ -87,11 +87,10 @@ def test_mediapipe_imports_without_pyplot_and_pyplot_still_works():
             "mp = import_mediapipe()\n"
             "from mediapipe.tasks.python import vision\n"
             "assert hasattr(vision, 'FaceLandmarker')\n"
-            "print('matplotlib' in sys.modules, 'matplotlib.pyplot' in sys.modules, 'cv2' in sys.modules,\n"
-            "      'sounddevice' in sys.modules)\n"
+            "print('matplotlib' in sys.modules, 'matplotlib.pyplot' in sys.modules, 'cv2' in sys.modules)\n"
             "plt = sys.modules['mediapipe.tasks.python.vision.drawing_utils'].plt\n"
             "figure = plt.figure\n"
             "import matplotlib.pyplot\n"
             "print(type(matplotlib.pyplot).__name__, figure is matplotlib.pyplot.figure)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["False", "False", "False", "False", "module", "True"], out.stdout
+    assert out.stdout.split() == ["False", "False", "False", "module", "True"], out.stdout

@@ -122,3 +122,22 @@ def test_import_ahead_imports_on_a_thread_and_leaves_failures_to_the_stage(monke
         module, _, call = entry.partition(":")
         assert importlib.util.find_spec(module) is not None, entry
         assert not call or callable(getattr(importlib.import_module(module), call)), entry
+
+
+def test_the_command_exits_cleanly_on_a_textured_head(heads, tmp_path):
+    """``usdautorig rig`` in its own process on the textured Lee Perry-Smith head: exit 0, the
+    outputs written, stdout only the written files (a pipeline reads it), and no clean-up error
+    at interpreter exit (the offscreen renderer is torn down last)."""
+    import subprocess
+    import sys
+
+    usd, glb = tmp_path / "lps.usdc", tmp_path / "lps.glb"
+    out = subprocess.run([sys.executable, "-m", "usd_autorig", "rig", str(heads["lee_perry_smith"]), "-o", str(usd),
+                          "--gltf", str(glb), "--shapes", "emotions"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert usd.is_file() and glb.is_file()
+    from pathlib import Path
+
+    written = out.stdout.splitlines()
+    assert str(usd) in written and str(glb) in written and all(Path(p).is_file() for p in written), out.stdout
+    assert "Unable to import" not in out.stderr and "Traceback" not in out.stderr, out.stderr[-2000:]

@@ -4,8 +4,8 @@ deferred_imports.py
 
 Stand-ins for modules that a dependency imports at its own import time but that
 the rig never uses: MediaPipe imports matplotlib, ``matplotlib.pyplot`` and
-OpenCV for its drawing helpers and sounddevice for its audio recorder (0.9 s of
-imports on every run, for functions detection never calls).
+OpenCV for its drawing helpers (0.8 s of imports on every run, for functions
+detection never calls).
 
 :func:`standing_in` puts a stand-in in ``sys.modules`` for each named module
 the process has not imported yet, for as long as the ``with`` block runs (the

@@ -283,14 +283,16 @@ def import_mediapipe():
     """Import MediaPipe with its tasks API and return the package.
 
     MediaPipe imports its drawing helpers, and with them matplotlib,
-    ``matplotlib.pyplot`` and OpenCV, and its audio recorder with sounddevice,
-    none of which detection uses: they get stand-ins while MediaPipe imports
-    (:func:`usd_autorig.deferred_imports.standing_in`), which load the real
-    modules if those helpers are ever called.
+    ``matplotlib.pyplot`` and OpenCV, none of which detection uses: they get
+    stand-ins while MediaPipe imports (:func:`usd_autorig.deferred_imports.standing_in`),
+    which load the real modules if those helpers are ever called. (Its audio
+    recorder's sounddevice is imported for real: with a stand-in for it, the
+    offscreen renderer's clean-up at interpreter exit needed a PyOpenGL module
+    that could no longer be imported.)
     """
     from .deferred_imports import standing_in
 
-    with standing_in("matplotlib", "matplotlib.pyplot", "cv2", "sounddevice"):
+    with standing_in("matplotlib", "matplotlib.pyplot", "cv2"):
         import mediapipe
         import mediapipe.tasks.python.vision  # noqa: F401 - the face landmarker
     return mediapipe
