@@ -104,18 +104,8 @@ class FittedPredictor:
         return f"MusclePredictor({self.method})"
 
     def predict(self, X) -> NDArray[np.float64]:
-        """Outputs for new inputs, as :meth:`usd_autorig.predict.MusclePredictor.predict`.
-
-        Parameters
-        ----------
-        X : (m, L*3) or (m, L, 3) array_like
-            Landmarks of each head, each in its own space and units.
-
-        Returns
-        -------
-        (m, P*3) float64
-            Endpoints in each head's own space (``(m,)`` if fitted on a 1D ``y``).
-        """
+        """The endpoints (m, P*3) float64 of heads ``X`` (m, L*3) or (m, L, 3), exactly as
+        :meth:`usd_autorig.predict.MusclePredictor.predict` gives them (its parameters and results)."""
         X = np.asarray(X, dtype=np.float64)
         if X.ndim == 3:
             X = X.reshape(X.shape[0], -1)

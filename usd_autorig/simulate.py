@@ -239,8 +239,6 @@ def _moves_jaw(r: Recipe) -> bool:
     return bool(r.jaw_open or r.jaw_forward or r.jaw_sideways)
 
 
-
-
 class _Cholesky:
     """Sparse Cholesky factor of a symmetric positive definite matrix (CHOLMOD through cholespy).
 
@@ -270,7 +268,6 @@ class _Cholesky:
         with self._lock:
             self._factor.solve(b, x)
         return x
-
 
 
 class SkinModel:
@@ -487,7 +484,7 @@ class SkinModel:
         self.gtw = sparse_hstack([g[lf] for g in gtw]).tocsr()  # (free, 2m): both columns' rows stacked
         self.gstack = sparse_vstack(self.gops).tocsr()  # (2m, local): both columns of F in one product
         self.matrix = kff  # (free, free) CSR: the system every iteration solves
-        self.lu = _Cholesky(kff)
+        self.factor = _Cholesky(kff)
         # fold repair: every skin triangle within the solved vertices, their incidence and edge adjacency
         ext = pos[fs[np.all(pos[fs] >= 0, axis=1)]]
         self.ext = ext
@@ -767,7 +764,7 @@ class SkinModel:
         # thickness planes move with their vertex's control transform (anchor displacement ~ bone displacement)
         if self.has_skull:
             si_full = self.skull_idx
-            si = np.searchsorted(loc, si_full)
+            si = self.skull_loc
             anchor = self.skull_anchor.T[:, :, None] + (bones[:, si] - v0[si_full].T[:, :, None])  # (3, k, S)
             nrm = self.skull_normal.T[:, :, None]  # (3, k, 1)
             depth = self.skull_depth[:, None]
@@ -803,7 +800,7 @@ class SkinModel:
                 xs = xa[:, si]
                 d = np.einsum("jis,jis->is", xs - anchor[:, :, active], nrm)
                 rhs[:, si_free] += c_th * (xs - (d - depth)[None] * nrm)
-            sol = self.lu.solve(rhs.transpose(1, 0, 2).reshape(nf, 3 * na))
+            sol = self.factor.solve(rhs.transpose(1, 0, 2).reshape(nf, 3 * na))
             sol = sol.reshape(nf, 3, na).transpose(1, 0, 2)
             change = np.abs(sol - xa[:, lf]).max(axis=(0, 1))
             if na < nb:
