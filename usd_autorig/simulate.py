@@ -780,6 +780,7 @@ class SkinModel:
         m = gstack.shape[0] // 2
         inc, inc_t = self.incidence, self.incidence_t
         active = np.arange(nb)
+        prev = x[:, lf]  # the free positions before each iteration (its change decides when a shape stops)
         for it in range(max(s.iterations, 1)):
             na = len(active)
             xa = x[:, :, active] if na < nb else x
@@ -802,11 +803,13 @@ class SkinModel:
                 rhs[:, si_free] += c_th * (xs - (d - depth)[None] * nrm)
             sol = self.factor.solve(rhs.transpose(1, 0, 2).reshape(nf, 3 * na))
             sol = sol.reshape(nf, 3, na).transpose(1, 0, 2)
-            change = np.abs(sol - xa[:, lf]).max(axis=(0, 1))
+            change = np.abs(sol - (prev[:, :, active] if na < nb else prev)).max(axis=(0, 1))
             if na < nb:
                 x[np.ix_(np.arange(3), lf, active)] = sol
+                prev[:, :, active] = sol
             else:
                 x[:, lf] = sol
+                prev = sol
             log.debug("iteration %d: largest change %s", it, np.round(change, 5))
             active = active[change > s.tolerance]
             if len(active) == 0:
