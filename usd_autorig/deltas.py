@@ -330,8 +330,6 @@ def shape_deltas(
         if reuse.space != space or tuple(reuse.names) != names:
             raise ValueError(f"precomputed deltas must be in {space} space and hold the same shapes in the same order")
         return reuse
-    if len(set(names)) != len(names):
-        raise ValueError(f"duplicate shape names in {names}")
     cutter = DeltaCutter(head, space=space, point_tolerance=point_tolerance, normal_tolerance=normal_tolerance)
     # shapes are independent and their array work releases the GIL: cut them on the machine's cores
     workers = min(os.cpu_count() or 1, 4, max(len(items), 1))

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix, csgraph, csr_matrix
 
 from .align import kabsch_rotations
+from .deltas import index_ranges
 
 __all__ = ["FoldPatches", "folded_over", "fold_flags", "inverted_triangles"]
 
@@ -50,10 +51,8 @@ def _normals(pos: NDArray, tris: NDArray) -> tuple[NDArray, NDArray, NDArray]:
 def _row_entries(csr, rows: NDArray) -> NDArray[np.int64]:
     """The column indices of the entries of rows ``rows`` of a CSR matrix, concatenated (a ragged gather,
     without building the sub-matrix)."""
-    start, stop = csr.indptr[rows], csr.indptr[np.asarray(rows) + 1]
-    length = stop - start
-    offset = np.repeat(start - np.cumsum(length) + length, length)
-    return csr.indices[offset + np.arange(int(length.sum()))]
+    rows = np.asarray(rows)
+    return csr.indices[index_ranges(csr.indptr[rows], csr.indptr[rows + 1] - csr.indptr[rows])]
 
 
 def _marked(n: int, *indices: NDArray) -> NDArray[np.int64]:

@@ -330,18 +330,12 @@ def _read_obj(path: Path, textures: bool, warnings: list[str]):
 
 
 def _parse_floats(lines: list[str], width: int, what: str, path: Path) -> np.ndarray:
-    per_line = np.fromiter(map(len, map(str.split, lines)), dtype=np.int64, count=len(lines))
-    if np.all(per_line == width):  # exactly ``width`` numbers on every line: one conversion
-        flat = " ".join(lines).split()
-        try:
-            return np.array(flat, dtype=np.float64).reshape(len(lines), width)
-        except ValueError as error:
-            raise InputError(f"a {what} line is not numeric ({error})", path) from None
-    rows = [line.split()[:width] for line in lines]
+    rows = [line.split() for line in lines]
     if any(len(r) < width for r in rows):
         raise InputError(f"a {what} line has fewer than {width} numbers", path)
+    flat = [t for r in rows for t in r[:width]]  # one conversion of them all (extra numbers, e.g. colours, dropped)
     try:
-        return np.array(rows, dtype=np.float64)
+        return np.array(flat, dtype=np.float64).reshape(len(rows), width)
     except ValueError as error:
         raise InputError(f"a {what} line is not numeric ({error})", path) from None
 
