@@ -571,13 +571,12 @@ class SkinModel:
         todo = np.flatnonzero(best_count)
         if len(todo) == 0 or rounds <= 0:
             return x, relaxed, best_count
-        adj = self.adj
         growth = [1 + r // 2 for r in range(rounds)]  # rings added per round: the patch grows
 
         def grow(mask, rings):
-            for _ in range(rings):
-                mask = mask | ((adj @ mask.astype(np.float64)) > 0)
-            return mask
+            out = np.zeros(len(mask), bool)
+            out[self.patches.rings(np.flatnonzero(mask), rings)] = True
+            return out
 
         zone = np.zeros(len(self.loc), bool)
         zone[self.ext[bad[:, todo].any(axis=1)].ravel()] = True
@@ -593,7 +592,7 @@ class SkinModel:
                          shape=(len(tri3), len(sub_v))).tocsr()
         inc_t = inc.T.tocsr()
         keep = self.patches.counted[tri3] & counted
-        sadj = adj[sub_v][:, sub_v].tocsr()
+        sadj = self.adj[sub_v][:, sub_v].tocsr()
         sdeg = self.adj_deg[sub_v][:, None]
         movable = (zone & self.loc_is_free)[sub_v]
         rest = self.v0[self.loc[sub_v]].T[:, :, None]
