@@ -39,12 +39,12 @@ sys.path.insert(0, str(ROOT))
 
 import trimesh  # noqa: E402
 
-from usd_autorig.anatomy import ict_muscles  # noqa: E402
-from usd_autorig.calibrate import _seeds, evaluate, ict_heads  # noqa: E402
-from usd_autorig.controls import controls_from_multipie68  # noqa: E402
-from usd_autorig.expressions import ARKIT_52, library  # noqa: E402
-from usd_autorig.folds import inverted_triangles  # noqa: E402
-from usd_autorig.simulate import build_model  # noqa: E402
+from usd_autorig.muscles.specs import ict_muscles  # noqa: E402
+from usd_autorig.training.calibrate import _seeds, evaluate, ict_heads  # noqa: E402
+from usd_autorig.expressions.controls import controls_from_multipie68  # noqa: E402
+from usd_autorig.expressions.recipes import ARKIT_52, library  # noqa: E402
+from usd_autorig.geometry.folds import inverted_triangles  # noqa: E402
+from usd_autorig.simulation.model import build_model  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
 if not SHARED.is_dir():
@@ -80,11 +80,11 @@ SHARED_HEADS = {
 
 def _rig_inputs(path):
     """What ``usdautorig rig`` solves on: detected landmarks, predicted muscles, fitted skull, controls."""
-    from usd_autorig.controls import controls_from_mediapipe
-    from usd_autorig.landmarks import detect_landmarks
-    from usd_autorig.load import load
-    from usd_autorig.muscle_layer import build_muscles
-    from usd_autorig.predict import MusclePredictor
+    from usd_autorig.expressions.controls import controls_from_mediapipe
+    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.io.load import load
+    from usd_autorig.muscles.layer import build_muscles
+    from usd_autorig.training.estimator import MusclePredictor
 
     head = load(path)
     lm = detect_landmarks(head)
@@ -183,7 +183,7 @@ class SkullCheck:
     def __call__(self, recipe, displacement) -> tuple[int, int, int]:
         """(bone-backed skin points, all skin points) pushed through the moved skull by the shape, and the
         points slid under its edge."""
-        from usd_autorig.controls import move_with_jaw
+        from usd_autorig.expressions.controls import move_with_jaw
 
         moved = self.sv.copy()
         moved[self.mand] = move_with_jaw(moved[self.mand], self.model.controls, recipe)
@@ -269,7 +269,7 @@ def repair(quick: bool) -> list[dict]:
     rigged sample subdivided once (56k triangles), for several repair settings."""
     from dataclasses import replace
 
-    from usd_autorig.simulate import SolverSettings
+    from usd_autorig.simulation.model import SolverSettings
 
     v0, f0, ms, skull, c = _sample_rig()
     v, f = _subdivide(v0, f0, 0 if quick else 1)
@@ -296,7 +296,7 @@ def factor(quick: bool) -> list[dict]:
     seconds of one 24-right-hand-side solve (a batch of 8 shapes, 3 components; median of 15)."""
     from scipy.sparse.linalg import splu
 
-    from usd_autorig.simulate import _Cholesky
+    from usd_autorig.simulation.model import _Cholesky
 
     v0, f0, ms, skull, c = _sample_rig()
     rows = []

@@ -2,7 +2,7 @@
 landmarks.py (benchmark)
 ------------------------
 
-Accuracy, robustness and speed of ``usd_autorig.landmarks.detect_landmarks``.
+Accuracy, robustness and speed of ``usd_autorig.landmarks.stage.detect_landmarks``.
 
 Accuracy is measured on ICT-FaceKit identities against each sample's 68
 Multi-PIE landmark vertices, over the points whose definitions match ours:
@@ -55,7 +55,8 @@ sys.path.insert(0, str(ROOT))
 
 import usd_autorig  # noqa: E402
 from usd_autorig.errors import AutorigError  # noqa: E402
-from usd_autorig.landmarks import GAO37, detect_landmarks, landmark_index  # noqa: E402
+from usd_autorig.landmarks.scheme import GAO37, landmark_index  # noqa: E402
+from usd_autorig.landmarks.stage import detect_landmarks
 
 MATCHING = {
     "FP11_eye_outer_corner_right": 36,
@@ -208,8 +209,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--no-timing", action="store_true")
     args = ap.parse_args(argv)
-    from usd_autorig.detect import detector
-    from usd_autorig.load import load
+    from usd_autorig.landmarks.detect import detector
+    from usd_autorig.io.load import load
 
     rng = np.random.default_rng(args.seed)
     result: dict = {"heads": args.heads, "variants": {}, "perturbed": {}, "timing": {}}

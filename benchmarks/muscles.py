@@ -9,9 +9,9 @@ pipeline on its mesh), then measures the relative error of Gao et al. Eqs. 7-9:
   n = 10, 30, 50 training heads (and all heads but one when there are more);
 * two references: the muscles placed straight from the 478 detected landmarks
   with the MUSCLES.md §2 anchors, origins left on the skin
-  (``usd_autorig.anatomy.mediapipe_endpoints``, method ``landmarks478``) and,
+  (``usd_autorig.muscles.specs.mediapipe_endpoints``, method ``landmarks478``) and,
   as the rig pipeline does without a predictor, origins projected onto the
-  fitted skull (``usd_autorig.muscle_layer.build_muscles``, method
+  fitted skull (``usd_autorig.muscles.layer.build_muscles``, method
   ``landmarks478_skull``, on the first ``--skull-heads`` heads: it fits a skull
   per head); and the mean template scaled to the head (method ``mean``);
 * cross-source: trained on every ICT head, scored on every MakeHuman head, and
@@ -44,14 +44,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from usd_autorig.evaluate import (  # noqa: E402
+from usd_autorig.training.estimator import MusclePredictor  # noqa: E402
+from usd_autorig.training.evaluate import (  # noqa: E402
     evaluate_predictor,
     leave_one_out,
     load_training_set,
     plot_results,
     reference_landmarks478,
 )
-from usd_autorig.predict import MusclePredictor  # noqa: E402
 
 TARGET_RE = 0.10
 
@@ -60,7 +60,7 @@ def _dataset(source: str, given: str | None, seeds: str, work: Path) -> Path:
     if given:
         return Path(given)
     from usd_autorig.cli.dataset import parse_seeds
-    from usd_autorig.dataset import cached_dataset
+    from usd_autorig.training.dataset import cached_dataset
 
     return cached_dataset(source, parse_seeds(seeds), work)
 
@@ -69,9 +69,9 @@ def _skull_reference(folder: Path, data, count: int) -> dict | None:
     """RE of muscles placed from the 478 landmarks with origins projected onto the fitted skull."""
     import numpy as np
 
-    from usd_autorig.evaluate import relative_errors, summarise
-    from usd_autorig.load import load
-    from usd_autorig.muscle_layer import build_muscles
+    from usd_autorig.training.evaluate import relative_errors, summarise
+    from usd_autorig.io.load import load
+    from usd_autorig.muscles.layer import build_muscles
 
     if data.dense_landmarks is None or count <= 0:
         return None

@@ -25,7 +25,7 @@ import json, os, resource, sys, time
 from usd_autorig.pipeline import rig
 src, out = sys.argv[1], sys.argv[2]
 t = time.perf_counter()
-result = rig(src, out + ".usdc", gltf=out + ".glb")
+result = rig(src, out + ".usdc", gltf=out + ".glb", preload=True)
 total = time.perf_counter() - t
 rep = result.report
 print(json.dumps({"seconds": rep["seconds"], "total": total,

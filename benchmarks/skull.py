@@ -3,7 +3,7 @@
 usage: python benchmarks/skull.py [--ict 0:10] [--makehuman 0:10] [--json OUT.json]
 
 Landmarks: on ICT-FaceKit and MakeHuman heads the MediaPipe points come from the templates'
-fixed correspondence tables (usd_autorig.anatomy.template_mediapipe), so the figures measure the
+fixed correspondence tables (usd_autorig.muscles.specs.template_mediapipe), so the figures measure the
 skull fit itself, not the detector. Heads are generated with ../shared/tools.
 """
 
@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
-from usd_autorig import anatomy as A
-from usd_autorig import dataset as D
-from usd_autorig import skull as S
-from usd_autorig.load import load
+from usd_autorig.muscles import specs as A
+from usd_autorig.training import dataset as D
+from usd_autorig.muscles import skull as S
+from usd_autorig.io.load import load
 
 
 def _range(text):

@@ -2,11 +2,11 @@
 
 usage: python scripts/build_muscle_templates.py [--shared ../shared] [--out usd_autorig/_data] [--depths-only]
 
-1. ICT-FaceKit: our landmark stage (usd_autorig.landmarks.detect_landmarks) on the generic neutral
+1. ICT-FaceKit: our landmark stage (usd_autorig.landmarks.stage.detect_landmarks) on the generic neutral
    head skin gives MediaPipe's 478 points on the ICT topology; they are made mirror-symmetric (the
    neutral is symmetric about x = 0). Each muscle of MUSCLES.md s2 takes its insertion and the skin
    anchor of its origin from its MediaPipe anchors; the origin is pushed inward along the local skin
-   normal by the soft-tissue depth of usd_autorig.skull.DEPTH_TABLE interpolated at the anchor.
+   normal by the soft-tissue depth of usd_autorig.muscles.skull.DEPTH_TABLE interpolated at the anchor.
    Property anchors (skin points whose distances to the muscle ends give its fall-off radii, cone
    angle, zone length/width/margin on any identity) are placed from the MUSCLES.md s6.3 defaults.
 2. MakeHuman: the ICT neutral is similarity-aligned to the MakeHuman neutral by the two heads'
@@ -31,11 +31,11 @@ import numpy as np
 import trimesh
 
 import usd_autorig  # noqa: F401
-from usd_autorig import anatomy as A
-from usd_autorig import dataset as D
-from usd_autorig import skull as S
-from usd_autorig.landmarks import detect_landmarks
-from usd_autorig.load import load
+from usd_autorig.muscles import specs as A
+from usd_autorig.training import dataset as D
+from usd_autorig.muscles import skull as S
+from usd_autorig.landmarks.stage import detect_landmarks
+from usd_autorig.io.load import load
 
 log = logging.getLogger("build_muscle_templates")
 
@@ -106,7 +106,7 @@ def build_ict(V, F, units_per_mm=0.1):
            "source": f"{detector} on the ICT-FaceKit generic neutral head skin, made mirror-symmetric; MediaPipe anchors of MUSCLES.md s2",
            "notes": [
                "origins: skin anchor pushed inward along the local skin normal (normal_patch triangles) by depth_mm, the soft-tissue "
-               "depth of usd_autorig.skull.DEPTH_TABLE interpolated at the anchor",
+               "depth of usd_autorig.muscles.skull.DEPTH_TABLE interpolated at the anchor",
                "property_anchors: skin points whose distances to the muscle ends give its properties on any identity; placed on the "
                "neutral from the defaults of MUSCLES.md s6.3 (linear: start/falloff along the fibre, angle at the cone half-angle; "
                "sheet: zone_end, width_a/width_b across the insertion, margin past it); left ones mirror the right ones",

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
-from usd_autorig import anatomy as A
-from usd_autorig import dataset as D
-from usd_autorig import skull as S
-from usd_autorig.muscle_overlay import draw_muscles
+from usd_autorig.muscles import specs as A
+from usd_autorig.training import dataset as D
+from usd_autorig.muscles import skull as S
+from usd_autorig.muscles.overlay import draw_muscles
 
 
 def _ict_neutral(shared: Path):
@@ -47,7 +47,7 @@ def main(argv=None) -> int:
                              "insertion), blue sheet zones, green sphincters (dashed: influence), purple skull outline")
     img.save(a.output)
     if a.makehuman:
-        from usd_autorig.load import load
+        from usd_autorig.io.load import load
 
         head = load(shared / "data" / "heads" / "makehuman" / "samples_public" / "mh_head_seed0000_neutral.obj")
         dense = A.template_mediapipe(head.vertices, A.load_template("makehuman"))

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
-from usd_autorig import anatomy as A
-from usd_autorig import dataset as D
-from usd_autorig.load import load
+from usd_autorig.muscles import specs as A
+from usd_autorig.training import dataset as D
+from usd_autorig.io.load import load
 
 _MM_PER_UNIT = {"ict": 10.0, "makehuman": 100.0}
 

@@ -24,7 +24,7 @@ from usd_autorig.cli import main as cli_main  # noqa: E402
 
 def _build(source: str, seeds: str, work: Path) -> Path:
     from usd_autorig.cli.dataset import parse_seeds
-    from usd_autorig.dataset import cached_dataset
+    from usd_autorig.training.dataset import cached_dataset
 
     return cached_dataset(source, parse_seeds(seeds), work)
 

@@ -185,7 +185,7 @@ def require_tool(path, what: str):
 
 
 def require_gltf_validator():
-    from usd_autorig.validate import find_gltf_validator
+    from usd_autorig.bake.validate import find_gltf_validator
 
     node, package = find_gltf_validator()
     require_tool(node, "Node.js")

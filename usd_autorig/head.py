@@ -11,7 +11,7 @@ Spaces used throughout the project:
   transform (glTF node transforms, USD xforms), in the file's own units and
   axes. Landmarks and muscles are reported in this space.
 * **working** — centred, unit scale, +Y up, +Z out of the face; see
-  :mod:`usd_autorig.normalize`.
+  :mod:`usd_autorig.geometry.normalize`.
 
 Matrices are 4x4 ``float64`` in the column-vector convention:
 ``x_file = transform @ [x, y, z, 1]``.

@@ -12,11 +12,9 @@ transaction at the end, so a failure anywhere leaves nothing behind.
 
 from __future__ import annotations
 
-import importlib
 import io
 import json
 import logging
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,11 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .atomic import check_writable
-from .errors import AutorigError, OutputError, StageError
+from usd_autorig import __version__
+from usd_autorig.io.atomic import check_writable
+from usd_autorig.errors import AutorigError, OutputError, StageError
+from usd_autorig.preload import enabled, preload
 
-__all__ = ["rig", "author_rig_prims", "RigResult", "STAGES", "DEFAULT_SHAPES"]
+__all__ = ["rig", "RigResult", "STAGES", "DEFAULT_SHAPES"]
 
 log = logging.getLogger(__name__)
 
@@ -74,7 +73,7 @@ class _Progress:
 
 
 def _check_outputs(output: Path, gltf, preview, report) -> None:
-    from .asset import OUTPUT_EXTENSIONS
+    from usd_autorig.usd.asset import OUTPUT_EXTENSIONS
 
     if output.suffix.lower() not in OUTPUT_EXTENSIONS:
         raise OutputError(f"the rig must be .usda, .usdc or .usdz, not '{output.suffix}'", output)
@@ -109,6 +108,7 @@ def rig(
     shapes: str = DEFAULT_SHAPES,
     predictor: str | Path | None = None,
     on_stage: Callable[[str, int, int, float], None] | None = None,
+    preload: bool = False,
 ) -> RigResult:
     """Rig a head file and bake it to USD (and optionally glTF).
 
@@ -127,19 +127,23 @@ def rig(
         ``.json`` run report.
     shapes : str
         Selection such as ``"arkit,emotions,muscles"`` or ``"arkit,jawOpen"``
-        (groups and names, any alias; see :mod:`usd_autorig.names`).
+        (groups and names, any alias; see :mod:`usd_autorig.expressions.shape_names`).
     predictor : str or Path, optional
         A trained muscle predictor (``usdautorig train``), ``"default"`` (the
         shipped one, also when omitted) or ``"none"`` (muscles placed straight
         from the MediaPipe anchors of MUSCLES.md §2).
     on_stage : callable, optional
         Called as ``on_stage(name, index, count, seconds)`` after each stage.
+    preload : bool
+        Import the later stages' modules on a background thread while the head loads and its
+        landmarks are found (:mod:`usd_autorig.preload`; the command line does, the API does
+        not by default).
 
     Returns
     -------
     RigResult
     """
-    from .names import UnknownNameError, parse_shapes
+    from usd_autorig.expressions.shape_names import UnknownNameError, parse_shapes
 
     input_path = Path(input_path)
     output = Path(output).absolute()
@@ -152,49 +156,21 @@ def rig(
     root_logger = logging.getLogger("usd_autorig")
     root_logger.addHandler(trap)
     try:
-        return _run(input_path, output, gltf, preview, report, selection, predictor, _Progress(on_stage), trap)
+        return _run(input_path, output, gltf, preview, report, selection, predictor, _Progress(on_stage), trap,
+                    preload_modules=enabled(preload))
     finally:
         root_logger.removeHandler(trap)
 
 
-#: what the stages import, in the order they need it: imported on a background thread while the
-#: head loads and its landmarks are found (imports overlapped with file parsing, rendering and
-#: detection, which run in native code); ``render.gl_platform`` is chosen before pyrender loads;
-#: ``module:function`` entries are imported, then called
-_IMPORT_AHEAD = ("trimesh", "pyrender", "usd_autorig.detect:import_mediapipe", "usd_autorig.fitted_predictor",
-                 "usd_autorig.muscle_layer", "igl", "usd_autorig.controls", "usd_autorig.simulate", "cholespy",
-                 "usd_autorig.expressions", "pxr.Usd", "pxr.UsdGeom", "pxr.UsdSkel", "pxr.UsdShade", "pxr.UsdUtils",
-                 "pxr.Kind", "usd_autorig.asset", "usd_autorig.bake_usd", "usd_autorig.bake_gltf", "pygltflib",
-                 "PIL.Image", "usd_autorig.sizes")
 
 
-def _import_ahead(names=_IMPORT_AHEAD) -> threading.Thread:
-    """Import modules on a background thread. A failure is left for the stage's own import to raise,
-    where it is reported. Not a daemon: when a stage fails early, the interpreter lets the imports
-    finish before it exits instead of finalising under a half-loaded extension module."""
-    def work():
-        try:
-            from .render import gl_platform
+def _run(input_path, output, gltf, preview, report_path, selection, predictor_path, progress, trap, *,
+         preload_modules: bool) -> RigResult:
+    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.io.load import load
 
-            gl_platform()
-            for name in names:
-                module, _, call = name.partition(":")
-                loaded = importlib.import_module(module)
-                if call:
-                    getattr(loaded, call)()
-        except Exception:  # noqa: BLE001 - the stage's own import raises it, with its context
-            return
-
-    thread = threading.Thread(target=work, name="usd_autorig-import-ahead", daemon=False)
-    thread.start()
-    return thread
-
-
-def _run(input_path, output, gltf, preview, report_path, selection, predictor_path, progress, trap) -> RigResult:
-    from .landmarks import detect_landmarks
-    from .load import load
-
-    _import_ahead()
+    if preload_modules:
+        preload()
 
     progress.start("load")
     head = load(input_path)
@@ -204,15 +180,17 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     landmarks = detect_landmarks(head)
     progress.done()
 
-    from .asset import apply_rig_api, create_asset, save_asset
-    from .bake_gltf import bake_gltf
-    from .bake_usd import Joints, bake_usd
-    from .controls import controls_from_mediapipe
-    from .expressions import author_expressions, library
-    from .muscle_layer import build_muscles
-    from .fitted_predictor import default_predictor_path, read_predictor
-    from .simulate import simulate_expressions
-    from .sizes import size_report
+    from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
+    from usd_autorig.usd.rig import author_rig_prims
+    from usd_autorig.bake.gltf import bake_gltf
+    from usd_autorig.bake.usd import Joints, bake_usd
+    from usd_autorig.expressions.controls import controls_from_mediapipe
+    from usd_autorig.expressions.recipes import library
+    from usd_autorig.usd.expressions import author_expressions
+    from usd_autorig.muscles.layer import build_muscles
+    from usd_autorig.muscles.predictor import default_predictor_path, read_predictor
+    from usd_autorig.simulation.model import simulate_expressions
+    from usd_autorig.bake.sizes import size_report
 
     progress.start("muscles")
     if predictor_path is not None and str(predictor_path).lower() == "none":
@@ -266,7 +244,7 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     if preview is not None:
         from PIL import Image
 
-        from .contact_sheet import render_contact_sheet
+        from usd_autorig.render.contact_sheet import render_contact_sheet
 
         sheet = render_contact_sheet(head.vertices, head.faces, shapes, centre=controls.centre, up=controls.up,
                                      forward=controls.forward, face_size=controls.face_size,
@@ -325,56 +303,8 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     return RigResult(files=tuple(files), report=_jsonable(body))
 
 
-def _skin_anchors(asset, faces, barycentrics):
-    """Anchors into ``Head.faces`` -> anchors into the skin mesh's own triangulation (-1 elsewhere)."""
-    head = asset.head
-    mesh = head.meshes[asset.skin_index]
-    n_tris = int(np.count_nonzero(head.face_mesh == asset.skin_index))
-    faces = np.asarray(faces, dtype=np.int64)
-    local = faces - mesh.face_offset
-    off = (faces < 0) | (local < 0) | (local >= n_tris)
-    local[off] = -1
-    bary = np.asarray(barycentrics, dtype=np.float64).copy()
-    bary[off] = 0.0
-    return local, bary
 
 
-def author_rig_prims(asset, layer, landmarks) -> dict:
-    """Author the landmarks (both schemes), muscles and skull of a rig under ``asset.rig_path``.
-
-    Parameters
-    ----------
-    asset : usd_autorig.asset.Asset
-    layer : usd_autorig.muscle_layer.MuscleLayer
-    landmarks : usd_autorig.landmarks.Landmarks
-
-    Returns
-    -------
-    dict
-        ``landmarks`` (two paths), ``muscles`` (paths), ``skull`` (path).
-    """
-    from dataclasses import replace
-
-    from .anatomy import property_fits
-    from .landmark_files import author_landmarks
-    from .muscle_prims import author_muscles, author_skull
-
-    stage, rig_path, head = asset.stage, asset.rig_path, asset.head
-    f2l = asset.file_to_local()
-    mesh = head.meshes[asset.skin_index]
-    lm = author_landmarks(landmarks, stage, rig_path, f2l, face_offset=mesh.face_offset,
-                          face_count=int(np.count_nonzero(head.face_mesh == asset.skin_index)))
-    muscles = []
-    for m in layer.muscles:
-        (face,), _ = _skin_anchors(asset, [m.insertion_face], np.zeros((1, 3)))
-        muscles.append(replace(m, insertion_face=int(face)))
-    skull = layer.skull
-    if skull.skin_vertex is not None:
-        skull = replace(skull, skin_vertex=skull.skin_vertex - mesh.vertex_offset)
-    muscle_paths = author_muscles(stage, rig_path.AppendChild("Muscles"), muscles, f2l,
-                                  fits=property_fits(units_per_mm=layer.units_per_mm))
-    skull_path = author_skull(stage, rig_path.AppendChild("Skull"), skull, f2l)
-    return {"landmarks": lm, "muscles": muscle_paths, "skull": skull_path}
 
 
 def _jsonable(value):

@@ -20,8 +20,8 @@ import logging
 import sys
 from collections.abc import Sequence
 
-from .. import __version__
-from ..errors import EXIT_FAILURE, AutorigError
+from usd_autorig import __version__
+from usd_autorig.errors import EXIT_FAILURE, AutorigError
 
 __all__ = ["main"]
 

@@ -17,7 +17,7 @@ def add_arguments(parser) -> None:
 
 
 def parse_seeds(text: str) -> range:
-    from ..errors import InputError
+    from usd_autorig.errors import InputError
 
     try:
         a, b = (int(x) for x in text.split(":"))
@@ -29,7 +29,7 @@ def parse_seeds(text: str) -> range:
 
 
 def run(args) -> int:
-    from ..dataset import build_dataset
+    from usd_autorig.training.dataset import build_dataset
 
     meta = build_dataset(args.source, parse_seeds(args.seeds), args.output, shared=args.shared, cache=args.cache)
     print(json.dumps({"output": args.output, "heads": len(meta["heads"]), "seconds": meta["seconds"]}))

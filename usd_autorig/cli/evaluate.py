@@ -35,16 +35,17 @@ def _table(results) -> str:
 def run(args) -> int:
     from pathlib import Path
 
-    from ..atomic import check_writable, staged_many
-    from ..errors import InputError
-    from ..evaluate import (
+    from usd_autorig.io.atomic import check_writable, staged_many
+    from usd_autorig.errors import InputError
+    from usd_autorig.training.evaluate import (
         evaluate_predictor,
         leave_one_out,
         load_training_set,
         plot_results,
         reference_landmarks478,
     )
-    from ..predict import METHODS, MusclePredictor
+    from usd_autorig.muscles.predictor import METHODS
+    from usd_autorig.training.estimator import MusclePredictor
 
     for out in (args.json_out, args.plot):
         if out is not None:

@@ -67,9 +67,9 @@ def _read_rig(stage, rig_prim):
     """Skin (file space), muscles, skull and controls of a rig prim."""
     import numpy as np
 
-    from ..controls import controls_from_gao37, controls_from_mediapipe, controls_from_muscles
-    from ..errors import InputError
-    from ..muscle_prims import read_muscles, read_skull
+    from usd_autorig.expressions.controls import controls_from_gao37, controls_from_mediapipe, controls_from_muscles
+    from usd_autorig.errors import InputError
+    from usd_autorig.usd.muscles import read_muscles, read_skull
 
     path = stage.GetRootLayer().identifier
     rel = rig_prim.GetRelationship("autorig:skin")
@@ -130,11 +130,12 @@ def run(args) -> int:
     import usd_autorig  # noqa: F401  (registers the schema)
     from pxr import Sdf, Usd, Vt
 
-    from ..atomic import check_writable, staged_many
-    from ..errors import InputError
-    from ..expressions import author_expressions, library, read_expressions
-    from ..schema import RIG_API
-    from ..simulate import simulate_expressions
+    from usd_autorig.io.atomic import check_writable, staged_many
+    from usd_autorig.errors import InputError
+    from usd_autorig.expressions.recipes import library
+    from usd_autorig.usd.expressions import author_expressions, read_expressions
+    from usd_autorig.usd.schema import RIG_API
+    from usd_autorig.simulation.model import simulate_expressions
 
     src = Path(args.rig)
     if not src.is_file():
@@ -189,7 +190,7 @@ def run(args) -> int:
     out_rig.CreateRelationship("autorig:expressions", custom=False).SetTargets([p.GetPath() for p in prims])
     sheet = None
     if args.preview:
-        from ..contact_sheet import render_contact_sheet
+        from usd_autorig.render.contact_sheet import render_contact_sheet
 
         labels = {n: s for n, s in report.support.items() if s != "full"}
         sheet = render_contact_sheet(v, f, shapes, centre=controls.centre, up=controls.up, forward=controls.forward,

@@ -59,8 +59,8 @@ def _table(info: dict) -> str:
 
 
 def run(args) -> int:
-    from ..describe import describe_head
-    from ..load import load
+    from usd_autorig.io.describe import describe_head
+    from usd_autorig.io.load import load
 
     info = describe_head(load(args.input))
     if args.json:

@@ -31,17 +31,18 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..atomic import check_writable, staged_many
-    from ..errors import InputError
-    from ..landmark_files import author_landmarks, landmarks_json, overlay_image
-    from ..landmarks import detect_landmarks
-    from ..load import load
+    from usd_autorig.io.atomic import check_writable, staged_many
+    from usd_autorig.errors import InputError
+    from usd_autorig.landmarks.export import landmarks_json, overlay_image
+    from usd_autorig.usd.landmarks import author_landmarks
+    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.io.load import load
 
     outputs = [p for p in (args.json, args.overlay, args.usd) if p is not None]
     for p in outputs:
         check_writable(p)
     if args.usd is not None and args.usd.suffix.lower() not in (".usda", ".usdc", ".usd", ".usdz"):
-        from ..errors import OutputError
+        from usd_autorig.errors import OutputError
 
         raise OutputError(f"unsupported output type '{args.usd.suffix}'; use .usda, .usdc, .usd or .usdz", args.usd)
     if args.pixels < 128 or args.iterations < 1:
@@ -63,7 +64,7 @@ def run(args) -> int:
         overlay_image(head, lm, pixels=args.overlay_pixels).save(buf, format="PNG")
         payload[args.overlay] = buf.getvalue()
     if args.usd is not None:
-        from ..asset import apply_rig_api, create_asset, save_asset
+        from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
 
         asset = create_asset(head, args.usd)
         skin = head.meshes[asset.skin_index]

@@ -28,7 +28,7 @@ def read_landmarks_json(path):
     """(478, 3) MediaPipe points and the 37 named landmarks from a ``usdautorig landmarks --json`` file."""
     import numpy as np
 
-    from ..errors import InputError
+    from usd_autorig.errors import InputError
 
     try:
         data = json.loads(Path(path).read_text())
@@ -47,11 +47,11 @@ def read_landmarks_json(path):
 
 
 def load_predictor(spec):
-    """A predictor from a path or ``"default"`` (``usd_autorig.predict.MusclePredictor``)."""
-    from ..errors import InputError
+    """A predictor from a path or ``"default"`` (``usd_autorig.training.estimator.MusclePredictor``)."""
+    from usd_autorig.errors import InputError
 
     try:
-        from ..predict import MusclePredictor
+        from usd_autorig.training.estimator import MusclePredictor
     except ImportError as error:
         raise InputError(f"the muscle predictor is not available in this build ({error})", spec) from error
     if spec == "default":
@@ -60,11 +60,12 @@ def load_predictor(spec):
 
 
 def run(args) -> int:
-    from ..load import load
-    from ..muscle_layer import build_muscles, write_muscle_rig
-    from ..skull import skull_quality
+    from usd_autorig.io.load import load
+    from usd_autorig.muscles.layer import build_muscles
+    from usd_autorig.usd.rig import write_muscle_rig
+    from usd_autorig.muscles.skull import skull_quality
 
-    from ..atomic import check_writable
+    from usd_autorig.io.atomic import check_writable
 
     check_writable(args.output)
     if args.overlay:
@@ -76,7 +77,7 @@ def run(args) -> int:
     elif args.predictor:
         predictor = load_predictor(args.predictor)
     else:
-        from ..errors import InputError
+        from usd_autorig.errors import InputError
 
         try:
             predictor = load_predictor("default")
@@ -91,7 +92,7 @@ def run(args) -> int:
     layer = build_muscles(head, landmarks, predictor)
     t2 = time.perf_counter()
     written = write_muscle_rig(head, layer, args.output, overlay=args.overlay,
-                               landmark_detector=(arrays["detector"] if args.landmarks else "usd_autorig.landmarks"))
+                               landmark_detector=(arrays["detector"] if args.landmarks else "usd_autorig.landmarks.stage"))
     t3 = time.perf_counter()
     skin = layer.extra["skin_mesh"]
     q = skull_quality(layer.skull, head.vertices, head.faces[head.face_mesh == skin])

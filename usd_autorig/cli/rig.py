@@ -24,10 +24,10 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..pipeline import rig
+    from usd_autorig.pipeline import rig
 
     result = rig(args.input, args.output, gltf=args.gltf, preview=args.preview, report=args.report,
-                 shapes=args.shapes, predictor=args.predictor)
+                 shapes=args.shapes, predictor=args.predictor, preload=True)
     if args.json:
         sys.stdout.write(json.dumps(result.report, indent=2, sort_keys=True) + "\n")
     else:

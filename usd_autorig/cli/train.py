@@ -25,8 +25,8 @@ def pool(datasets):
     """One TrainingSet from several, checking that their muscles and landmarks agree."""
     import numpy as np
 
-    from ..errors import InputError
-    from ..evaluate import TrainingSet
+    from usd_autorig.errors import InputError
+    from usd_autorig.training.evaluate import TrainingSet
 
     first = datasets[0]
     for path, d in datasets[1:]:
@@ -54,10 +54,10 @@ def pool(datasets):
 def run(args) -> int:
     import time
 
-    from ..atomic import check_writable
-    from ..errors import InputError
-    from ..evaluate import load_training_set
-    from ..predict import MIN_HEADS, MusclePredictor
+    from usd_autorig.io.atomic import check_writable
+    from usd_autorig.errors import InputError
+    from usd_autorig.training.evaluate import load_training_set
+    from usd_autorig.training.estimator import MIN_HEADS, MusclePredictor
 
     check_writable(args.output)
     data = pool([(p, load_training_set(p)) for p in args.datasets])

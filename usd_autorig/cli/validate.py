@@ -20,7 +20,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..validate import validate
+    from usd_autorig.bake.validate import validate
 
     report = validate(args.file, khronos=not args.no_khronos)
     if args.json:

@@ -1,0 +1,153 @@
+"""``usdautorig rig`` end to end: valid outputs on every shared head source, determinism, failures."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from usd_autorig.cli import main
+from usd_autorig.bake.validate import validate
+
+from meshes import quad_grid, write_obj
+
+SOURCES = ["lee_perry_smith", "ict_facekit", "makehuman", "meshmonk_template"]
+
+
+@pytest.fixture(scope="module")
+def rigged(heads, tmp_path_factory):
+    """Each shared head rigged once, to USD and glTF, with a report."""
+    out = {}
+    for name in SOURCES:
+        folder = tmp_path_factory.mktemp(name)
+        usd, glb, rep = folder / "rig.usdc", folder / "rig.glb", folder / "report.json"
+        code = main(["-q", "rig", str(heads[name]), "-o", str(usd), "--gltf", str(glb), "--report", str(rep)])
+        assert code == 0, name
+        out[name] = (usd, glb, json.loads(rep.read_text()))
+    return out
+
+
+@pytest.mark.parametrize("name", SOURCES)
+def test_rig_validates_on_each_source(rigged, name):
+    usd, glb, report = rigged[name]
+    usd_report = validate(usd)
+    assert usd_report.ok, usd_report.problems
+    gltf_report = validate(glb, khronos=False)  # the Khronos validator runs in test_consumers
+    assert gltf_report.ok, gltf_report.problems
+    from usd_autorig.expressions.shape_names import ARKIT_52, EMOTIONS
+
+    names = report["shapes"]["names"]
+    assert report["shapes"]["count"] == len(names) >= 52 + 6 + 23  # ARKit, emotions, one per muscle
+    assert names[:52] == list(ARKIT_52) and names[52:58] == list(EMOTIONS)
+    assert set(report["seconds"]) >= {"load", "landmarks", "muscles", "expressions", "bake"}
+    assert report["detector"]["confidence"] > 0.5
+    assert "tongueOut" in report["shapes"]["approximated"] or "tongueOut" in report["shapes"]["unsupported"]
+    sim = report["simulation"]
+    assert sim["factor_seconds"] > 0 and sim["solve_seconds"] > 0 and sim["region_vertices"] > 0
+    if name == "meshmonk_template":  # its lips are closed over: said in the report, not hidden
+        assert sim["lips_separate"] is False
+        assert any("fused" in w for w in report["warnings"])
+    sizes = report["sizes"]["files"]
+    assert sizes[str(usd)] == usd.stat().st_size and sizes[str(glb)] == glb.stat().st_size
+
+
+def test_rig_shapes_move_the_face(rigged):
+    from pxr import Usd, UsdSkel
+
+    usd, _, _ = rigged["ict_facekit"]
+    stage = Usd.Stage.Open(str(usd))
+    shapes = [p for p in stage.Traverse() if p.IsA(UsdSkel.BlendShape)]
+    by_name = {p.GetName(): np.asarray(UsdSkel.BlendShape(p).GetOffsetsAttr().Get()) for p in shapes}
+    for name in ("jawOpen", "mouthSmileLeft", "eyeBlinkRight", "browInnerUp", "joy"):
+        assert np.linalg.norm(by_name[name], axis=1).max() > 0.05, name  # cm: visibly moves
+
+
+def test_same_input_same_bytes(heads, tmp_path):
+    outs = []
+    for i in range(2):
+        usd, glb = tmp_path / f"a{i}.usda", tmp_path / f"a{i}.glb"
+        assert main(["-q", "rig", str(heads["meshmonk_template"]), "-o", str(usd), "--gltf", str(glb),
+                     "--shapes", "emotions,jawOpen"]) == 0
+        outs.append((usd.read_text().replace(f"a{i}", "a"), glb.read_bytes()))
+    assert outs[0] == outs[1]
+
+
+def test_no_face_writes_nothing(tmp_path, capsys):
+    points, counts, indices = quad_grid(8, 8)
+    src = write_obj(tmp_path / "plane.obj", points, counts, indices)
+    out = tmp_path / "out"
+    out.mkdir()
+    code = main(["rig", str(src), "-o", str(out / "r.usda"), "--gltf", str(out / "r.glb"),
+                 "--report", str(out / "r.json")])
+    assert code == 3
+    assert "no face" in capsys.readouterr().err
+    assert list(out.iterdir()) == []
+
+
+def test_bad_input_and_unwritable_output(tmp_path, heads, capsys):
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v 0 0 0\nf 1 2 3\n")
+    assert main(["rig", str(bad), "-o", str(tmp_path / "r.usda")]) == 2
+    assert str(bad) in capsys.readouterr().err
+    # an unwritable output is reported before any work starts
+    assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "nodir" / "r.usda")]) == 4
+    assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "r.usda"),
+                 "--gltf", str(tmp_path / "r.gltf")]) == 4
+    assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "r.usda"),
+                 "--shapes", "arkit,notAShape"]) != 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.obj"]
+
+
+def test_preload_imports_on_a_thread_and_leaves_failures_to_the_stage(monkeypatch):
+    """The later stages' modules are imported on a background thread; a module that fails to import
+    stops the thread quietly (the stage's own import raises it, with its context)."""
+    import sys
+    import threading
+
+    from usd_autorig.preload import MODULES, preload
+
+    for name in ("colorsys", "wave"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    raised = []
+    monkeypatch.setattr(threading, "excepthook", lambda args: raised.append(args.exc_value))
+    thread = preload(("colorsys", "usd_autorig_no_such_module", "wave"))
+    thread.join(60)
+    assert not thread.is_alive() and raised == []
+    assert "colorsys" in sys.modules and "wave" not in sys.modules
+    # the list names what the stages after loading import, and each exists
+    import importlib.util
+
+    for entry in MODULES:
+        module, _, call = entry.partition(":")
+        assert importlib.util.find_spec(module) is not None, entry
+        assert not call or callable(getattr(importlib.import_module(module), call)), entry
+
+
+def test_preload_is_a_switch(monkeypatch):
+    """The API does not preload unless asked; the environment can turn it off even when asked."""
+    from usd_autorig.preload import enabled
+
+    monkeypatch.delenv("USD_AUTORIG_PRELOAD", raising=False)
+    assert enabled(True) and not enabled(False)
+    monkeypatch.setenv("USD_AUTORIG_PRELOAD", "0")
+    assert not enabled(True)
+
+
+def test_the_command_exits_cleanly_on_a_textured_head(heads, tmp_path):
+    """``usdautorig rig`` in its own process on the textured Lee Perry-Smith head: exit 0, the
+    outputs written, stdout only the written files (a pipeline reads it), and no clean-up error
+    at interpreter exit (the offscreen renderer is torn down last)."""
+    import subprocess
+    import sys
+
+    usd, glb = tmp_path / "lps.usdc", tmp_path / "lps.glb"
+    out = subprocess.run([sys.executable, "-m", "usd_autorig", "rig", str(heads["lee_perry_smith"]), "-o", str(usd),
+                          "--gltf", str(glb), "--shapes", "emotions"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert usd.is_file() and glb.is_file()
+    from pathlib import Path
+
+    written = out.stdout.splitlines()
+    assert str(usd) in written and str(glb) in written and all(Path(p).is_file() for p in written), out.stdout
+    assert "Unable to import" not in out.stderr and "Traceback" not in out.stderr, out.stderr[-2000:]

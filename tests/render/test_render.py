@@ -1,0 +1,126 @@
+"""Tests of usd_autorig.render.offscreen: orthographic views, offscreen renders of simple shapes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import usd_autorig  # noqa: F401
+from usd_autorig.head import Head, SourceMesh
+from usd_autorig.render.offscreen import Scene, View, gl_platform, look_at, render, shading_mode
+
+
+def make_head(vertices, faces, colors=None, texture=None, corner_uv=None, path="shape.obj") -> Head:
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    src = SourceMesh("mesh", v, np.full(len(f), 3, np.int32), f.ravel().astype(np.int32), np.eye(4), 0, 0,
+                     colors=colors, texture=texture)
+    return Head(path, "obj", (src,), v, f, np.zeros(len(f), np.int32), np.arange(len(f), dtype=np.int64),
+                corner_uv=corner_uv)
+
+
+def sphere(radius=1.0, subdivisions=4, colors=None) -> Head:
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    return make_head(m.vertices, m.faces, colors=colors)
+
+
+@pytest.fixture(scope="module")
+def sphere_scene():
+    return Scene(sphere())
+
+
+def test_platform_is_known():
+    assert gl_platform() in ("egl", "osmesa")
+
+
+unit = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.tuples(unit, unit, unit), st.tuples(unit, unit, unit), st.floats(0.1, 100.0))
+def test_project_inverts_rays(direction, point, half):
+    if np.linalg.norm(direction) < 1e-3:
+        direction = (0.0, 0.0, 1.0)
+    d, u = look_at(direction, (0.0, 1.0, 0.0))
+    assert abs(np.dot(d, u)) < 1e-9 and np.isclose(np.linalg.norm(u), 1.0)
+    view = View(d, u, np.array([0.3, -0.2, 5.0]), float(half), 256, 10.0 * half)
+    p = np.array([point]) * half
+    px = view.project(p)
+    origins, dirs = view.rays(px[:, :2])
+    # the point lies on its own ray
+    t = (p - origins) @ dirs[0]
+    assert np.allclose(origins + dirs * t[:, None], p, atol=1e-9 * half)
+    assert np.allclose(dirs, -d)
+
+
+def test_sphere_silhouette_and_lambert(sphere_scene):
+    view = sphere_scene.view_around((0, 0, 1), (0, 1, 0), center=np.zeros(3), half_size=2.0, pixels=256)
+    r = render(sphere_scene, view)
+    assert r.color.shape == (256, 256, 3) and r.color.dtype == np.uint8
+    # the unit sphere covers pi r^2 of the (2 * 2)^2 image
+    assert abs(r.mask.mean() - np.pi / 16.0) < 0.01
+    # Lambert from the camera: bright at the centre, dark toward the rim, background elsewhere
+    centre = r.color[128, 128].astype(int)
+    rim = r.color[128, 128 + 60].astype(int)
+    corner = r.color[2, 2].astype(int)
+    assert centre.mean() > rim.mean() + 40 and rim.mean() > corner.mean()
+
+
+def test_view_direction_and_up(sphere_scene):
+    # an off-centre ball marks where +x and +y go in the image
+    import trimesh
+
+    a = trimesh.creation.icosphere(2, radius=0.2)
+    a.apply_translation((1.0, 0.0, 0.0))
+    b = trimesh.creation.icosphere(2, radius=0.2)
+    b.apply_translation((0.0, 1.0, 0.0))
+    m = trimesh.util.concatenate([a, b])
+    scene = Scene(make_head(m.vertices, m.faces))
+    view = scene.view_around((0, 0, 1), (0, 1, 0), center=np.zeros(3), half_size=1.5, pixels=128)
+    mask = render(scene, view).mask
+    ys, xs = np.nonzero(mask)
+    px = view.project(np.array([[1.0, 0, 0], [0, 1.0, 0]]))
+    assert mask[int(px[0, 1]), int(px[0, 0])] and mask[int(px[1, 1]), int(px[1, 0])]
+    assert px[0, 0] > 64 and px[1, 1] < 64  # +x to the right, +y up
+    # from behind (+x looking at -z... camera on -z), +x appears on the left
+    back = scene.view_around((0, 0, -1), (0, 1, 0), center=np.zeros(3), half_size=1.5, pixels=128)
+    assert back.project(np.array([[1.0, 0, 0]]))[0, 0] < 64
+
+
+def test_vertex_colors_render_unlit():
+    n = len(sphere().vertices)
+    colors = np.tile(np.array([[0.9, 0.1, 0.1, 1.0]], dtype=np.float32), (n, 1))
+    colors[: n // 2, 1] = 0.6  # some variation, so they are used as they are
+    head = sphere(colors=colors)
+    assert shading_mode(head, 0) == "colors"
+    scene = Scene(head)
+    r = render(scene, scene.view_around((0, 0, 1), (0, 1, 0), pixels=128))
+    pix = r.color[r.mask].astype(int)
+    assert (pix[:, 0] > 200).mean() > 0.95  # red everywhere, no shading falloff
+
+
+def test_uniform_colors_are_shaded():
+    n = len(sphere().vertices)
+    head = sphere(colors=np.full((n, 4), 0.6, dtype=np.float32))
+    assert shading_mode(head, 0) == "shaded"
+
+
+def test_texture_orientation():
+    # a square facing +Z whose texture is red on top (v = 1) and blue at the bottom
+    v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], dtype=np.float64)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=np.float64)
+    image = np.zeros((8, 8, 3), dtype=np.uint8)
+    image[:4] = (255, 0, 0)  # row 0 is the image top
+    image[4:] = (0, 0, 255)
+    head = make_head(v, f, texture=image, corner_uv=uv[f])
+    assert shading_mode(head, 0) == "texture"
+    scene = Scene(head)
+    r = render(scene, scene.view_around((0, 0, 1), (0, 1, 0), center=np.zeros(3), half_size=1.2, pixels=64))
+    top, bottom = r.color[16, 32].astype(int), r.color[48, 32].astype(int)
+    assert top[0] > 200 and top[2] < 60
+    assert bottom[2] > 200 and bottom[0] < 60

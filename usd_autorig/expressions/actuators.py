@@ -1,0 +1,393 @@
+"""
+actuators.py
+------------
+
+Per-muscle displacement fields: Waters linear, sheet and sphincter muscles,
+and the pseudo-actuators for shapes muscles cannot make.
+
+Each actuator is evaluated once on the rest mesh into a sparse field: the
+vertices it reaches, their weights and their displacement at full activation
+(``a = 1``). The quasi-static solver (:mod:`usd_autorig.simulation.model`) uses these
+fields as muscle targets; summing them times activations is the kinematic
+Waters model of ``MUSCLES.md`` §1.1-1.3.
+
+Actuator tokens (the ``muscles`` of an ``AutorigExpression``) are a muscle
+name with optional qualifiers, ``name[:mode][:sector]``:
+
+* ``mode`` (sphincters): ``tighten``, ``press``, ``pucker``, ``funnel``
+  (presets of the sphincter's (kx, ky, kz), MUSCLES.md §4.1); ``orbital``
+  keeps the muscle's own stiffness;
+* ``sector``: ``upper``, ``lower``, ``left``, ``right`` (subject's own), a
+  smooth half of the zone.
+
+Pseudo-actuators start with ``pseudo:`` and are built from the face
+controls instead of a muscle record: ``pseudo:puff_L``/``_R`` (cheek
+pressure), ``pseudo:lip_roll_upper``/``_lower``, ``pseudo:lip_shift_L``/``_R``
+(sideways shift of the mouth).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
+
+from usd_autorig.expressions.controls import FaceControls, LipAnalysis, _smoothstep, rotate_about
+from usd_autorig.muscles.model import Muscle
+from usd_autorig.geometry.surface import vertex_normals
+
+__all__ = [
+    "ActuatorField",
+    "SPHINCTER_MODES",
+    "SECTORS",
+    "PSEUDO_ACTUATORS",
+    "parse_token",
+    "edge_graph",
+    "muscle_field",
+    "pseudo_field",
+]
+
+log = logging.getLogger(__name__)
+
+#: sphincter (kx, ky, kz) presets, MUSCLES.md §4.1
+SPHINCTER_MODES: dict[str, tuple[float, float, float]] = {
+    "tighten": (1.0, 0.6, 0.0),
+    "press": (0.3, 1.0, 0.0),
+    "pucker": (1.0, 0.8, 1.0),
+    "funnel": (0.8, 0.3, 0.8),
+}
+SECTORS = ("upper", "lower", "left", "right")
+PSEUDO_ACTUATORS = (
+    "pseudo:puff_R",
+    "pseudo:puff_L",
+    "pseudo:lip_roll_upper",
+    "pseudo:lip_roll_lower",
+    "pseudo:lip_shift_R",
+    "pseudo:lip_shift_L",
+)
+
+# geodesic gate: a vertex is reached when its graph distance from the insertion
+# is below _GATE_FULL times its straight distance, cut at _GATE_ZERO times
+_GATE_FULL, _GATE_ZERO = 1.6, 2.6
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ActuatorField:
+    """The sparse displacement field of one actuator at full activation.
+
+    Attributes
+    ----------
+    token : str
+        The actuator token it was built for.
+    index : (k,) int64
+        Vertices reached (indices into the mesh's vertices).
+    weight : (k,) float64
+        Influence in [0, 1] (the Waters A·R product, sheet Ru·Rv, sphincter f).
+    displacement : (k, 3) float64
+        Displacement at activation 1, file units.
+    """
+
+    token: str
+    index: NDArray[np.int64]
+    weight: NDArray[np.float64]
+    displacement: NDArray[np.float64]
+
+    def dense(self, n: int) -> NDArray[np.float64]:
+        """(n, 3) float64 dense displacement."""
+        out = np.zeros((n, 3))
+        out[self.index] = self.displacement
+        return out
+
+
+def parse_token(token: str) -> tuple[str, str | None, str | None]:
+    """Split ``name[:mode][:sector]`` into (name, mode, sector).
+
+    Pseudo-actuator tokens (``pseudo:...``) come back whole as the name.
+    """
+    if token.startswith("pseudo:"):
+        return token, None, None
+    parts = token.split(":")
+    name, mode, sector = parts[0], None, None
+    for q in parts[1:]:
+        if q in SECTORS:
+            sector = q
+        elif q in SPHINCTER_MODES or q == "orbital":
+            mode = q
+        else:
+            raise ValueError(f"actuator token {token!r}: unknown qualifier {q!r}")
+    return name, mode, sector
+
+
+def edge_graph(vertices: NDArray, faces: NDArray):
+    """Sparse symmetric (n, n) csr matrix of mesh edge lengths."""
+    from scipy.sparse import coo_matrix
+
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    e = np.sort(e, axis=1)
+    n = len(vertices)
+    key = np.unique(e[:, 0] * n + e[:, 1])  # unique undirected edges, sorted (1-d: far faster than axis=0)
+    e = np.stack([key // n, key % n], axis=1)
+    length = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
+    length = np.maximum(length, 1e-12)
+    g = coo_matrix((np.r_[length, length], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n))
+    return g.tocsr()
+
+
+def _tangent(d: NDArray, normals: NDArray, keep_length: bool = True) -> NDArray:
+    """Project vectors (k, 3) into the tangent planes of ``normals`` (k, 3)."""
+    t = d - np.sum(d * normals, axis=1, keepdims=True) * normals
+    if not keep_length:
+        return t
+    lt = np.linalg.norm(t, axis=1, keepdims=True)
+    ld = np.linalg.norm(d, axis=1, keepdims=True)
+    return np.divide(t * ld, lt, out=np.zeros_like(t), where=lt > 1e-12)
+
+
+def _geodesic_gate(graph, vertices: NDArray, index: NDArray, source: NDArray, limit: float) -> NDArray:
+    """Weights in [0, 1] that cut off vertices reached only around a gap (lips, lids).
+
+    ``source`` is a 3D point on the skin; its nearest vertex among ``index``
+    seeds a Dijkstra search over mesh edges limited to ``limit``.
+    """
+    if len(index) == 0:
+        return np.zeros(0)
+    seed = int(index[np.argmin(np.linalg.norm(vertices[index] - source, axis=1))])
+    dist = csgraph.dijkstra(graph, indices=seed, limit=limit)[index]
+    straight = np.linalg.norm(vertices[index] - vertices[seed], axis=1)
+    ratio = dist / np.maximum(straight, 0.05 * limit)
+    gate = np.clip((_GATE_ZERO - ratio) / (_GATE_ZERO - _GATE_FULL), 0.0, 1.0)
+    gate[~np.isfinite(dist)] = 0.0
+    return 0.5 - 0.5 * np.cos(np.pi * gate)
+
+
+def _sector_weight(local_xy: NDArray, sector: str | None, scale: float) -> NDArray:
+    """Smooth half-zone weights from sphincter-local (x: toward the left, y: up) coordinates."""
+    if sector is None:
+        return np.ones(len(local_xy))
+    x, y = local_xy[:, 0], local_xy[:, 1]
+    s = {"upper": y, "lower": -y, "left": x, "right": -x}[sector] / max(scale, 1e-12)
+    return 0.5 + 0.5 * np.tanh(4.0 * s)
+
+
+def _linear(m: Muscle, v: NDArray, nrm: NDArray, tree: cKDTree, graph) -> tuple[NDArray, NDArray, NDArray]:
+    o, ins = np.asarray(m.origin, float), np.asarray(m.insertion, float)
+    length = max(m.length, 1e-12)
+    rs = m.start_radius if m.start_radius > 0 else 0.9 * length
+    rf = m.falloff_radius if m.falloff_radius > rs else max(1.4 * length, 1.05 * rs)
+    omega = np.radians(np.clip(m.influence_angle, 1.0, 89.0))
+    idx = np.asarray(tree.query_ball_point(o, rf), dtype=np.int64)
+    idx.sort()
+    p = v[idx]
+    rel = p - o
+    dist = np.linalg.norm(rel, axis=1)
+    axis = (ins - o) / length
+    cosmu = np.divide(rel @ axis, dist, out=np.ones_like(dist), where=dist > 0)
+    mu = np.arccos(np.clip(cosmu, -1, 1))
+    ang = np.where(mu <= omega, np.cos(mu / omega * np.pi / 2), 0.0)
+    rad = np.where(
+        dist <= rs,
+        np.cos((1 - dist / rs) * np.pi / 2),
+        np.where(dist <= rf, np.cos((dist - rs) / (rf - rs) * np.pi / 2), 0.0),
+    )
+    w = ang * rad
+    keep = w > 1e-4
+    idx, p, w = idx[keep], p[keep], w[keep]
+    w = w * _geodesic_gate(graph, v, idx, ins, 3.0 * rf)
+    keep = w > 1e-4
+    idx, p, w = idx[keep], p[keep], w[keep]
+    d = o - p
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    # the skin slides along its surface: keep the tangential part of the pull (it fades where the
+    # origin lies straight below the skin instead of flipping direction)
+    d = _tangent(d, nrm[idx], keep_length=False)
+    k = m.contraction_limit * length
+    return idx, w, (k * w)[:, None] * d
+
+
+def _sheet(m: Muscle, v: NDArray, nrm: NDArray, tree: cKDTree, graph) -> tuple[NDArray, NDArray, NDArray]:
+    o, ins = np.asarray(m.origin, float), np.asarray(m.insertion, float)
+    length = max(m.length, 1e-12)
+    lz = m.zone_length if m.zone_length > 0 else length
+    width = m.zone_width if m.zone_width > 0 else 0.3 * length
+    margin = m.zone_margin if m.zone_margin > 0 else 0.3 * length
+    reach = np.hypot(max(lz, margin), width / 2) * 1.05
+    idx = np.asarray(tree.query_ball_point(ins, reach), dtype=np.int64)
+    idx.sort()
+    near = idx[np.linalg.norm(v[idx] - ins, axis=1) < 0.5 * width + 1e-12] if len(idx) else idx
+    n0 = nrm[near].mean(axis=0) if len(near) else nrm[idx].mean(axis=0)
+    n0 /= max(np.linalg.norm(n0), 1e-12)
+    d = (o - ins) / length
+    d = d - (d @ n0) * n0
+    d /= max(np.linalg.norm(d), 1e-12)
+    wv = np.cross(n0, d)
+    rel = v[idx] - ins
+    u, lat, depth = rel @ d, rel @ wv, rel @ n0
+    ru = np.where(
+        u >= 0,
+        np.where(u <= lz, np.cos(np.pi / 2 * u / lz), 0.0),
+        np.where(-u <= margin, np.cos(np.pi / 2 * (-u) / margin), 0.0),
+    )
+    rv = np.where(np.abs(lat) <= width / 2, np.cos(np.pi / 2 * np.abs(lat) / (width / 2)), 0.0)
+    w = ru * rv * (np.abs(depth) < 0.6 * lz)
+    keep = w > 1e-4
+    idx, w = idx[keep], w[keep]
+    w = w * _geodesic_gate(graph, v, idx, ins, 3.0 * reach)
+    keep = w > 1e-4
+    idx, w = idx[keep], w[keep]
+    dirs = _tangent(np.broadcast_to(d, (len(idx), 3)).copy(), nrm[idx])
+    k = m.contraction_limit * length
+    return idx, w, (k * w)[:, None] * dirs
+
+
+def _sphincter(
+    m: Muscle, mode: str | None, sector: str | None, v: NDArray, nrm: NDArray, tree: cKDTree
+) -> tuple[NDArray, NDArray, NDArray]:
+    c = np.asarray(m.center if m.center is not None else (np.asarray(m.origin) + np.asarray(m.insertion)) / 2, float)
+    if m.major_axis is not None:
+        xh = np.asarray(m.major_axis, float)
+    else:
+        xh = np.asarray(m.insertion, float) - np.asarray(m.origin, float)
+    xh = xh / max(np.linalg.norm(xh), 1e-12)
+    if m.semi_axes is not None:
+        a, b = (float(s) for s in m.semi_axes)
+    else:
+        a = 0.5 * m.length
+        b = 0.45 * a
+    s = m.influence_scale if m.influence_scale > 0 else 1.6
+    reach = s * max(a, b) * 1.05
+    idx = np.asarray(tree.query_ball_point(c, reach), dtype=np.int64)
+    idx.sort()
+    near = idx[np.argsort(np.linalg.norm(v[idx] - c, axis=1))[: max(8, len(idx) // 20)]]
+    n0 = nrm[near].mean(axis=0)
+    yh = np.asarray(m.minor_axis, float) if m.minor_axis is not None else np.cross(n0, xh)
+    yh = yh - (yh @ xh) * xh
+    yh /= max(np.linalg.norm(yh), 1e-12)
+    zh = np.cross(xh, yh)
+    if zh @ n0 < 0:  # keep z outward whatever the stored handedness
+        zh = -zh
+    depth = m.depth if m.depth > 0 else b
+    rel = v[idx] - c
+    x, y, z = rel @ xh, rel @ yh, rel @ zh
+    r = np.sqrt((x / (s * a)) ** 2 + (y / (s * b)) ** 2)
+    f = np.where(r <= 1, np.cos(np.pi / 2 * np.minimum(r, 1)), 0.0)
+    f = f * np.clip(1.5 - np.abs(z) / (s * max(depth, 1e-12) * 1.5), 0, 1)
+    f = f * _sector_weight(np.c_[x, y], sector, 0.25 * b)
+    if mode in SPHINCTER_MODES:
+        kx, ky, kz = SPHINCTER_MODES[mode]
+    elif m.stiffness is not None:
+        kx, ky, kz = (float(t) for t in m.stiffness)
+    else:
+        kx, ky, kz = 1.0, 0.6, 0.3
+    keep = f > 1e-4
+    idx, f, x, y = idx[keep], f[keep], x[keep], y[keep]
+    k = m.contraction_limit
+    disp = k * f[:, None] * (-kx * x[:, None] * xh - ky * y[:, None] * yh)
+    disp = _tangent(disp, nrm[idx]) + (k * kz * f**2 * s * b)[:, None] * zh
+    return idx, f, disp
+
+
+def muscle_field(
+    muscle: Muscle,
+    vertices: NDArray,
+    normals: NDArray,
+    *,
+    mode: str | None = None,
+    sector: str | None = None,
+    tree: cKDTree | None = None,
+    graph=None,
+    faces: NDArray | None = None,
+    token: str | None = None,
+) -> ActuatorField:
+    """Evaluate one muscle's displacement field at full activation on a rest mesh.
+
+    Parameters
+    ----------
+    muscle : Muscle
+        The muscle record (file space, see :class:`usd_autorig.muscles.model.Muscle`).
+    vertices : (n, 3) float
+        Rest skin vertices, the same space as the muscle.
+    normals : (n, 3) float
+        Unit outward vertex normals.
+    mode, sector : str or None
+        Sphincter mode preset and zone half (see the module docstring).
+    tree : cKDTree, optional
+        KD-tree over ``vertices`` (built when missing).
+    graph : sparse (n, n), optional
+        Edge-length graph (:func:`edge_graph`); needs ``faces`` when missing.
+
+    Returns
+    -------
+    ActuatorField
+        Sparse field: vertices moved toward the origin (linear), along the
+        fibres (sheet) or toward the centre plus forward (sphincter), with
+        the Waters fall-offs, in file units at activation 1.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    nrm = np.asarray(normals, dtype=np.float64)
+    tree = tree if tree is not None else cKDTree(v)
+    if graph is None and muscle.kind != "sphincter":
+        if faces is None:
+            raise ValueError("muscle_field needs faces or graph for linear and sheet muscles")
+        graph = edge_graph(v, faces)
+    if muscle.kind == "linear":
+        idx, w, disp = _linear(muscle, v, nrm, tree, graph)
+    elif muscle.kind == "sheet":
+        idx, w, disp = _sheet(muscle, v, nrm, tree, graph)
+    elif muscle.kind == "sphincter":
+        idx, w, disp = _sphincter(muscle, mode, sector, v, nrm, tree)
+    else:
+        raise ValueError(f"muscle {muscle.name!r}: unknown kind {muscle.kind!r}")
+    return ActuatorField(token or muscle.name, idx.astype(np.int64), w.astype(np.float64), disp.astype(np.float64))
+
+
+def pseudo_field(
+    token: str, vertices: NDArray, normals: NDArray, controls: FaceControls, lips: LipAnalysis | None
+) -> tuple[NDArray, NDArray, NDArray]:
+    """A pseudo-actuator's field at activation 1: (index (k,), weight (k,), displacement (k, 3)).
+
+    ``pseudo:puff_R``/``_L`` push the cheek out along the normals;
+    ``pseudo:lip_roll_upper``/``_lower`` roll the lip about the lip line into
+    the mouth; ``pseudo:lip_shift_R``/``_L`` shift the mouth region sideways.
+    """
+    c = controls
+    v = np.asarray(vertices, float)
+    if token in ("pseudo:puff_R", "pseudo:puff_L"):
+        side = 0 if token.endswith("_R") else 1
+        radius = 0.35 * c.face_size
+        d = np.linalg.norm(v - c.cheeks[side], axis=1)
+        w = np.where(d < radius, np.cos(np.pi / 2 * d / radius), 0.0) ** 2
+        side_sign = -1 if side == 0 else 1
+        lateral = ((v - c.mouth_centre) @ c.left) * side_sign  # toward this cheek's side
+        w *= _smoothstep((lateral - 0.15 * c.mouth_width) / (0.5 * c.mouth_width))
+        # the lips and the corner fold stay out of it (their normals face each other)
+        w *= _smoothstep((np.linalg.norm(v - c.mouth_corners[side], axis=1) - 0.08 * c.face_size) / (0.15 * c.face_size))
+        idx = np.flatnonzero(w > 1e-4)
+        return idx, w[idx], (0.08 * c.face_size * w[idx])[:, None] * normals[idx]
+    lr = v - c.mouth_centre
+    x = lr @ c.left / (0.5 * c.mouth_width * 1.1)
+    y = lr @ c.up / (0.5 * c.mouth_width * 0.8)
+    r = np.sqrt(x * x + y * y)
+    f = np.where(r < 1, np.cos(np.pi / 2 * np.minimum(r, 1)), 0.0) * (lr @ c.forward > -0.25 * c.face_size)
+    if token in ("pseudo:lip_shift_R", "pseudo:lip_shift_L"):
+        r2 = r / 1.6
+        f2 = np.where(r2 < 1, np.cos(np.pi / 2 * np.minimum(r2, 1)), 0.0) * (lr @ c.forward > -0.25 * c.face_size)
+        sign = -1.0 if token.endswith("_R") else 1.0
+        idx = np.flatnonzero(f2 > 1e-4)
+        return idx, f2[idx], (sign * 0.25 * c.mouth_width * f2[idx])[:, None] * c.left
+    if token in ("pseudo:lip_roll_upper", "pseudo:lip_roll_lower"):
+        lower_label = lips.lower if lips is not None else (lr @ c.up < 0).astype(float)
+        upper = token.endswith("upper")
+        lab = (1 - lower_label) if upper else lower_label
+        w = f * lab
+        idx = np.flatnonzero(w > 1e-4)
+        contact = 0.5 * (c.lip_upper + c.lip_lower)
+        # roll the lip about the lip line, moving its surface toward the inside of the mouth
+        angle = np.radians(45.0) * w[idx] * (-1.0 if upper else 1.0)
+        moved = rotate_about(v[idx], contact, c.left, angle)
+        return idx, w[idx], moved - v[idx]
+    raise ValueError(f"unknown pseudo-actuator {token!r}")

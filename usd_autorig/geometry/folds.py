@@ -1,0 +1,296 @@
+"""
+folds.py
+--------
+
+Folded (inverted) triangles of a deformed surface: how they are found and how
+they are settled. A triangle is folded when its normal points against the summed
+normals of the triangles sharing a vertex with it (the surface turned inside out
+locally). :class:`FoldPatches` settles folds by rigid patches
+(``docs/expressions.md``, fold repair); :func:`inverted_triangles` is the
+quality measure of the expression benchmark and tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix, csgraph, csr_matrix
+
+from usd_autorig.geometry.align import kabsch_rotations
+from usd_autorig.geometry.polygons import index_ranges
+
+__all__ = ["FoldPatches", "folded_over", "fold_flags", "inverted_triangles"]
+
+
+def _best_rigid(p: NDArray, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """The rotation R (3, 3) and centroids (p_c, q_c) of the rigid motion that best maps points
+    ``p`` (k, 3) onto ``q`` (k, 3): ``q ~ (p - p_c) @ R.T + q_c`` (least squares, no reflection)."""
+    pc, qc = p.mean(axis=0), q.mean(axis=0)
+    return kabsch_rotations((p - pc)[None], q - qc)[0], pc, qc
+
+
+def folded_over(x: NDArray, tris: NDArray, inc, inc_t) -> NDArray[np.bool_]:
+    """(m, S) bool: triangles ``tris`` (m, 3) whose normal points against the summed normals of the
+    triangles sharing a vertex with them, at positions ``x`` (3, n, S); ``inc`` is their (m, n)
+    vertex incidence and ``inc_t`` its transpose (the fold test of :func:`inverted_triangles`)."""
+    a, b, c = x[:, tris[:, 0]], x[:, tris[:, 1]], x[:, tris[:, 2]]
+    e1, e2 = b - a, c - a
+    normals = (e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0])
+    return sum(k * (inc @ (inc_t @ k) - 3.0 * k) for k in normals) <= 0
+
+
+def _normals(pos: NDArray, tris: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """The unnormalised normals of triangles ``tris`` (t, 3) at positions ``pos`` (k, 3), as their
+    three (t,) components."""
+    a, b, c = pos[tris[:, 0]], pos[tris[:, 1]], pos[tris[:, 2]]
+    e1, e2 = b - a, c - a
+    return (e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1], e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+            e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+
+def _row_entries(csr, rows: NDArray) -> NDArray[np.int64]:
+    """The column indices of the entries of rows ``rows`` of a CSR matrix, concatenated (a ragged gather,
+    without building the sub-matrix)."""
+    rows = np.asarray(rows)
+    return csr.indices[index_ranges(csr.indptr[rows], csr.indptr[rows + 1] - csr.indptr[rows])]
+
+
+def _marked(n: int, *indices: NDArray) -> NDArray[np.int64]:
+    """The sorted distinct values of ``indices`` (each in [0, n))."""
+    m = np.zeros(n, bool)
+    for idx in indices:
+        m[idx] = True
+    return np.flatnonzero(m)
+
+
+class FoldPatches:
+    """A triangle sub-mesh on which folds are found and settled, one shape at a time.
+
+    ``rest`` (k, 3) are its rest positions, ``tris`` (t, 3) its triangles (local
+    indices), ``counted`` (t,) the triangles whose folds count (not folded at rest,
+    not degenerate, and with every triangle around them in ``tris``), ``movable``
+    (k,) the vertices a repair may move, ``unit`` the face size in the units of
+    ``rest`` (patch sizes are fractions of it, so they do not depend on the mesh
+    resolution).
+    """
+
+    def __init__(self, rest: NDArray, tris: NDArray, counted: NDArray, movable: NDArray, unit: float = 1.0):
+        k, t = len(rest), len(tris)
+        self.rest, self.tris, self.movable = rest, tris, movable
+        rows = np.repeat(np.arange(t), 3)
+        self.inc = coo_matrix((np.ones(3 * t), (rows, tris.ravel())), shape=(t, k)).tocsr()
+        self.inc_t = self.inc.T.tocsr()
+        ok = np.linalg.norm(np.cross(rest[tris[:, 1]] - rest[tris[:, 0]], rest[tris[:, 2]] - rest[tris[:, 0]]),
+                            axis=1) > 0
+        self.counted = counted & ok & ~self.folded(rest.T[:, :, None])[:, 0]
+        e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+        adj = coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
+                         shape=(k, k)).tocsr()
+        adj.data[:] = 1.0
+        self.adj = adj
+        lengths = adj.tocoo()
+        self.adj_len = coo_matrix((np.linalg.norm(rest[lengths.row] - rest[lengths.col], axis=1) / unit + 1e-12,
+                                   (lengths.row, lengths.col)), shape=(k, k)).tocsr()
+
+    def folded(self, x: NDArray) -> NDArray[np.bool_]:
+        """(t, S) bool: triangles folded over at positions ``x`` (3, k, S) (see :func:`folded_over`)."""
+        return folded_over(x, self.tris, self.inc, self.inc_t)
+
+    def count(self, x: NDArray) -> NDArray[np.int64]:
+        """(S,) counted folded triangles at positions ``x`` (3, k, S)."""
+        return (self.folded(x) & self.counted[:, None]).sum(axis=0)
+
+    def rings(self, seeds: NDArray, rings: int) -> NDArray[np.int64]:
+        """The vertices (sorted indices) within ``rings`` edge rings of the ``seeds`` (indices)."""
+        out = _marked(len(self.rest), seeds)
+        for _ in range(rings):
+            out = _marked(len(self.rest), out, _row_entries(self.adj, out))
+        return out
+
+    def _subgraph(self, keep: NDArray) -> csr_matrix:
+        """The edge adjacency among the vertices ``keep`` (sorted indices), in their order."""
+        lut = np.full(len(self.rest), -1, np.int64)
+        lut[keep] = np.arange(len(keep))
+        length = np.diff(self.adj.indptr)[keep]
+        col = lut[_row_entries(self.adj, keep)]
+        inside = col >= 0
+        # entries come row by row: the kept ones of each row make that row of the sub-matrix
+        row = np.repeat(np.arange(len(keep)), length)
+        indptr = np.zeros(len(keep) + 1, np.int64)
+        np.cumsum(np.bincount(row[inside], minlength=len(keep)), out=indptr[1:])
+        return csr_matrix((np.ones(int(indptr[-1])), col[inside], indptr), shape=(len(keep), len(keep)))
+
+    def _reach(self, seeds: NDArray, limit: float) -> tuple[NDArray, NDArray]:
+        """Distance (k,) along mesh edges from the nearest of the ``seeds`` (vertex indices), in face
+        sizes, up to ``limit`` (inf beyond), and that nearest seed (k,) (negative beyond)."""
+        dist, _pred, source = csgraph.dijkstra(self.adj_len, indices=seeds, limit=limit, min_only=True,
+                                               return_predecessors=True)
+        return dist, source
+
+    def _local_flags(self, pos: NDArray, changed: NDArray) -> tuple[NDArray, NDArray]:
+        """The triangles whose fold flag a change of the ``changed`` (k,) vertices can alter (those with a
+        vertex within one ring of them) and their counted flags at positions ``pos`` (k, 3)."""
+        near = _marked(len(pos), changed, _row_entries(self.adj, changed))
+        tri_a = _marked(len(self.tris), _row_entries(self.inc_t, near))  # the triangles that can change
+        va = _marked(len(pos), self.tris[tri_a].ravel())
+        tri_b = _marked(len(self.tris), _row_entries(self.inc_t, va))  # every triangle around them
+        t = self.tris[tri_b]
+        nb = _normals(pos, t)  # three (len(tri_b),) components
+        lut = np.full(len(pos), -1, np.int64)
+        lut[va] = np.arange(len(va))
+        corner = lut[t.T.ravel()]  # corner by corner, as (3 t,)
+        ok = corner >= 0
+        vsum = [np.bincount(corner[ok], weights=np.tile(c, 3)[ok], minlength=len(va)) for c in nb]
+        pos_b = np.full(len(self.tris), -1, np.int64)
+        pos_b[tri_b] = np.arange(len(tri_b))
+        at = pos_b[tri_a]
+        l0, l1, l2 = lut[self.tris[tri_a]].T
+        dot = sum(c[at] * (vs[l0] + vs[l1] + vs[l2] - 3.0 * c[at]) for c, vs in zip(nb, vsum))
+        return tri_a, (dot <= 0) & self.counted[tri_a]
+
+    def _rigid_patches(self, pos: NDArray, bad: NDArray, core_size: float, blend_size: float,
+                       reach: tuple[NDArray, NDArray] | None = None) -> NDArray:
+        """``pos`` (k, 3) with each connected patch around the ``bad`` (t,) triangles (their vertices
+        and what lies within ``core_size`` of them, face sizes) moved by its best rigid motion, blended
+        back with a smooth fall-off over ``blend_size`` around it (each vertex there follows the patch
+        of its nearest folded vertex). ``reach``: the :meth:`_reach` of the ``bad`` triangles' vertices
+        up to at least ``core_size + blend_size``, when known (distances within a limit do not depend on
+        the limit)."""
+        if reach is None:
+            reach = self._reach(np.unique(self.tris[bad]), core_size + blend_size)
+        dist, source = reach
+        far = dist > core_size + blend_size
+        if far.any():
+            dist, source = np.where(far, np.inf, dist), np.where(far, -9999, source)
+        core = (dist <= core_size) & self.movable
+        n_patch, label_core = csgraph.connected_components(self._subgraph(np.flatnonzero(core)), directed=False)
+        label = np.full(len(pos), -1, np.int64)
+        label[core] = label_core
+        reach = np.isfinite(dist) & self.movable & ~core
+        src = source[reach]
+        label[reach] = np.where(src >= 0, label[np.maximum(src, 0)], -1)  # the patch of the nearest seed
+        t = np.clip((np.where(np.isfinite(dist), dist, np.inf) - core_size) / blend_size, 0.0, 1.0)
+        phi = np.where(core, 1.0, 1.0 - t * t * (3.0 - 2.0 * t))
+        out = pos.copy()
+        sel = np.flatnonzero(label >= 0)
+        order = np.argsort(label[sel], kind="stable")
+        sel = sel[order]
+        bounds = np.searchsorted(label[sel], np.arange(n_patch + 1))
+        for c in range(n_patch):
+            members = sel[bounds[c] : bounds[c + 1]]
+            idx = members[core[members]]
+            if len(idx) < 3:
+                rot, pc, qc = np.eye(3), self.rest[idx].mean(axis=0), pos[idx].mean(axis=0)
+            else:
+                rot, pc, qc = _best_rigid(self.rest[idx], pos[idx])
+            target = (self.rest[members] - pc) @ rot.T + qc
+            out[members] += phi[members, None] * (target - pos[members])
+        return out
+
+    def settle(self, x: NDArray, finish=None,
+               steps=((0.02, 0.05), (0.04, 0.1), (0.06, 0.15), (0.08, 0.2), (0.1, 0.25), (0.15, 0.3), (0.2, 0.4))
+               ) -> tuple[NDArray, NDArray, NDArray]:
+        """Replace each patch of folded skin by its best rigid motion, blended in over a few rings.
+
+        ``x`` (3, k, S) positions. For each shape with counted folds, the movable
+        vertices of its folded triangles (grown by a few rings) are split into
+        connected patches; each patch is moved by the rigid motion that best fits
+        its solved positions (a rigid motion folds nothing), blended back into the
+        solved field around it. Each step ``(core size, blend size)`` (face sizes)
+        is tried from the same state, widening the patch, until no counted fold
+        remains; up to three passes follow a fold that moves. ``finish`` (optional)
+        post-processes a candidate that would be kept, ``finish(trial (3, k, 1), shape,
+        changed (k,) bool) -> (3, k, 1)`` (the skull guard on the vertices the trial
+        moved; it may work in place); the finished candidate is counted again and kept
+        only if it still qualifies. Only the triangles a trial can change are re-tested.
+        Each shape keeps its state with the fewest folds.
+        Returns the positions, per shape the vertices moved and the folds left.
+        """
+        all_flags = self.folded(x) & self.counted[:, None]
+        counts = all_flags.sum(axis=0)
+        moved = np.zeros(x.shape[2], np.int64)
+        for j in np.flatnonzero(counts):
+            seen = set()
+            origin = x[:, :, j].T.copy()
+            flags = all_flags[:, j].copy()
+            for _pass in range(3):  # later passes start from the best state of the one before
+                start = x[:, :, j].T.copy()
+                seen.add(tuple(np.flatnonzero(flags)))
+                best = None
+                reach = self._reach(np.unique(self.tris[flags]), max(c + b for c, b in steps))
+                def wanted(now, left):
+                    # fewer folds, or (first in the pass) as many elsewhere: followed next pass
+                    return left < counts[j] or (best is None and left == counts[j]
+                                                and tuple(np.flatnonzero(now)) not in seen)
+
+                for core_size, blend_size in steps:
+                    trial = self._rigid_patches(start, flags, core_size, blend_size, reach)
+                    changed = np.any(trial != start, axis=1)
+                    tri_a, now_a = self._local_flags(trial, np.flatnonzero(changed))
+                    now = flags.copy()
+                    now[tri_a] = now_a
+                    left = int(now.sum())
+                    if not wanted(now, left):
+                        continue  # not kept either way: no need to finish it
+                    if finish is not None:  # the finished candidate, re-tested where finishing moved it
+                        done = finish(np.ascontiguousarray(trial.T)[:, :, None], j, changed)[:, :, 0].T
+                        again = np.flatnonzero(np.any(done != trial, axis=1))
+                        if len(again):
+                            tri_b, now_b = self._local_flags(done, again)
+                            now[tri_b] = now_b
+                            left = int(now.sum())
+                        trial = done
+                        if not wanted(now, left):
+                            continue
+                    best, counts[j], best_flags = trial, left, now
+                    if left == 0:
+                        break
+                if best is None:
+                    break
+                x[:, :, j] = best.T
+                flags = best_flags
+                if counts[j] == 0:
+                    break
+            moved[j] = int(np.any(x[:, :, j].T != origin, axis=1).sum())
+        return x, moved, counts
+
+
+def fold_flags(vertices: NDArray, faces: NDArray) -> NDArray[np.bool_]:
+    """(m,) bool: triangles whose normal points against the summed normals of the triangles around them."""
+    v = np.asarray(vertices, float)
+    f = np.asarray(faces, np.int64)
+    inc = coo_matrix((np.ones(3 * len(f)), (np.repeat(np.arange(len(f)), 3), f.ravel())), shape=(len(f), len(v))).tocsr()
+    return folded_over(v.T[:, :, None], f, inc, inc.T.tocsr())[:, 0]
+
+
+def inverted_triangles(vertices: NDArray, faces: NDArray, displacement: NDArray) -> tuple[int, int]:
+    """Count inverted triangles of a shape.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+        Rest vertices.
+    faces : (m, 3) int
+    displacement : (n, 3) float
+        The shape's displacement.
+
+    Returns
+    -------
+    folded : int
+        Triangles folded over in the deformed surface (their normal points against
+        the normals of the triangles around them) that were not folded at rest: the
+        mesh turned inside out locally. This is the quality target (0).
+    turned : int
+        Triangles whose normal turned more than 90 degrees from its rest normal
+        (also counts large legitimate rotations, e.g. inside the mouth corners
+        when the lips part).
+    """
+    v = np.asarray(vertices, float)
+    w = v + np.asarray(displacement, float)
+    f = np.asarray(faces, np.int64)
+    n0 = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n1 = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
+    ok = np.linalg.norm(n0, axis=1) > 0
+    folded = fold_flags(w, f) & ~fold_flags(v, f) & ok
+    turned = (np.einsum("ij,ij->i", n0, n1) <= 0) & ok
+    return int(folded.sum()), int(turned.sum())
