@@ -29,7 +29,7 @@ demo: setup
 	$(VENV)/bin/usdautorig validate out/face.usda
 
 test: setup consumers
-	cd $(CURDIR) && $(VENV)/bin/lint-imports
+	PYTHONPATH=$(CURDIR) $(VENV)/bin/lint-imports
 	bash .ci/pytest.sh $(PY)
 
 clean:
