@@ -17,10 +17,12 @@
    its midpoint subdivisions (56k, 225k triangles), with its skull.
 4. **Fold repair**: solve seconds and folded triangles for several repair settings, side by
    side on the rigged sample subdivided once.
+6. **Reading** (``--only reading``, not in the default set): does an independent reader, MediaPipe's
+   blendshape head, recognise each shape on renders of held-out identities (``benchmarks/reading.py``)?
 5. **Factor**: SuperLU against the CHOLMOD Cholesky factor on the solve's matrix, side by side:
    factorisation and 24-right-hand-side solve seconds.
 
-    PYTHONPATH=. python benchmarks/expressions.py [--only agreement,quality,speed,repair,factor]
+    PYTHONPATH=. python benchmarks/expressions.py [--only agreement,quality,speed,repair,factor,reading]
         [--seeds 1000-1004] [--json OUT.json] [--quick]
 """
 
@@ -386,6 +388,12 @@ def main(argv=None) -> int:
             print(f"| {r['triangles']} | {r['free_vertices']} | {r['superlu_factor_seconds']:.3f} | "
                   f"{r['cholmod_factor_seconds']:.3f} | {r['factor_ratio']:.1f}x | {1e3 * r['superlu_solve_seconds']:.1f} | "
                   f"{1e3 * r['cholmod_solve_seconds']:.1f} | {r['solve_ratio']:.1f}x |")
+    if "reading" in parts:
+        import reading as reader  # benchmarks/reading.py, beside this file
+
+        res["reading"] = reader.reading(seeds)
+        print("\n## Reading: MediaPipe's blendshape head on renders of each shape (benchmarks/reading.py)")
+        reader.print_table(res["reading"])
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=1, sort_keys=True) + "\n")
     return 0
