@@ -32,7 +32,7 @@ __all__ = ["rig", "RigResult", "STAGES", "DEFAULT_SHAPES"]
 log = logging.getLogger(__name__)
 
 #: the stages, in order, as reported in progress and timings
-STAGES = ("load", "landmarks", "muscles", "expressions", "bake", "write")
+STAGES = ("load", "landmarks", "muscles", "expressions", "bake", "preview", "write")
 DEFAULT_SHAPES = "arkit,emotions,muscles"
 
 
@@ -72,15 +72,15 @@ class _Progress:
             self.callback(self._name, STAGES.index(self._name) + 1, len(STAGES), dt)
 
 
-def _check_outputs(output: Path, gltf, preview, report) -> None:
+def _check_outputs(output: Path, gltf, preview, report, hero=None) -> None:
     from usd_autorig.usd.asset import OUTPUT_EXTENSIONS
 
     if output.suffix.lower() not in OUTPUT_EXTENSIONS:
         raise OutputError(f"the rig must be .usda, .usdc or .usdz, not '{output.suffix}'", output)
-    for path, ext in ((gltf, ".glb"), (preview, ".png"), (report, ".json")):
+    for path, ext in ((gltf, ".glb"), (preview, ".png"), (hero, ".png"), (report, ".json")):
         if path is not None and Path(path).suffix.lower() != ext:
             raise OutputError(f"must end in {ext}", path)
-    finals = [Path(p).absolute() for p in (output, gltf, preview, report) if p is not None]
+    finals = [Path(p).absolute() for p in (output, gltf, preview, hero, report) if p is not None]
     if len(set(finals)) != len(finals):
         raise OutputError("two outputs share one path", output)
     for p in finals:
@@ -104,6 +104,7 @@ def rig(
     *,
     gltf: str | Path | None = None,
     preview: str | Path | None = None,
+    hero: str | Path | None = None,
     report: str | Path | None = None,
     shapes: str = DEFAULT_SHAPES,
     predictor: str | Path | None = None,
@@ -122,7 +123,10 @@ def rig(
     gltf : str or Path, optional
         ``.glb`` with morph targets and the emotion clip.
     preview : str or Path, optional
-        ``.png`` contact sheet of the neutral head and every shape.
+        ``.png`` contact sheet of the neutral head and every shape, framed on the whole face.
+    hero : str or Path, optional
+        ``.png`` hero sheet: jawOpen, eyeBlink, mouthSmile, browInnerUp, mouthPucker and the six
+        emotions, large (:data:`usd_autorig.render.contact_sheet.HERO`).
     report : str or Path, optional
         ``.json`` run report.
     shapes : str
@@ -147,7 +151,7 @@ def rig(
 
     input_path = Path(input_path)
     output = Path(output).absolute()
-    _check_outputs(output, gltf, preview, report)
+    _check_outputs(output, gltf, preview, report, hero)
     try:
         selection = parse_shapes(shapes)
     except UnknownNameError as error:
@@ -156,7 +160,7 @@ def rig(
     root_logger = logging.getLogger("usd_autorig")
     root_logger.addHandler(trap)
     try:
-        return _run(input_path, output, gltf, preview, report, selection, predictor, _Progress(on_stage), trap,
+        return _run(input_path, output, gltf, preview, hero, report, selection, predictor, _Progress(on_stage), trap,
                     preload_modules=enabled(preload))
     finally:
         root_logger.removeHandler(trap)
@@ -164,7 +168,7 @@ def rig(
 
 
 
-def _run(input_path, output, gltf, preview, report_path, selection, predictor_path, progress, trap, *,
+def _run(input_path, output, gltf, preview, hero, report_path, selection, predictor_path, progress, trap, *,
          preload_modules: bool) -> RigResult:
     from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.io.load import load
@@ -241,18 +245,27 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
     if gltf is not None:
         glb = bake_gltf(head, shapes, deltas=usd_bake.deltas.in_space(head, "file"))
         extra[str(Path(gltf).absolute())] = glb.glb
-    if preview is not None:
+    progress.done()
+
+    if preview is not None or hero is not None:
+        progress.start("preview")
         from PIL import Image
 
-        from usd_autorig.render.contact_sheet import render_contact_sheet
+        from usd_autorig.render.contact_sheet import render_contact_sheet, render_hero_sheet
 
-        sheet = render_contact_sheet(head.vertices, head.faces, shapes, centre=controls.centre, up=controls.up,
-                                     forward=controls.forward, face_size=controls.face_size,
-                                     over={r.name: r.corrective_of for r in recipes if r.corrective_of})
-        buf = io.BytesIO()
-        Image.fromarray(sheet).save(buf, format="PNG")
-        extra[str(Path(preview).absolute())] = buf.getvalue()
-    progress.done()
+        framing = dict(centre=controls.centre, up=controls.up, forward=controls.forward,
+                       face_size=controls.face_size, frame_points=landmarks.points)
+        sheets = []
+        if preview is not None:
+            sheets.append((preview, render_contact_sheet(head.vertices, head.faces, shapes, **framing,
+                                                         over={r.name: r.corrective_of for r in recipes if r.corrective_of})))
+        if hero is not None:
+            sheets.append((hero, render_hero_sheet(head.vertices, head.faces, shapes, **framing)))
+        for path, sheet in sheets:
+            buf = io.BytesIO()
+            Image.fromarray(sheet).save(buf, format="PNG")
+            extra[str(Path(path).absolute())] = buf.getvalue()
+        progress.done()
 
     progress.start("write")
     approximated = sorted(n for n, s in sim.support.items() if s == "approximated")
@@ -262,6 +275,7 @@ def _run(input_path, output, gltf, preview, report_path, selection, predictor_pa
         "input": str(input_path),
         "outputs": {"usd": str(output), "gltf": None if gltf is None else str(gltf),
                     "preview": None if preview is None else str(preview),
+                    "hero": None if hero is None else str(hero),
                     "report": None if report_path is None else str(report_path)},
         "head": {"meshes": len(head.meshes), "points": head.n_vertices, "triangles": head.n_faces,
                  "meters_per_unit": head.meters_per_unit, "up_axis": head.up_axis},

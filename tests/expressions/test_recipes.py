@@ -197,5 +197,5 @@ def test_contact_sheet_draws_a_corrective_over_its_base():
         return sheet[:tile, k * tile : (k + 1) * tile]
 
     neutral, base, fix, both = (tile_of(k) for k in range(4))
-    assert np.array_equal(fix, both)  # drawn on top of its base
+    assert np.abs(fix.astype(int) - both.astype(int)).max() <= 2  # drawn on top of its base (to rounding)
     assert not np.array_equal(fix, base) and not np.array_equal(base, neutral)

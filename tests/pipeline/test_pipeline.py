@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -151,3 +152,29 @@ def test_the_command_exits_cleanly_on_a_textured_head(heads, tmp_path):
     written = out.stdout.splitlines()
     assert str(usd) in written and str(glb) in written and all(Path(p).is_file() for p in written), out.stdout
     assert "Unable to import" not in out.stderr and "Traceback" not in out.stderr, out.stderr[-2000:]
+
+
+def test_preview_and_hero_sheets_are_a_stage_of_their_own(tmp_path):
+    """``rig --preview --hero`` on the bundled face mask: the contact sheet has a tile per shape
+    (and the neutral), the hero sheet the neutral and its eleven tiles, and the time they took is
+    booked as the ``preview`` stage, not under ``bake``."""
+    from PIL import Image
+
+    sample = Path(__file__).resolve().parents[2] / "samples" / "meshmonk_face" / "face.ply"
+    usd, sheet, hero, rep = (tmp_path / n for n in ("r.usdc", "sheet.png", "hero.png", "report.json"))
+    code = main(["-q", "rig", str(sample), "-o", str(usd), "--shapes", "arkit,emotions", "--preview", str(sheet),
+                 "--hero", str(hero), "--report", str(rep)])
+    assert code == 0
+    report = json.loads(rep.read_text())
+    assert "preview" in report["seconds"] and report["seconds"]["preview"] > 0
+    assert report["outputs"]["hero"] == str(hero)
+    tiles = 1 + report["shapes"]["count"]
+    rows = (tiles + 9) // 10
+    assert Image.open(sheet).size == (10 * 256, rows * (256 + 28))
+    assert Image.open(hero).size == (4 * 512, 3 * (512 + 44))
+    # every hero tile shows the face: no tile is blank background
+    pixels = np.asarray(Image.open(hero).convert("L"))
+    for r in range(3):
+        for c in range(4):
+            tile = pixels[r * 556:r * 556 + 512, c * 512:(c + 1) * 512]
+            assert (tile < 250).mean() > 0.3, (r, c)

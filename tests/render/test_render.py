@@ -124,3 +124,67 @@ def test_texture_orientation():
     top, bottom = r.color[16, 32].astype(int), r.color[48, 32].astype(int)
     assert top[0] > 200 and top[2] < 60
     assert bottom[2] > 200 and bottom[0] < 60
+
+
+def _sphere_camera(pixels=64):
+    import trimesh
+
+    from usd_autorig.render.contact_sheet import FaceCamera
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    cam = FaceCamera(v, f, centre=np.zeros(3), up=np.array([0.0, 1.0, 0.0]), forward=np.array([0.0, 0.0, 1.0]),
+                     face_size=1.0, pixels=pixels)
+    return v, f, cam
+
+
+def test_tiles_drawn_together_are_the_tiles_drawn_alone():
+    """Batching tiles into one image (each head moved across the view, a gutter between them)
+    gives the same pictures as one render per tile: nothing bleeds from a neighbour."""
+    v, _, cam = _sphere_camera()
+    rng = np.random.default_rng(0)
+    sets = [v + 0.15 * rng.standard_normal(3) * (v[:, 2:3] > 0.3) for _ in range(7)]
+    together = cam.images(sets)
+    alone = [cam.images([s])[0] for s in sets]
+    assert len(together) == 7
+    for a, b in zip(together, alone):
+        assert a.shape == (64, 64, 3)
+        # the same picture up to float32 rounding of the moved copy (a level or two on a pixel
+        # or so at the silhouette); anything bled from a neighbour would be a block of skin
+        assert np.abs(a.astype(int) - b.astype(int)).max() <= 2
+    assert not np.array_equal(together[0], together[1])  # the shapes differ, so do their pictures
+
+
+def test_the_frame_shows_the_frame_points():
+    """With frame points given, the tile is framed on them: points on a small patch of a large
+    sphere fill the tile (no background left), without them the whole sphere shows."""
+    import trimesh
+
+    from usd_autorig.render.contact_sheet import FaceCamera
+
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=10.0)
+    v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    patch = v[(v[:, 2] > 9.5)]
+    kw = dict(centre=np.array([0.0, 0.0, 10.0]), up=np.array([0.0, 1.0, 0.0]), forward=np.array([0.0, 0.0, 1.0]),
+              face_size=10.0, pixels=64)
+    framed = FaceCamera(v, f, frame_points=patch, **kw).images([v])[0]
+    whole = FaceCamera(v, f, **kw).images([v])[0]
+    background = (framed == 255).all(axis=2).mean(), (whole == 255).all(axis=2).mean()
+    assert background[0] == 0.0 and background[1] > 0.1
+
+
+def test_hero_sheet_sums_both_sides():
+    """The hero sheet's eyeBlink tile is eyeBlinkLeft + eyeBlinkRight together; tiles whose shapes
+    are missing are left out."""
+    from usd_autorig.render.contact_sheet import render_hero_sheet
+
+    v, f, cam = _sphere_camera()
+    left = np.where(v[:, 0:1] > 0.3, [0.0, 0.0, 0.3], 0.0)
+    right = np.where(v[:, 0:1] < -0.3, [0.0, 0.0, 0.3], 0.0)
+    kw = dict(centre=np.zeros(3), up=np.array([0.0, 1.0, 0.0]), forward=np.array([0.0, 0.0, 1.0]), face_size=1.0,
+              tile=64, columns=4)
+    sheet = render_hero_sheet(v, f, {"eyeBlinkLeft": left, "eyeBlinkRight": right, "jawOpen": left}, **kw)
+    label = 44
+    assert sheet.shape == (64 + label, 3 * 64, 3)  # neutral, jawOpen, eyeBlink
+    blink = sheet[:64, 2 * 64:3 * 64]
+    assert np.abs(blink.astype(int) - cam.images([v + left + right])[0].astype(int)).max() <= 2
