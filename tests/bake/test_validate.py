@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pygltflib
@@ -19,6 +24,8 @@ from usd_autorig.cli import main
 from usd_autorig.errors import InputError, ValidationError
 from usd_autorig.expressions.shape_names import EMOTIONS
 from usd_autorig.bake.validate import validate, validate_gltf, validate_usd
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -192,12 +199,17 @@ def test_glb_defects_are_named(glb_file, tmp_path, edit, expect, khronos_code):
         assert any(khronos_code in p for p in full.problems), full.problems
 
 
-def test_missing_validator_says_how_to_install(glb_file, monkeypatch):
+def test_missing_validator_says_how_to_install(glb_file, monkeypatch, tmp_path):
+    # Node but no validator anywhere and no npm to fetch it: the message says every way to get it
     monkeypatch.setattr(validate_module, "find_gltf_validator", lambda: ("node", None))
+    monkeypatch.delenv("USD_AUTORIG_GLTF_VALIDATOR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setattr(validate_module.shutil, "which", lambda name: "/usr/bin/node" if name == "node" else None)
     with pytest.raises(ValidationError) as info:
         validate(glb_file)
     text = str(info.value)
-    assert "consumers.sh" in text and "npm install" in text and "USD_AUTORIG_GLTF_VALIDATOR" in text
+    assert "consumers.sh" in text and "npm registry" in text and "USD_AUTORIG_GLTF_VALIDATOR" in text
+    assert str(tmp_path / "cache" / "usd_autorig") in text
 
 
 def test_validator_found_through_env(monkeypatch, tmp_path):
@@ -206,6 +218,56 @@ def test_validator_found_through_env(monkeypatch, tmp_path):
     (pkg / "package.json").write_text("{}")
     monkeypatch.setenv("USD_AUTORIG_GLTF_VALIDATOR", str(tmp_path))
     assert validate_module.find_gltf_validator()[1] == pkg
+
+
+def _fake_package(base, version=validate_module.VALIDATOR_VERSION):
+    pkg = base / "node_modules" / "gltf-validator"
+    pkg.mkdir(parents=True)
+    (pkg / "package.json").write_text(json.dumps({"name": "gltf-validator", "version": version}))
+    return pkg
+
+
+def test_validator_never_looked_for_in_the_current_folder(monkeypatch, tmp_path):
+    # a planted copy under ./.tools is ignored; the user cache copy (the pinned version only) is used
+    monkeypatch.delenv("USD_AUTORIG_GLTF_VALIDATOR", raising=False)
+    monkeypatch.setattr(validate_module, "_CHECKOUT", tmp_path / "not_a_checkout")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    work = tmp_path / "work"
+    _fake_package(work / ".tools" / "node")
+    monkeypatch.chdir(work)
+    assert validate_module.find_gltf_validator()[1] is None
+    _fake_package(validate_module.validator_cache(), version="1.0.0")
+    assert validate_module.find_gltf_validator()[1] is None  # not the pinned version
+    (validate_module.validator_cache() / "node_modules" / "gltf-validator" / "package.json").write_text(
+        json.dumps({"version": validate_module.VALIDATOR_VERSION}))
+    assert validate_module.find_gltf_validator()[1] == validate_module.validator_cache() / "node_modules" / "gltf-validator"
+
+
+def test_validator_installed_into_the_user_cache_on_first_use(monkeypatch, tmp_path):
+    # npm stands in by a script recording its arguments and laying out the package as npm would
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    bindir = tmp_path / "bin"
+    bindir.mkdir()
+    npm = bindir / "npm"
+    npm.write_text("#!/bin/sh\necho \"$@\" > \"$3/args\"\nmkdir -p \"$3/node_modules/gltf-validator\"\n"
+                   f"echo '{{\"version\": \"{validate_module.VALIDATOR_VERSION}\"}}' > "
+                   "\"$3/node_modules/gltf-validator/package.json\"\n")
+    npm.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bindir}:/usr/bin:/bin")
+    package = validate_module.install_gltf_validator()
+    assert package == validate_module.validator_cache() / "node_modules" / "gltf-validator"
+    args = (validate_module.validator_cache() / "args").read_text()
+    assert f"gltf-validator@{validate_module.VALIDATOR_VERSION}" in args and "install --prefix" in args
+
+
+def test_cli_validates_a_glb_from_another_folder(glb_file, tmp_path, monkeypatch):
+    # the case: the project's own venv, run outside the checkout root
+    require_gltf_validator()
+    monkeypatch.chdir(tmp_path)
+    run = subprocess.run([sys.executable, "-m", "usd_autorig", "validate", str(glb_file)], capture_output=True,
+                         text=True, timeout=600, env={**os.environ, "PYTHONPATH": str(ROOT)}, check=False)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "Khronos glTF-Validator" in run.stdout
 
 
 # ---- CLI ---------------------------------------------------------------------------------------
@@ -283,5 +345,5 @@ def test_cli_missing_validator_exit_1_with_hint(glb_file, monkeypatch, capsys):
     monkeypatch.setattr(validate_module, "find_gltf_validator", lambda: (None, None))
     assert main(["validate", str(glb_file)]) == 1
     err = capsys.readouterr().err
-    assert str(glb_file) in err and "Node.js" in err and "consumers.sh" in err
+    assert str(glb_file) in err and "Node.js is not installed" in err and "consumers.sh" in err
     assert main(["validate", "--no-khronos", str(glb_file)]) == 0

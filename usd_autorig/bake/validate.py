@@ -19,13 +19,18 @@ warnings) and our own structural checks (same morph target count on every
 primitive, ``mesh.weights`` and ``mesh.extras.targetNames`` of that length,
 unique names, morph accessor counts, POSITION min/max equal to the data).
 
-Where the glTF-Validator is looked for: the ``USD_AUTORIG_GLTF_VALIDATOR``
-environment variable (the ``gltf-validator`` npm package folder, or a folder
-holding ``node_modules/gltf-validator``), then ``.tools/node/node_modules``
-in the source checkout and in the current folder. Node is ``$USD_AUTORIG_NODE``
-or ``node`` on ``PATH``. Install both with ``bash .ci/consumers.sh``, or::
+Where the glTF-Validator is looked for, never in the current folder:
 
-    npm install --prefix .tools/node gltf-validator@2.0.0-dev.3.10
+1. ``$USD_AUTORIG_GLTF_VALIDATOR`` (the ``gltf-validator`` npm package folder,
+   or a folder holding ``node_modules/gltf-validator``);
+2. the pinned copy of the source checkout this package runs from
+   (``.tools/node/node_modules``, installed by ``bash .ci/consumers.sh``);
+3. the pinned copy in the user cache (``$XDG_CACHE_HOME/usd_autorig``, else
+   ``~/.cache/usd_autorig``), installed there from the npm registry on first
+   use when ``npm`` is on ``PATH``.
+
+Node is ``$USD_AUTORIG_NODE`` or ``node`` on ``PATH``; without it the
+validation stops with a message saying how to install it.
 """
 
 from __future__ import annotations
@@ -48,9 +53,11 @@ __all__ = [
     "Report",
     "USD_SUFFIXES",
     "find_gltf_validator",
+    "install_gltf_validator",
     "validate",
     "validate_gltf",
     "validate_usd",
+    "validator_cache",
 ]
 
 log = logging.getLogger(__name__)
@@ -301,34 +308,86 @@ def _skel_problems(stage) -> list[str]:
 # --------------------------------------------------------------------------- glTF
 
 
+#: the source checkout this package runs from (its pinned consumers live in .tools/ there)
+_CHECKOUT = Path(__file__).resolve().parents[2]
+
+
+def validator_cache() -> Path:
+    """Folder of the user-cache copy of the pinned glTF-Validator (an npm ``--prefix``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "usd_autorig" / f"gltf-validator-{VALIDATOR_VERSION}"
+
+
+def _pinned(package: Path) -> bool:
+    try:
+        return json.loads((package / "package.json").read_text()).get("version") == VALIDATOR_VERSION
+    except (OSError, ValueError):
+        return False
+
+
 def find_gltf_validator() -> tuple[str | None, Path | None]:
-    """(node executable, gltf-validator package folder); either None when not found."""
+    """(node executable, gltf-validator package folder); either None when not found.
+
+    Looks where the module docstring says, never in the current folder; does not install.
+    """
     node = os.environ.get("USD_AUTORIG_NODE") or shutil.which("node")
-    candidates = []
     env = os.environ.get("USD_AUTORIG_GLTF_VALIDATOR")
     if env:
         e = Path(env)
-        candidates += [e, e / "node_modules" / "gltf-validator"]
-    repo = Path(__file__).resolve().parents[2]
-    for base in (repo, Path.cwd()):
-        candidates.append(base / ".tools" / "node" / "node_modules" / "gltf-validator")
-    package = next((c for c in candidates if (c / "package.json").is_file()), None)
+        found = next((c for c in (e, e / "node_modules" / "gltf-validator") if (c / "package.json").is_file()), None)
+        return node, found
+    candidates = [validator_cache() / "node_modules" / "gltf-validator"]
+    if (_CHECKOUT / "pyproject.toml").is_file():
+        candidates.insert(0, _CHECKOUT / ".tools" / "node" / "node_modules" / "gltf-validator")
+    package = next((c for c in candidates if (c / "package.json").is_file() and _pinned(c)), None)
     return node, package
 
 
-def _install_hint() -> str:
+def install_gltf_validator() -> Path:
+    """Install the pinned glTF-Validator from the npm registry into :func:`validator_cache`; its package folder.
+
+    Raises
+    ------
+    ValidationError
+        ``npm`` is not on ``PATH`` or the install failed.
+    """
+    npm = shutil.which("npm")
+    if npm is None:
+        raise ValidationError(_install_hint(node_missing=shutil.which("node") is None))
+    prefix = validator_cache()
+    prefix.mkdir(parents=True, exist_ok=True)
+    if not (prefix / "package.json").is_file():
+        (prefix / "package.json").write_text('{"name": "usd-autorig-validator", "private": true}\n')
+    log.info("installing gltf-validator %s from the npm registry into %s (once)", VALIDATOR_VERSION, prefix)
+    run = subprocess.run([npm, "install", "--prefix", str(prefix), "--no-audit", "--no-fund", "--loglevel=error",
+                          f"gltf-validator@{VALIDATOR_VERSION}"], capture_output=True, text=True, timeout=900,
+                         check=False)
+    package = prefix / "node_modules" / "gltf-validator"
+    if run.returncode != 0 or not _pinned(package):
+        raise ValidationError(f"npm could not install gltf-validator@{VALIDATOR_VERSION} into {prefix}: "
+                              f"{(run.stderr or run.stdout).strip()[-500:] or run.returncode}")
+    return package
+
+
+def _install_hint(node_missing: bool = False) -> str:
+    head = ("Node.js is not installed (no `node` on PATH, or set USD_AUTORIG_NODE): install it, e.g. "
+            "`apt-get install nodejs npm`; then " if node_missing else "")
     return (
-        "the Khronos glTF-Validator is not installed: run `bash .ci/consumers.sh` in the usd_autorig checkout, "
-        f"or `npm install --prefix .tools/node gltf-validator@{VALIDATOR_VERSION}` (needs Node.js), "
-        "or point USD_AUTORIG_GLTF_VALIDATOR at an installed gltf-validator package folder "
+        head + f"the Khronos glTF-Validator {VALIDATOR_VERSION} is installed on first use from the npm registry "
+        f"into {validator_cache()} (needs `npm`), by `bash .ci/consumers.sh` in a usd_autorig checkout, or "
+        "point USD_AUTORIG_GLTF_VALIDATOR at an installed gltf-validator package folder "
         "(use --no-khronos to run only our own checks)"
     )
 
 
 def _khronos_problems(path: Path) -> list[str]:
     node, package = find_gltf_validator()
-    if node is None or package is None:
-        raise ValidationError(("Node.js is not on PATH; " if node is None else "") + _install_hint(), path)
+    if node is None:
+        raise ValidationError(_install_hint(node_missing=True), path)
+    if package is None:
+        if os.environ.get("USD_AUTORIG_GLTF_VALIDATOR"):
+            raise ValidationError("USD_AUTORIG_GLTF_VALIDATOR names no gltf-validator package folder", path)
+        package = install_gltf_validator()
     run = subprocess.run(
         [node, str(_SCRIPT), str(package), str(path)], capture_output=True, text=True, timeout=600, check=False
     )
