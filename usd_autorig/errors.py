@@ -16,12 +16,14 @@ __all__ = [
     "NoFaceError",
     "OutputError",
     "StageError",
+    "UsageError",
     "ValidationError",
     "EXIT_OK",
     "EXIT_FAILURE",
     "EXIT_BAD_INPUT",
     "EXIT_NO_FACE",
     "EXIT_OUTPUT",
+    "failure_record",
 ]
 
 #: exit codes of the ``usdautorig`` command
@@ -44,6 +46,8 @@ class AutorigError(Exception):
     """
 
     exit_code = EXIT_FAILURE
+    #: the pipeline stage that failed, when a stage did (set by :func:`usd_autorig.pipeline.rig`)
+    stage: str | None = None
 
     def __init__(self, message: str, path: str | Path | None = None):
         self.message = message
@@ -53,6 +57,12 @@ class AutorigError(Exception):
 
 class InputError(AutorigError):
     """The input file cannot be read or holds no usable head mesh."""
+
+    exit_code = EXIT_BAD_INPUT
+
+
+class UsageError(AutorigError):
+    """The command was asked for something it does not offer (an unknown shape name, a bad option value)."""
 
     exit_code = EXIT_BAD_INPUT
 
@@ -67,6 +77,22 @@ class OutputError(AutorigError):
     """An output path cannot be written."""
 
     exit_code = EXIT_OUTPUT
+
+
+def failure_record(error: BaseException, stage: str | None = None) -> dict:
+    """What a failed run reports to automation: ``{"ok": false, "error", "exit_code", "stage"}``.
+
+    ``error`` is any exception: a user-facing :class:`AutorigError` gives its
+    message and exit code, anything else is an internal failure (exit 1).
+    ``stage`` defaults to the error's own ``stage``.
+    """
+    if isinstance(error, AutorigError):
+        message, code = str(error), error.exit_code
+        stage = stage or error.stage
+    else:
+        message, code = f"internal failure: {type(error).__name__}: {error}", EXIT_FAILURE
+        stage = stage or getattr(error, "stage", None)
+    return {"ok": False, "error": message, "exit_code": int(code), "stage": stage}
 
 
 class StageError(AutorigError):

@@ -23,17 +23,23 @@ from pathlib import Path
 import numpy as np
 
 from usd_autorig import __version__
-from usd_autorig.io.atomic import check_writable
-from usd_autorig.errors import AutorigError, OutputError, StageError
+from usd_autorig.io.atomic import check_writable, write_text
+from usd_autorig.errors import OutputError, StageError, UsageError, failure_record
 from usd_autorig.preload import enabled, preload
 
-__all__ = ["rig", "RigResult", "STAGES", "DEFAULT_SHAPES"]
+__all__ = ["rig", "RigResult", "STAGES", "DEFAULT_SHAPES", "PROFILES", "JAW_MODES"]
 
 log = logging.getLogger(__name__)
 
 #: the stages, in order, as reported in progress and timings
 STAGES = ("load", "landmarks", "muscles", "expressions", "bake", "preview", "write")
 DEFAULT_SHAPES = "arkit,emotions,muscles"
+#: what the asset is for: ``full`` every Autorig prim in it; ``arkit`` a .usdz for AR Quick Look (the rig
+#: prims in a sidecar layer beside it); ``game`` shapes, skeleton and clip only (no rig prims)
+PROFILES = ("full", "arkit", "game")
+#: how the jaw moves: ``blendshape`` (the jaw shapes carry the whole motion, the jaw joint binds nothing) or
+#: ``joint`` (the jaw joint skins the chin with the solver's jaw weights; the jaw shapes are baked on top)
+JAW_MODES = ("blendshape", "joint")
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,8 +64,10 @@ class _Progress:
         self.seconds: dict[str, float] = {}
         self._start = 0.0
         self._name = ""
+        self.current: str | None = None
 
     def start(self, name: str) -> None:
+        self.current = name
         self._name = name
         self._start = time.perf_counter()
         log.info("[%d/%d] %s ...", STAGES.index(name) + 1, len(STAGES), name)
@@ -110,6 +118,9 @@ def rig(
     predictor: str | Path | None = None,
     on_stage: Callable[[str, int, int, float], None] | None = None,
     preload: bool = False,
+    profile: str = "full",
+    jaw: str = "blendshape",
+    mouth_bag: bool = True,
 ) -> RigResult:
     """Rig a head file and bake it to USD (and optionally glTF).
 
@@ -142,33 +153,80 @@ def rig(
         Import the later stages' modules on a background thread while the head loads and its
         landmarks are found (:mod:`usd_autorig.preload`; the command line does, the API does
         not by default).
+    profile : str
+        One of :data:`PROFILES`. ``arkit`` needs a ``.usdz`` output.
+    jaw : str
+        One of :data:`JAW_MODES`.
+    mouth_bag : bool
+        Add a dark mouth bag behind the lips when the head has no mouth interior.
 
     Returns
     -------
     RigResult
+
+    Raises
+    ------
+    AutorigError
+        Any failure, with ``stage`` set to the stage that failed. With ``report``
+        a failure report (``ok``, ``error``, ``exit_code``, ``stage``) is written
+        there unless the report path itself is the problem.
     """
     from usd_autorig.expressions.shape_names import UnknownNameError, parse_shapes
 
     input_path = Path(input_path)
     output = Path(output).absolute()
     _check_outputs(output, gltf, preview, report, hero)
-    try:
-        selection = parse_shapes(shapes)
-    except UnknownNameError as error:
-        raise AutorigError(f"--shapes: {error}") from None
+    progress = _Progress(on_stage)
     trap = _WarningTrap()
     root_logger = logging.getLogger("usd_autorig")
     root_logger.addHandler(trap)
     try:
-        return _run(input_path, output, gltf, preview, hero, report, selection, predictor, _Progress(on_stage), trap,
+        if profile not in PROFILES:
+            raise UsageError(f"--profile must be one of {', '.join(PROFILES)}, not {profile!r}")
+        if jaw not in JAW_MODES:
+            raise UsageError(f"--jaw must be one of {', '.join(JAW_MODES)}, not {jaw!r}")
+        if profile == "arkit" and output.suffix.lower() != ".usdz":
+            raise UsageError(f"--profile arkit writes a .usdz package for AR Quick Look, not '{output.suffix}'", output)
+        try:
+            selection = parse_shapes(shapes)
+        except UnknownNameError as error:
+            raise UsageError(f"--shapes: {error}") from None
+        options = _Options(profile=profile, jaw=jaw, mouth_bag=bool(mouth_bag))
+        return _run(input_path, output, gltf, preview, hero, report, selection, predictor, progress, trap, options,
                     preload_modules=enabled(preload))
+    except BaseException as error:
+        if getattr(error, "stage", None) is None and not isinstance(error, KeyboardInterrupt):
+            try:
+                error.stage = progress.current or "options"
+            except AttributeError:  # exceptions without a __dict__
+                pass
+        if report is not None and not isinstance(error, (OutputError, KeyboardInterrupt)):
+            _write_failure_report(report, error, input_path, progress, trap)
+        raise
     finally:
         root_logger.removeHandler(trap)
 
 
+@dataclass(frozen=True, slots=True)
+class _Options:
+    profile: str
+    jaw: str
+    mouth_bag: bool
 
 
-def _run(input_path, output, gltf, preview, hero, report_path, selection, predictor_path, progress, trap, *,
+def _write_failure_report(path, error: BaseException, input_path: Path, progress: _Progress, trap) -> None:
+    body = failure_record(error, progress.current or "options")
+    body.update({"tool": f"usd_autorig {__version__}", "input": str(input_path),
+                 "seconds": dict(progress.seconds), "warnings": list(dict.fromkeys(trap.messages))})
+    try:
+        write_text(path, json.dumps(_jsonable(body), indent=2, sort_keys=True) + "\n")
+    except OSError as write_error:  # the failure itself stays the error reported
+        log.error("error: the failure report could not be written: %s", write_error)
+
+
+
+
+def _run(input_path, output, gltf, preview, hero, report_path, selection, predictor_path, progress, trap, options, *,
          preload_modules: bool) -> RigResult:
     from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.io.load import load
@@ -271,6 +329,10 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     approximated = sorted(n for n, s in sim.support.items() if s == "approximated")
     unsupported = sorted(n for n, s in sim.support.items() if s == "unsupported")
     body = {
+        "ok": True,
+        "exit_code": 0,
+        "stage": None,
+        "error": None,
         "tool": f"usd_autorig {__version__}",
         "input": str(input_path),
         "outputs": {"usd": str(output), "gltf": None if gltf is None else str(gltf),

@@ -74,16 +74,24 @@ def test_same_input_same_bytes(heads, tmp_path):
     assert outs[0] == outs[1]
 
 
-def test_no_face_writes_nothing(tmp_path, capsys):
+def test_no_face_writes_only_the_failure_report(tmp_path, capsys):
     points, counts, indices = quad_grid(8, 8)
     src = write_obj(tmp_path / "plane.obj", points, counts, indices)
     out = tmp_path / "out"
     out.mkdir()
     code = main(["rig", str(src), "-o", str(out / "r.usda"), "--gltf", str(out / "r.glb"),
-                 "--report", str(out / "r.json")])
+                 "--report", str(out / "r.json"), "--json"])
     assert code == 3
-    assert "no face" in capsys.readouterr().err
-    assert list(out.iterdir()) == []
+    captured = capsys.readouterr()
+    assert "no face" in captured.err
+    # automation reads why: one JSON object on stdout, and the report holds the same
+    printed = json.loads(captured.out)
+    assert printed["ok"] is False and printed["exit_code"] == 3 and printed["stage"] == "landmarks"
+    assert "no face" in printed["error"]
+    assert sorted(p.name for p in out.iterdir()) == ["r.json"]
+    report = json.loads((out / "r.json").read_text())
+    assert {k: report[k] for k in ("ok", "exit_code", "stage", "error")} == printed
+    assert report["input"] == str(src) and "load" in report["seconds"]
 
 
 def test_bad_input_and_unwritable_output(tmp_path, heads, capsys):
@@ -95,9 +103,26 @@ def test_bad_input_and_unwritable_output(tmp_path, heads, capsys):
     assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "nodir" / "r.usda")]) == 4
     assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "r.usda"),
                  "--gltf", str(tmp_path / "r.gltf")]) == 4
-    assert main(["rig", str(heads["meshmonk_template"]), "-o", str(tmp_path / "r.usda"),
-                 "--shapes", "arkit,notAShape"]) != 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.obj"]
+
+
+def test_bad_usage_exits_2_with_a_reason(tmp_path, capsys):
+    src = str(tmp_path / "absent_but_never_read.obj")
+    capsys.readouterr()
+    assert main(["rig", src, "-o", str(tmp_path / "r.usda"), "--shapes", "arkit,notAShape", "--json",
+                 "--report", str(tmp_path / "r.json")]) == 2
+    captured = capsys.readouterr()
+    printed = json.loads(captured.out)
+    assert printed["exit_code"] == 2 and printed["stage"] == "options" and "notAShape" in printed["error"]
+    assert "notAShape" in captured.err
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["exit_code"] == 2 and report["stage"] == "options" and report["ok"] is False
+    # an ARKit package must be a .usdz; a bad choice is an argparse usage error
+    assert main(["rig", src, "-o", str(tmp_path / "r.usdc"), "--profile", "arkit"]) == 2
+    with pytest.raises(SystemExit) as info:
+        main(["rig", src, "-o", str(tmp_path / "r.usdc"), "--jaw", "hinge"])
+    assert info.value.code == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]
 
 
 def test_preload_imports_on_a_thread_and_leaves_failures_to_the_stage(monkeypatch):

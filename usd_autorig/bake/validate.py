@@ -167,6 +167,10 @@ def _schema_problems(stage) -> list[str]:
 
     registry = Usd.SchemaRegistry()
     problems = []
+    rig_def = registry.FindAppliedAPIPrimDefinition(RIG_API)
+    # the API's own properties (autorig:skin, ...): other autorig:* data (an expression's solved
+    # autorig:offsets) belongs to the prim that holds it
+    rig_props = set(rig_def.GetPropertyNames()) if rig_def else set()
     for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimAllPrimsPredicate)):
         type_name = str(prim.GetTypeName())
         defs = []
@@ -186,7 +190,7 @@ def _schema_problems(stage) -> list[str]:
                     problems.append(f"{prim.GetPath()}: applied schema {api} is unknown (is the Autorig plugin loaded?)")
                 else:
                     defs.append(d)
-        has_rig_props = any(p.GetName().startswith("autorig:") for p in prim.GetAuthoredProperties())
+        has_rig_props = any(p.GetName() in rig_props for p in prim.GetAuthoredProperties())
         if has_rig_props and RIG_API not in prim.GetAppliedSchemas():
             problems.append(f"{prim.GetPath()}: has autorig:* properties but no {RIG_API}")
         for d in defs:

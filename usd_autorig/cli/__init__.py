@@ -8,20 +8,23 @@ Each subcommand lives in its own module of this package and exposes
 ``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``; heavy
 imports happen inside ``run`` so ``usdautorig --help`` stays fast.
 Results go to stdout, progress and diagnostics to stderr. Exit codes are those
-of :mod:`usd_autorig.errors` (0 ok, 1 failure, 2 bad input, 3 no face,
-4 unwritable output).
+of :mod:`usd_autorig.errors` (0 ok, 1 failure, 2 bad input or usage, 3 no face,
+4 unwritable output). A command run with ``--json`` (the flag that prints its
+result on stdout) prints one JSON object on failure too: ``{"ok": false,
+"error", "exit_code", "stage"}``.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import logging
 import sys
 from collections.abc import Sequence
 
 from usd_autorig import __version__
-from usd_autorig.errors import EXIT_FAILURE, AutorigError
+from usd_autorig.errors import EXIT_FAILURE, AutorigError, failure_record
 
 __all__ = ["main"]
 
@@ -87,6 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             log.exception("error: %s", error)
         else:
             log.error("error: %s", error)
+        _json_failure(args, error)
         return error.exit_code
     except KeyboardInterrupt:
         log.error("error: interrupted")
@@ -95,4 +99,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         log.error("error: internal failure: %s: %s (run with -v for the traceback)", type(error).__name__, error)
         if args.verbose:
             log.exception("traceback")
+        _json_failure(args, error)
         return EXIT_FAILURE
+
+
+def _json_failure(args, error: BaseException) -> None:
+    """With ``--json`` as a stdout switch, the failure as one JSON object on stdout."""
+    if getattr(args, "json", None) is True:
+        sys.stdout.write(json.dumps(failure_record(error), sort_keys=True) + "\n")
