@@ -4,6 +4,8 @@
 #   - tinygltf (Debian libtinygltf-dev + nlohmann-json3-dev) -> system headers and library
 #   - Khronos glTF-Validator (npm)            -> .tools/node/node_modules/gltf-validator
 #   - Blender as a Python module (PyPI bpy)   -> .tools/bpy-venv (needs numpy<2, so its own venv)
+#   - usd-core with the ARKit compliance checker (UsdUtils.ComplianceChecker, gone from the
+#     usd-core the package uses)              -> .tools/usdcheck-venv (test-only)
 set -euo pipefail
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 TOOLS="$REPO/.tools"
@@ -46,4 +48,13 @@ if [ ! -x "$TOOLS/bpy-venv/bin/python" ] || \
     "$TOOLS/bpy-venv/bin/pip" install --quiet --upgrade pip
     "$TOOLS/bpy-venv/bin/pip" install --quiet "bpy==$BPY_VERSION" "numpy<2"
 fi
-echo "consumers.sh: tinygltf, gltf-validator $VALIDATOR_VERSION, bpy $BPY_VERSION ready under $TOOLS"
+# --- usd-core with UsdUtils.ComplianceChecker (ARKit rules) ---------------------
+CHECKER_USD_VERSION="25.8"
+if [ ! -x "$TOOLS/usdcheck-venv/bin/python" ] || \
+   ! "$TOOLS/usdcheck-venv/bin/python" -c "from pxr import Usd, UsdUtils; UsdUtils.ComplianceChecker; import sys; sys.exit(0 if Usd.GetVersion() == (0, ${CHECKER_USD_VERSION%.*}, ${CHECKER_USD_VERSION#*.}) else 1)" >/dev/null 2>&1; then
+    rm -rf "$TOOLS/usdcheck-venv"
+    "$PY" -m venv "$TOOLS/usdcheck-venv"
+    "$TOOLS/usdcheck-venv/bin/pip" install --quiet --upgrade pip
+    "$TOOLS/usdcheck-venv/bin/pip" install --quiet "usd-core==$CHECKER_USD_VERSION" "numpy<2"
+fi
+echo "consumers.sh: tinygltf, gltf-validator $VALIDATOR_VERSION, bpy $BPY_VERSION, usd-core $CHECKER_USD_VERSION (ARKit checker) ready under $TOOLS"

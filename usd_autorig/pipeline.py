@@ -80,7 +80,7 @@ class _Progress:
             self.callback(self._name, STAGES.index(self._name) + 1, len(STAGES), dt)
 
 
-def _check_outputs(output: Path, gltf, preview, report, hero=None) -> None:
+def _check_outputs(output: Path, gltf, preview, report, hero=None, profile: str = "full") -> None:
     from usd_autorig.usd.asset import OUTPUT_EXTENSIONS
 
     if output.suffix.lower() not in OUTPUT_EXTENSIONS:
@@ -89,6 +89,10 @@ def _check_outputs(output: Path, gltf, preview, report, hero=None) -> None:
         if path is not None and Path(path).suffix.lower() != ext:
             raise OutputError(f"must end in {ext}", path)
     finals = [Path(p).absolute() for p in (output, gltf, preview, hero, report) if p is not None]
+    if profile == "arkit":
+        from usd_autorig.usd.asset import rig_layer_name
+
+        finals.append(output.with_name(rig_layer_name(output)))
     if len(set(finals)) != len(finals):
         raise OutputError("two outputs share one path", output)
     for p in finals:
@@ -175,7 +179,7 @@ def rig(
 
     input_path = Path(input_path)
     output = Path(output).absolute()
-    _check_outputs(output, gltf, preview, report, hero)
+    _check_outputs(output, gltf, preview, report, hero, profile)
     progress = _Progress(on_stage)
     trap = _WarningTrap()
     root_logger = logging.getLogger("usd_autorig")
@@ -299,6 +303,14 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     joints = Joints(head=neck, jaw=controls.jaw_pivot, eye_left=eye_l, eye_right=eye_r)
     usd_bake = bake_usd(asset.stage, head, [str(p) for p in asset.mesh_paths], shapes, joints=joints)
     extra = {}
+    rig_layer = None
+    if options.profile != "full":
+        from usd_autorig.usd.asset import detach_rig, rig_layer_name
+
+        sidecar = detach_rig(asset, output, keep=options.profile == "arkit")
+        if sidecar is not None:
+            rig_layer = output.with_name(rig_layer_name(output))
+            extra[str(rig_layer)] = sidecar
     glb = None
     if gltf is not None:
         glb = bake_gltf(head, shapes, deltas=usd_bake.deltas.in_space(head, "file"))
@@ -335,7 +347,9 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
         "error": None,
         "tool": f"usd_autorig {__version__}",
         "input": str(input_path),
-        "outputs": {"usd": str(output), "gltf": None if gltf is None else str(gltf),
+        "profile": options.profile,
+        "outputs": {"usd": str(output), "rig_layer": None if rig_layer is None else str(rig_layer),
+                    "gltf": None if gltf is None else str(gltf),
                     "preview": None if preview is None else str(preview),
                     "hero": None if hero is None else str(hero),
                     "report": None if report_path is None else str(report_path)},

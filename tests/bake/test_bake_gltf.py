@@ -46,21 +46,28 @@ def test_seams_split_and_map_back(head):
     assert np.array_equal(src, np.arange(grid.n_points))
 
 
+def _primitives(g):
+    return [p for mesh in g.meshes for p in mesh.primitives]
+
+
 def test_targets_names_weights(baked, shapes):
     _, r, g = baked
-    mesh = g.meshes[0]
-    assert mesh.extras["targetNames"] == list(shapes) == list(r.names)
-    assert mesh.weights == [0.0] * len(shapes)
-    assert len(mesh.primitives) == 2
-    for prim in mesh.primitives:
-        assert len(prim.targets) == len(shapes)
-        assert all(set(t) == {"POSITION", "NORMAL"} for t in prim.targets)
+    # one glTF mesh per source mesh, named as in the source, each in its own node
+    assert [m.name for m in g.meshes] == ["Skin", "Patch"]
+    assert [n.name for n in g.nodes if n.mesh is not None] == ["Skin", "Patch"]
+    for mesh in g.meshes:
+        assert mesh.extras["targetNames"] == list(shapes) == list(r.names)
+        assert mesh.weights == [0.0] * len(shapes)
+        assert len(mesh.primitives) == 1
+        for prim in mesh.primitives:
+            assert len(prim.targets) == len(shapes)
+            assert all(set(t) == {"POSITION", "NORMAL"} for t in prim.targets)
 
 
 def test_deltas_round_trip(baked, head, shapes):
     _, r, g = baked
     diag = np.linalg.norm(np.ptp(head.vertices, axis=0))
-    for i, (prim, m) in enumerate(zip(g.meshes[0].primitives, head.meshes)):
+    for i, (prim, m) in enumerate(zip(_primitives(g), head.meshes)):
         src = r.source_points[i]
         base = read_accessor(g, prim.attributes.POSITION)
         assert np.allclose(base, head.vertices[m.vertex_offset + src], atol=1e-6 * diag)
@@ -104,8 +111,7 @@ def test_material_texture_uv(baked, head):
 def test_animation_plays_emotions(baked, shapes):
     _, r, g = baked
     (anim,) = g.animations
-    ch = anim.channels[0]
-    assert ch.target.path == "weights" and g.nodes[ch.target.node].mesh == 0
+    assert [(ch.target.path, g.nodes[ch.target.node].mesh) for ch in anim.channels] == [("weights", 0), ("weights", 1)]
     times = read_accessor(g, anim.samplers[0].input)[:, 0]
     values = read_accessor(g, anim.samplers[0].output).reshape(len(times), len(shapes))
     assert np.all(np.diff(times) > 0)

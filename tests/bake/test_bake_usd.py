@@ -239,7 +239,7 @@ def test_still_meshes_get_no_binding_but_glb_primitives_keep_all_targets(head, t
     stage.GetRootLayer().Export(str(out))
     assert validate_usd(out).ok
     g = pygltflib.GLTF2().load_from_bytes(bake_gltf(head, {"jawOpen": field, "joy": 2 * field}).glb)
-    still = g.meshes[0].primitives[1]
+    still = g.meshes[1].primitives[0]
     assert len(still.targets) == 2
     assert all(g.accessors[t["POSITION"]].bufferView is None and g.accessors[t["POSITION"]].sparse is None
                for t in still.targets)

@@ -18,7 +18,7 @@ import pytest
 from _synth import bump_shapes, head_stage, require_tool, two_part_head
 from scipy.spatial import cKDTree
 
-from usd_autorig.bake.gltf import bake_gltf
+from usd_autorig.bake.gltf import bake_gltf, mesh_groups
 from usd_autorig.bake.usd import bake_usd
 from usd_autorig.expressions.shape_names import EMOTIONS
 
@@ -43,6 +43,12 @@ def rig(tmp_path_factory):
     return head, shapes, folder, glb, usd, paths
 
 
+def glb_node_name(head) -> str:
+    """The node name our glb gives a one-mesh head: its source node's last name."""
+    ((source, _),) = mesh_groups(head)
+    return [p for p in source.split("/") if p][-1]
+
+
 def _blender(path: Path, out: Path) -> dict:
     require_tool(BPY, "Blender (bpy venv)")
     run = subprocess.run([str(BPY), str(HERE / "blender_probe.py"), str(path), str(out)],
@@ -64,16 +70,18 @@ def _compare(basis, keys, expected_points, expected_deltas, tol):
 def test_blender_imports_glb(rig, tmp_path):
     head, shapes, folder, glb, _, _ = rig
     result = _blender(folder / "head.glb", tmp_path / "glb.json")
-    (obj,) = result["objects"].values()
-    assert list(obj["keys"]) == list(shapes)
-    assert obj["animated"] and "emotions" in result["actions"]
+    # one object per source mesh, under its source name
+    assert sorted(result["objects"]) == sorted(m.name for m in head.meshes)
     # glTF (+Y up) -> Blender (+Z up): (x, y, z) -> (x, -z, y), on the mesh data
     swap = lambda a: np.stack([a[:, 0], -a[:, 2], a[:, 1]], axis=1)  # noqa: E731
-    pts = np.concatenate([head.vertices[m.vertex_offset + s] for m, s in zip(head.meshes, glb.source_points)])
-    deltas = {n: swap(np.concatenate([f[m.vertex_offset + s] for m, s in zip(head.meshes, glb.source_points)]))
-              for n, f in shapes.items()}
     diag = np.linalg.norm(np.ptp(head.vertices, axis=0))
-    _compare(obj["basis"], obj["keys"], swap(pts), deltas, 1e-5 * diag)
+    for m, s in zip(head.meshes, glb.source_points):
+        obj = result["objects"][m.name]
+        assert list(obj["keys"]) == list(shapes)
+        assert obj["animated"]
+        deltas = {n: swap(f[m.vertex_offset + s]) for n, f in shapes.items()}
+        _compare(obj["basis"], obj["keys"], swap(head.vertices[m.vertex_offset + s]), deltas, 1e-5 * diag)
+    assert any(a.startswith("emotions") for a in result["actions"])
 
 
 def test_blender_imports_usd(rig, tmp_path):
@@ -100,11 +108,13 @@ def test_tinygltf_reads_every_target(rig, tmp_path):
     run = subprocess.run([str(exe), str(folder / "head.glb")], capture_output=True, text=True, check=False)
     assert run.returncode == 0, run.stderr
     report = json.loads(run.stdout)
-    (mesh,) = report["meshes"]
-    assert mesh["names"] == list(shapes) and mesh["weights"] == len(shapes)
+    assert len(report["meshes"]) == len(head.meshes)
+    for mesh in report["meshes"]:
+        assert mesh["names"] == list(shapes) and mesh["weights"] == len(shapes)
     assert report["animations"] == 1 and report["warnings"] == 0
     diag = np.linalg.norm(np.ptp(head.vertices, axis=0))
-    for i, (m, prim) in enumerate(zip(head.meshes, mesh["primitives"])):
+    prims = [p for mesh in report["meshes"] for p in mesh["primitives"]]
+    for i, (m, prim) in enumerate(zip(head.meshes, prims)):
         assert len(prim["targets"]) == len(shapes)
         for name, got in zip(shapes, prim["targets"]):
             want = shapes[name][m.vertex_offset + glb.source_points[i]]
@@ -127,6 +137,7 @@ def test_blender_reads_a_real_textured_head(heads, tmp_path):
 
     result = _blender(tmp_path / "lps.glb", tmp_path / "glb.json")
     (obj,) = result["objects"].values()
+    assert [n for n in result["objects"]] == [glb_node_name(head)]
     assert list(obj["keys"]) == list(shapes) and obj["animated"]
     swap = lambda a: np.stack([a[:, 0], -a[:, 2], a[:, 1]], axis=1)  # noqa: E731
     pts = np.concatenate([head.vertices[m.vertex_offset + s] for m, s in zip(head.meshes, glb.source_points)])

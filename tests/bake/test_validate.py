@@ -179,7 +179,8 @@ def _broken_glb(glb_file, tmp_path, edit):
 @pytest.mark.parametrize(
     "edit, expect, khronos_code",
     [
-        (lambda g: g.meshes[0].primitives[1].targets.pop(), "different morph target counts",
+        (lambda g: g.meshes[0].primitives.append(g.meshes[1].primitives[0]) or g.meshes[0].primitives[1].targets.pop(),
+         "different morph target counts",
          "MESH_PRIMITIVES_UNEQUAL_TARGETS_COUNT"),
         (lambda g: g.meshes[0].weights.pop(), "mesh.weights", "MESH_INVALID_WEIGHTS_COUNT"),
         (lambda g: g.meshes[0].extras["targetNames"].pop(), "targetNames for", None),

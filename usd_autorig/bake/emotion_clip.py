@@ -5,7 +5,10 @@ emotion_clip.py
 The preview animation both bakes carry: the six basic emotions, one after another.
 
 Each emotion eases in (smoothstep), holds, and eases out before the next one
-starts, from and back to the neutral face. An emotion is played by its own
+starts, from and back to the neutral face. With ``gaze``, four gaze segments
+follow (look to the subject's left, right, up, down, played by the ``eyeLook*``
+shapes), which a skinned rig also plays as eye-joint rotations
+(:func:`usd_autorig.bake.skeleton.joint_clip`). An emotion is played by its own
 shape when the rig has one (``joy`` ...), otherwise by a recipe of other shapes'
 weights (e.g. ARKit weights for a rig baked with ``--shapes arkit``).
 """
@@ -20,7 +23,15 @@ from numpy.typing import NDArray
 
 from usd_autorig.expressions.shape_names import EMOTIONS
 
-__all__ = ["Clip", "emotion_clip"]
+__all__ = ["Clip", "GAZE", "emotion_clip"]
+
+#: the gaze segments: label -> shapes at full weight (Left/Right = the subject's own eyes)
+GAZE = (
+    ("gaze left", ("eyeLookOutLeft", "eyeLookInRight")),
+    ("gaze right", ("eyeLookInLeft", "eyeLookOutRight")),
+    ("gaze up", ("eyeLookUpLeft", "eyeLookUpRight")),
+    ("gaze down", ("eyeLookDownLeft", "eyeLookDownRight")),
+)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -79,6 +90,7 @@ def emotion_clip(
     fps: float = 24.0,
     seconds_per_emotion: float = 1.5,
     ease_seconds: float = 0.5,
+    gaze: bool = False,
 ) -> Clip:
     """The six-emotion preview clip for a rig with ``shape_names``.
 
@@ -92,6 +104,8 @@ def emotion_clip(
     fps, seconds_per_emotion, ease_seconds : float
         Timing: each emotion's segment lasts ``seconds_per_emotion`` and
         ramps in and out over ``ease_seconds``.
+    gaze : bool
+        Append the :data:`GAZE` segments the rig has both shapes of.
 
     Returns
     -------
@@ -111,6 +125,8 @@ def emotion_clip(
             mix = {s: float(w) for s, w in sorted(recipes[emotion].items()) if s in have and w != 0}
             if mix:
                 plays.append((emotion, mix))
+    if gaze:
+        plays += [(label, {s: 1.0 for s in pair}) for label, pair in GAZE if all(s in have for s in pair)]
     driven = tuple(n for n in names if any(n in mix for _, mix in plays))
     if not plays:
         return Clip(names=(), fps=float(fps), weights=np.zeros((1, 0), np.float32), labels=())

@@ -44,10 +44,11 @@ from numpy.typing import NDArray
 from usd_autorig import __version__
 from usd_autorig.bake.emotion_clip import Clip, emotion_clip
 from usd_autorig.bake.deltas import DEFAULT_NORMAL_TOLERANCE, DEFAULT_POINT_TOLERANCE, ShapeDeltas, shape_deltas
+from usd_autorig.bake.skeleton import JOINT_NAMES, JointClip, Skinning
 from usd_autorig.geometry.polygons import fan_triangles, index_ranges
 from usd_autorig.head import Head, SourceMesh
 
-__all__ = ["GltfBake", "bake_gltf", "gltf_vertices", "read_accessor", "root_transform"]
+__all__ = ["GltfBake", "bake_gltf", "gltf_vertices", "mesh_groups", "read_accessor", "root_transform"]
 
 log = logging.getLogger(__name__)
 
@@ -226,6 +227,9 @@ def bake_gltf(
     point_tolerance: float = DEFAULT_POINT_TOLERANCE,
     normal_tolerance: float = DEFAULT_NORMAL_TOLERANCE,
     deltas: ShapeDeltas | None = None,
+    skin: Skinning | None = None,
+    joint_clip: JointClip | None = None,
+    joints: NDArray | None = None,
 ) -> GltfBake:
     """Build the .glb of ``head`` with one morph target per shape.
 
@@ -245,12 +249,22 @@ def bake_gltf(
     deltas : ShapeDeltas, optional
         ``shape_deltas(head, shapes, space="file")`` computed already (e.g. shared
         between the USD and glTF bakes through :meth:`ShapeDeltas.in_space`).
+    skin : Skinning, optional
+        Joint influences of ``head.vertices``: the meshes get a ``skin``
+        (``JOINTS_0`` / ``WEIGHTS_0``) over the four joint nodes.
+    joint_clip : JointClip, optional
+        Joint poses per clip frame: rotation and translation channels in the animation.
+    joints : (4, 3) float, optional
+        Joint rest positions, file space (required with ``skin``).
 
     Returns
     -------
     GltfBake
     """
     import pygltflib
+
+    if skin is not None and joints is None:
+        raise ValueError("a skin needs the joint positions")
 
     deltas = shape_deltas(head, shapes, space="file", point_tolerance=point_tolerance,
                           normal_tolerance=normal_tolerance, reuse=deltas)
@@ -278,6 +292,17 @@ def bake_gltf(
             attrs.TEXCOORD_0 = w.accessor(np.c_[uv[:, 0], 1.0 - uv[:, 1]], "VEC2", _FLOAT, _ARRAY_BUFFER)
         if m.colors is not None:
             attrs.COLOR_0 = w.accessor(np.asarray(m.colors, np.float32)[src], "VEC4", _FLOAT, _ARRAY_BUFFER)
+        if skin is not None:
+            rows = m.vertex_offset + src
+            j4 = np.zeros((k, 4), np.uint8)
+            w4 = np.zeros((k, 4), np.float32)
+            j4[:, :2] = skin.indices[rows]
+            w4[:, :2] = skin.weights[rows]
+            w4[:, 1] = np.where(w4[:, 1] > 0, w4[:, 1], 0.0)
+            j4[w4 == 0] = 0
+            w4[:, 0] = 1.0 - w4[:, 1]  # exactly normalised in float32
+            attrs.JOINTS_0 = w.accessor(j4, "VEC4", _UINT8, _ARRAY_BUFFER)
+            attrs.WEIGHTS_0 = w.accessor(w4, "VEC4", _FLOAT, _ARRAY_BUFFER)
         corners, _ = fan_triangles(m.face_vertex_counts, m.face_vertex_indices)
         tris = corner_vertex[corners]
         if flip:
@@ -305,32 +330,7 @@ def bake_gltf(
             pygltflib.Primitive(attributes=attrs, indices=indices, material=material, targets=targets or None, mode=4)
         )
 
-    mesh = pygltflib.Mesh(name="Head", primitives=primitives)
-    if names:
-        mesh.weights = [0.0] * len(names)
-        mesh.extras = {"targetNames": list(names)}
-    gltf.meshes.append(mesh)
-    rotation, scale = root_transform(head)
-    gltf.nodes.append(pygltflib.Node(name="Head", children=[1], rotation=rotation, scale=scale))
-    gltf.nodes.append(pygltflib.Node(name="HeadMesh", mesh=0))
-    gltf.scenes.append(pygltflib.Scene(name="Scene", nodes=[0]))
-    gltf.scene = 0
-
-    if names and clip.names and clip.n_frames > 1:
-        times = w.accessor(clip.times, "SCALAR", _FLOAT, minmax=True)
-        values = w.accessor(clip.weights_for(names).reshape(-1), "SCALAR", _FLOAT)
-        gltf.animations.append(
-            pygltflib.Animation(
-                name="emotions",
-                samplers=[pygltflib.AnimationSampler(input=times, output=values, interpolation="LINEAR")],
-                channels=[
-                    pygltflib.AnimationChannel(
-                        sampler=0, target=pygltflib.AnimationChannelTarget(node=1, path="weights")
-                    )
-                ],
-            )
-        )
-
+    _scene(gltf, w, head, primitives, names, clip, skin, joint_clip, joints)
     w.blob += b"\0" * (-len(w.blob) % 4)
     gltf.buffers.append(pygltflib.Buffer(byteLength=len(w.blob)))
     gltf.set_binary_blob(bytes(w.blob))
@@ -344,6 +344,123 @@ def bake_gltf(
         glb=glb, names=names, source_points=tuple(source_points), sparse_bytes=sparse_bytes,
         dense_bytes=dense_bytes, deltas=deltas, clip=clip,
     )
+
+
+def _source_node(head: Head, m: SourceMesh) -> str:
+    """The source node a mesh came from: the prim path (USD), the node (glTF), the object / file stem."""
+    if head.format in ("gltf", "glb"):
+        return m.name.rsplit("/", 1)[0] or m.name
+    return m.name
+
+
+def mesh_groups(head: Head) -> list[tuple[str, list[int]]]:
+    """Source meshes grouped as the source's own meshes: (source node, ``head.meshes`` indices), in first-seen order.
+
+    A glTF source mesh with several primitives was loaded as one ``SourceMesh`` per
+    primitive; they become one glTF mesh again, with its primitives in order.
+    """
+    groups: dict[str, list[int]] = {}
+    for i, m in enumerate(head.meshes):
+        groups.setdefault(_source_node(head, m), []).append(i)
+    return list(groups.items())
+
+
+def _node_names(paths: list[str]) -> list[list[str]]:
+    """Each source path split into its node names (USD prim paths: the components under their common root)."""
+    parts = [[p for p in path.split("/") if p] or [path] for path in paths]
+    if len(parts) > 1:
+        k = 0
+        while all(len(p) > k + 1 for p in parts) and len({p[k] for p in parts}) == 1:
+            k += 1
+        parts = [p[k:] for p in parts]
+    elif parts:
+        parts = [parts[0][-1:]]
+    return parts
+
+
+def _scene(gltf, w: _Writer, head: Head, primitives, names, clip, skin, joint_clip, joints) -> None:
+    """Nodes (root, joints, the source meshes by name and hierarchy), the skin and the animation."""
+    import pygltflib
+
+    rotation, scale = root_transform(head)
+    gltf.nodes.append(pygltflib.Node(name=_root_name(head), children=[], rotation=rotation, scale=scale))
+    gltf.scenes.append(pygltflib.Scene(name="Scene", nodes=[0]))
+    gltf.scene = 0
+    skin_index = joint_nodes = None
+    if skin is not None:
+        p = np.asarray(joints, np.float64).reshape(len(JOINT_NAMES), 3)
+        joint_nodes = []
+        for j, path in enumerate(JOINT_NAMES):
+            parent = path.rsplit("/", 1)[0] if "/" in path else None
+            offset = p[j] - (p[JOINT_NAMES.index(parent)] if parent else 0.0)
+            gltf.nodes.append(pygltflib.Node(name=path.rsplit("/", 1)[-1], translation=[float(x) for x in offset]))
+            joint_nodes.append(len(gltf.nodes) - 1)
+            (gltf.nodes[joint_nodes[JOINT_NAMES.index(parent)]].children if parent else gltf.nodes[0].children) \
+                .append(joint_nodes[-1])
+        for n in gltf.nodes[1:]:
+            n.children = n.children or None
+        ibm = np.tile(np.eye(4), (len(JOINT_NAMES), 1, 1))
+        ibm[:, :3, 3] = -p
+        inverse = w.accessor(np.transpose(ibm, (0, 2, 1)).reshape(-1, 16), "MAT4", _FLOAT)
+        gltf.skins.append(pygltflib.Skin(name="Skel", joints=joint_nodes, skeleton=joint_nodes[0],
+                                         inverseBindMatrices=inverse))
+        skin_index = 0
+
+    groups = mesh_groups(head)
+    node_of: dict[tuple[str, ...], int] = {}
+    mesh_nodes = []
+    for (source, members), path in zip(groups, _node_names([g for g, _ in groups])):
+        parent = 0
+        for depth in range(1, len(path)):
+            key = tuple(path[:depth])
+            if key not in node_of:
+                gltf.nodes.append(pygltflib.Node(name=path[depth - 1]))
+                node_of[key] = len(gltf.nodes) - 1
+                gltf.nodes[parent].children = (gltf.nodes[parent].children or []) + [node_of[key]]
+            parent = node_of[key]
+        mesh = pygltflib.Mesh(name=path[-1], primitives=[primitives[i] for i in members])
+        if names:
+            mesh.weights = [0.0] * len(names)
+            mesh.extras = {"targetNames": list(names)}
+        gltf.meshes.append(mesh)
+        gltf.nodes.append(pygltflib.Node(name=path[-1], mesh=len(gltf.meshes) - 1, skin=skin_index,
+                                         extras={"sourcePath": source}))
+        mesh_nodes.append(len(gltf.nodes) - 1)
+        gltf.nodes[parent].children = (gltf.nodes[parent].children or []) + [mesh_nodes[-1]]
+
+    samplers, channels = [], []
+    if clip.n_frames > 1 and ((names and clip.names) or (joint_clip is not None and joint_clip.moves)):
+        times = w.accessor(clip.times, "SCALAR", _FLOAT, minmax=True)
+        if names and clip.names:
+            values = w.accessor(clip.weights_for(names).reshape(-1), "SCALAR", _FLOAT)
+            samplers.append(pygltflib.AnimationSampler(input=times, output=values, interpolation="LINEAR"))
+            for node in mesh_nodes:
+                channels.append(pygltflib.AnimationChannel(
+                    sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node, path="weights")))
+        if joint_nodes is not None and joint_clip is not None and joint_clip.moves:
+            for j, node in enumerate(joint_nodes):
+                t = joint_clip.translations[:, j]
+                q = joint_clip.rotations[:, j]
+                if np.abs(q[:, 1:]).max() > 0:
+                    xyzw = np.concatenate([q[:, 1:], q[:, :1]], axis=1)
+                    samplers.append(pygltflib.AnimationSampler(
+                        input=times, output=w.accessor(xyzw, "VEC4", _FLOAT), interpolation="LINEAR"))
+                    channels.append(pygltflib.AnimationChannel(
+                        sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node, path="rotation")))
+                if np.abs(t - t[:1]).max() > 0:
+                    samplers.append(pygltflib.AnimationSampler(
+                        input=times, output=w.accessor(t, "VEC3", _FLOAT), interpolation="LINEAR"))
+                    channels.append(pygltflib.AnimationChannel(
+                        sampler=len(samplers) - 1,
+                        target=pygltflib.AnimationChannelTarget(node=node, path="translation")))
+    if channels:
+        gltf.animations.append(pygltflib.Animation(name="emotions", samplers=samplers, channels=channels))
+
+
+def _root_name(head: Head) -> str:
+    from pathlib import Path
+
+    return Path(head.path).stem or "Head"
 
 
 def _material(gltf, w: _Writer, m: SourceMesh, i: int) -> int:

@@ -14,8 +14,16 @@ What :func:`bake_usd` writes, into the stage's current edit target:
   ``head/eye_L`` and ``head/eye_R`` (subject's left/right), bind transforms
   (skeleton space) and rest transforms (parent space), translation only, at
   the positions given by :class:`Joints`;
+* with a :class:`~usd_autorig.bake.skeleton.Skinning`, on **every** mesh:
+  ``SkelBindingAPI``, ``skel:skeleton``, ``skel:geomBindTransform`` (the mesh's
+  local-to-world transform) and ``primvars:skel:jointIndices`` /
+  ``primvars:skel:jointWeights``: ``constant`` with one influence for a mesh
+  that follows one joint rigidly (an eyeball), ``vertex`` with two influences
+  per point otherwise;
 * ``<root>/Skel/Emotions``, a **SkelAnimation** with the six-emotion clip
-  (:mod:`usd_autorig.bake.emotion_clip`), bound by ``skel:animationSource`` on the
+  (:mod:`usd_autorig.bake.emotion_clip`) and, with a
+  :class:`~usd_autorig.bake.skeleton.JointClip`, the joints' translations,
+  rotations and scales per frame; bound by ``skel:animationSource`` on the
   Skeleton and the SkelRoot;
 * on every mesh that a shape moves: ``SkelBindingAPI``, ``skel:skeleton``,
   ``skel:blendShapes`` (the shape names, in bake order) and
@@ -43,15 +51,13 @@ from numpy.typing import NDArray
 from usd_autorig import __version__
 from usd_autorig.bake.emotion_clip import Clip, emotion_clip
 from usd_autorig.bake.deltas import DEFAULT_NORMAL_TOLERANCE, DEFAULT_POINT_TOLERANCE, ShapeDeltas, shape_deltas
+from usd_autorig.bake.skeleton import JOINT_NAMES, JointClip, Skinning
 from usd_autorig.errors import StageError
 from usd_autorig.head import Head
 
 __all__ = ["JOINT_NAMES", "Joints", "UsdBake", "bake_usd", "default_joints"]
 
 log = logging.getLogger(__name__)
-
-#: Skeleton joint paths, parents first
-JOINT_NAMES = ("head", "head/jaw", "head/eye_L", "head/eye_R")
 
 _RETYPABLE = ("", "Xform", "Scope", "SkelRoot")
 
@@ -192,6 +198,8 @@ def bake_usd(
     point_tolerance: float = DEFAULT_POINT_TOLERANCE,
     normal_tolerance: float = DEFAULT_NORMAL_TOLERANCE,
     deltas: ShapeDeltas | None = None,
+    skin: Skinning | None = None,
+    joint_clip: JointClip | None = None,
 ) -> UsdBake:
     """Author the UsdSkel blendshape rig for ``head`` onto ``stage``.
 
@@ -222,12 +230,17 @@ def bake_usd(
     deltas : ShapeDeltas, optional
         ``shape_deltas(head, shapes, space="local")`` computed already (e.g. shared
         between the USD and glTF bakes through :meth:`ShapeDeltas.in_space`).
+    skin : Skinning, optional
+        Joint influences of ``head.vertices``; without it the meshes carry
+        blendshapes only (no joint binds any point).
+    joint_clip : JointClip, optional
+        Joint poses per clip frame (same frames as ``clip``).
 
     Returns
     -------
     UsdBake
     """
-    from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
+    from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
     where = stage.GetRootLayer().identifier
     if len(mesh_paths) != len(head.meshes):
@@ -279,10 +292,38 @@ def bake_usd(
     weights_attr = anim.CreateBlendShapeWeightsAttr()
     for f in range(clip.n_frames):
         weights_attr.Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(clip.weights[f])), Usd.TimeCode(f))
+    if joint_clip is not None:
+        anim.CreateJointsAttr(Vt.TokenArray(list(JOINT_NAMES)))
+        t_attr, r_attr, s_attr = anim.CreateTranslationsAttr(), anim.CreateRotationsAttr(), anim.CreateScalesAttr()
+        frames = range(joint_clip.translations.shape[0]) if joint_clip.moves else [0]
+        for f in frames:
+            t = Usd.TimeCode(f) if joint_clip.moves else Usd.TimeCode.Default()
+            t_attr.Set(_vec3f(joint_clip.translations[f]), t)
+            r_attr.Set(Vt.QuatfArray([Gf.Quatf(float(q[0]), Gf.Vec3f(*map(float, q[1:])))
+                                      for q in joint_clip.rotations[f]]), t)
+            s_attr.Set(Vt.Vec3hArray([Gf.Vec3h(1.0, 1.0, 1.0)] * len(JOINT_NAMES)), t)
     for prim in (skel.GetPrim(), root.GetPrim()):
         binding = UsdSkel.BindingAPI.Apply(prim)
         binding.CreateAnimationSourceRel().SetTargets([anim_path])
     UsdSkel.BindingAPI(root.GetPrim()).CreateSkeletonRel().SetTargets([skel_path])
+
+    # --- joint influences ---------------------------------------------------------
+    if skin is not None:
+        for mesh, m in zip(meshes, head.meshes):
+            binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+            binding.CreateSkeletonRel().SetTargets([skel_path])
+            xf = UsdGeom.Xformable(mesh.GetPrim()).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
+            binding.CreateGeomBindTransformAttr(xf)
+            start, stop = m.vertex_offset, m.vertex_offset + m.n_points
+            rigid = skin.rigid_joint(start, stop)
+            if rigid is not None:
+                binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([rigid]))
+                binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
+            else:
+                binding.CreateJointIndicesPrimvar(False, 2).Set(
+                    Vt.IntArray.FromNumpy(np.ascontiguousarray(skin.indices[start:stop].reshape(-1), np.int32)))
+                binding.CreateJointWeightsPrimvar(False, 2).Set(
+                    Vt.FloatArray.FromNumpy(np.ascontiguousarray(skin.weights[start:stop].reshape(-1), np.float32)))
 
     # --- BlendShapes -----------------------------------------------------------
     blend_paths: dict[str, tuple[str, ...]] = {}

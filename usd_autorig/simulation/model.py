@@ -162,6 +162,11 @@ class SimulationReport:
     guarded : dict[str, int]
         Per shape, skin points the skull guard moved: pushed back out of the skull, or lifted
         with a pushed neighbour.
+    eye_vertices : tuple of two (n,) bool, or None
+        (right, left) eyeball vertices, which the gaze turns rigidly (for skinning them to eye joints).
+    jaw_weights : (n,) float64 or None
+        How much each vertex follows the jaw, in [0, 1]: the solver's skin jaw weights, 1 on the
+        rigid lower mouth parts, followers interpolated from the skin they follow (jaw skinning).
     """
 
     lips_separate: bool
@@ -178,6 +183,8 @@ class SimulationReport:
     folded: dict = field(default_factory=dict)
     settled: dict = field(default_factory=dict)
     guarded: dict = field(default_factory=dict)
+    eye_vertices: tuple | None = field(default=None, repr=False)
+    jaw_weights: NDArray[np.float64] | None = field(default=None, repr=False)
 
 
 def _membrane_projection(fa, fb, k1: float, k2: float, lo: float, hi: float, nref, ncur):
@@ -951,7 +958,19 @@ class SkinModel:
             folded=dict(self.folded),
             settled=dict(self.settled),
             guarded=dict(self.guarded),
+            eye_vertices=(self.parts.eyes[0].copy(), self.parts.eyes[1].copy()),
+            jaw_weights=self._jaw_follow(),
         )
+
+    def _jaw_follow(self) -> NDArray[np.float64]:
+        """(n,) jaw weights over every vertex: skin weights, rigid lower parts 1, followers interpolated."""
+        p = self.parts
+        w = np.asarray(self.w_jaw, dtype=np.float64).copy()
+        w[p.jaw_rigid] = 1.0
+        fol = np.flatnonzero(p.follow >= 0)
+        if len(fol):
+            w[fol] = np.einsum("kc,kc->k", p.follow_weights[fol], w[p.follow_corners[fol]])
+        return np.clip(w, 0.0, 1.0)
 
 
 def build_model(

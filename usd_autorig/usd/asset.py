@@ -36,7 +36,8 @@ from usd_autorig.io.atomic import check_writable, staged_many
 from usd_autorig.errors import OutputError
 from usd_autorig.head import Head
 
-__all__ = ["Asset", "create_asset", "save_asset", "apply_rig_api", "prim_name", "OUTPUT_EXTENSIONS"]
+__all__ = ["Asset", "create_asset", "save_asset", "apply_rig_api", "detach_rig", "rig_layer_name", "prim_name",
+           "OUTPUT_EXTENSIONS"]
 
 OUTPUT_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
 
@@ -330,6 +331,70 @@ def apply_rig_api(asset: Asset, *, landmarks=(), muscles=(), skull=None, express
     prim.GetAttribute("autorig:version").Set(__version__)
     prim.GetAttribute("autorig:predictor").Set(predictor)
     prim.GetAttribute("autorig:sourceAsset").Set(os.path.basename(asset.head.path))
+
+
+def rig_layer_name(output_path: str | Path) -> str:
+    """File name of the sidecar rig layer written beside ``output_path`` (``head.usdz`` -> ``head_rig.usda``)."""
+    return f"{Path(output_path).stem}_rig.usda"
+
+
+def detach_rig(asset: Asset, output_path: str | Path, *, keep: bool) -> bytes | None:
+    """Take the Autorig data out of the asset's layer, for destinations that allow only standard prims.
+
+    Removes ``<root>/Rig`` (the Autorig prims) and the skin mesh's ``AutorigRigAPI``
+    (its ``autorig:*`` properties) from the asset's root layer. With ``keep``,
+    returns them as a sidecar layer (``.usda`` bytes, to be written beside the
+    output as :func:`rig_layer_name`) whose sublayer is the output itself:
+    opening the sidecar composes the whole rig again; the output alone stays
+    standard UsdSkel (for AR Quick Look, game engines).
+
+    Parameters
+    ----------
+    asset : Asset
+    output_path : str or Path
+        The asset's final path (the sidecar names it relative to its own folder).
+    keep : bool
+        Return the sidecar (True) or drop the rig data (False: returns None).
+    """
+    from pxr import Sdf
+
+    layer = asset.stage.GetRootLayer()
+    sidecar = Sdf.Layer.CreateAnonymous(".usda") if keep else None
+    if sidecar is not None:
+        sidecar.subLayerPaths.append("./" + Path(output_path).name)
+        sidecar.customLayerData = {"usdAutorig:rigOf": Path(output_path).name}
+        sidecar.defaultPrim = layer.defaultPrim
+        for key in ("metersPerUnit", "upAxis"):
+            if layer.pseudoRoot.HasInfo(key):
+                sidecar.pseudoRoot.SetInfo(key, layer.pseudoRoot.GetInfo(key))
+    rig = layer.GetPrimAtPath(asset.rig_path)
+    if rig is not None:
+        if sidecar is not None:
+            Sdf.CreatePrimInLayer(sidecar, asset.rig_path.GetParentPath())
+            if not Sdf.CopySpec(layer, asset.rig_path, sidecar, asset.rig_path):
+                raise OutputError("the rig prims could not be copied to the sidecar layer", output_path)
+        del rig.nameParent.nameChildren[rig.name]
+    skin = layer.GetPrimAtPath(asset.skin_path)
+    if skin is not None:
+        names = [name for name in skin.properties.keys() if name.startswith("autorig:")]
+        if sidecar is not None:
+            over = Sdf.CreatePrimInLayer(sidecar, asset.skin_path)
+            over.specifier = Sdf.SpecifierOver
+            for name in names:
+                Sdf.CopySpec(layer, asset.skin_path.AppendProperty(name), sidecar, asset.skin_path.AppendProperty(name))
+            over.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=[schema.RIG_API]))
+        for name in names:
+            skin.RemoveProperty(skin.properties[name])
+        ops = skin.GetInfo("apiSchemas") if skin.HasInfo("apiSchemas") else None
+        if ops is not None:
+            kept = [a for a in ops.prependedItems if a != schema.RIG_API]
+            if kept or ops.explicitItems or ops.appendedItems:
+                skin.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=kept, appendedItems=list(ops.appendedItems)))
+            else:
+                skin.ClearInfo("apiSchemas")
+    if sidecar is None:
+        return None
+    return sidecar.ExportToString().encode("utf-8")
 
 
 # ---------------------------------------------------------------------------
