@@ -301,7 +301,9 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     eye_r, eye_l = controls.eye_centres
     neck = controls.jaw_pivot - 0.6 * controls.face_size * controls.up
     joints = Joints(head=neck, jaw=controls.jaw_pivot, eye_left=eye_l, eye_right=eye_r)
-    usd_bake = bake_usd(asset.stage, head, [str(p) for p in asset.mesh_paths], shapes, joints=joints)
+    skin, baked, clip, motion_clip, skeleton = _skeleton(head, shapes, recipes, controls, sim, joints, options.jaw)
+    usd_bake = bake_usd(asset.stage, head, [str(p) for p in asset.mesh_paths], baked, joints=joints, clip=clip,
+                        skin=skin, joint_clip=motion_clip)
     extra = {}
     rig_layer = None
     if options.profile != "full":
@@ -313,7 +315,8 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
             extra[str(rig_layer)] = sidecar
     glb = None
     if gltf is not None:
-        glb = bake_gltf(head, shapes, deltas=usd_bake.deltas.in_space(head, "file"))
+        glb = bake_gltf(head, baked, deltas=usd_bake.deltas.in_space(head, "file"), clip=clip, skin=skin,
+                        joint_clip=motion_clip, joints=joints.positions())
         extra[str(Path(gltf).absolute())] = glb.glb
     progress.done()
 
@@ -359,6 +362,7 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
         "view": {"direction": np.asarray(landmarks.view_direction).tolist(), "up": np.asarray(landmarks.view_up).tolist(),
                  "method": landmarks.view_method, "views_tried": int(landmarks.views_tried)},
         "muscles": {"placement": layer.placement, "count": len(layer.muscles)},
+        "skeleton": skeleton,
         "shapes": {"names": list(usd_bake.names), "count": len(usd_bake.names),
                    "approximated": {n: sim.notes.get(n, "") for n in approximated},
                    "unsupported": {n: sim.notes.get(n, "") for n in unsupported}},
@@ -395,6 +399,33 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
 
 
 
+
+
+def _skeleton(head, shapes, recipes, controls, sim, joints, jaw):
+    """Joint influences, the shapes to bake (relative to their skinned pose), the clip and its joint poses."""
+    from usd_autorig.bake.emotion_clip import emotion_clip
+    from usd_autorig.bake.skeleton import JAW, JOINT_NAMES, joint_clip, joint_motions, rebase_shapes, skinning
+
+    skin = skinning(head.n_vertices, eyes=sim.eye_vertices, jaw_weights=sim.jaw_weights, jaw=jaw)
+    motions = joint_motions(recipes, controls, jaw=jaw == "joint")
+    baked = rebase_shapes(head.vertices, shapes, skin, motions)
+    clip = emotion_clip(list(shapes), gaze=True)
+    poses = joint_clip(clip.names, clip.weights, {r.name: r for r in recipes}, controls, joints.positions(),
+                       jaw=jaw == "joint")
+    eyes = [int(np.count_nonzero(m)) for m in (sim.eye_vertices or ((), ()))]
+    jaw_bound = int(np.count_nonzero(skin.moving(JAW)))
+    if jaw == "blendshape":
+        note = ("blendshape-only jaw: the jaw joint binds no vertex, the jaw shapes carry the whole jaw motion "
+                "(--jaw joint skins it)")
+    else:
+        note = (f"jaw joint: {jaw_bound} vertices skinned with the solver's jaw weights; the jaw shapes are stored "
+                "relative to the skinned jaw pose (the clip turns the jaw joint and plays them on top)")
+    log.info("skeleton: head joint binds all %d points; eyeball points bound to the eye joints: %d right, %d left; %s",
+             head.n_vertices, eyes[0] if eyes else 0, eyes[1] if eyes else 0, note)
+    report = {"joints": list(JOINT_NAMES), "jaw": jaw, "head_bound_vertices": head.n_vertices,
+              "eye_bound_vertices": {"right": eyes[0] if eyes else 0, "left": eyes[1] if eyes else 0},
+              "jaw_bound_vertices": jaw_bound, "note": note}
+    return skin, baked, clip, poses, report
 
 
 def _jsonable(value):

@@ -6,10 +6,20 @@ Write the head as a binary glTF 2.0 (.glb) with morph targets and the emotion cl
 
 Layout of the file :func:`bake_gltf` writes:
 
-* one scene, a root node ``Head`` carrying the file -> glTF conversion (a
-  rotation taking the file's up axis to +Y and a uniform scale to metres,
-  when the head knows them), with one child node holding one mesh;
-* the mesh has one primitive per source mesh (``Head.meshes`` order), each
+* one scene; a root node named after the input file carrying the file -> glTF
+  conversion (a rotation taking the file's up axis to +Y and a uniform scale
+  to metres, when the head knows them);
+* one glTF **mesh per source mesh** (a glTF source's multi-primitive mesh stays
+  one mesh), named as in the source, each in a node of that name with
+  ``extras.sourcePath`` (the source prim path / node / object). Without a
+  skin the nodes sit under the root in the source hierarchy (USD prim paths);
+  skinned, they are scene roots, as glTF wants of skinned meshes (their joints
+  place them);
+* with a skin (:class:`~usd_autorig.bake.skeleton.Skinning`): the joint nodes
+  ``head`` > ``jaw``, ``eye_L``, ``eye_R`` under the root, one ``skin`` (inverse
+  bind matrices in file space) on every mesh node, and ``JOINTS_0`` /
+  ``WEIGHTS_0`` on every primitive;
+* a primitive per source mesh (``Head.meshes`` order), each
   with ``POSITION`` (file space, min/max), ``NORMAL`` (area-weighted over the
   source polygons), ``TEXCOORD_0`` when the source has UVs, ``COLOR_0`` when
   it has colours, triangle indices, and a material (base colour texture as PNG
@@ -20,8 +30,9 @@ Layout of the file :func:`bake_gltf` writes:
   glTF allows) when the shape does not move that primitive; morph POSITION
   accessors carry min/max too;
 * ``mesh.weights`` (zeros) and ``mesh.extras.targetNames`` (the shape names);
-* one animation, ``emotions``, on the mesh node's ``weights`` (LINEAR, one key
-  per frame of :mod:`usd_autorig.bake.emotion_clip`).
+* one animation, ``emotions``, on every mesh node's ``weights`` (LINEAR, one key
+  per frame of :mod:`usd_autorig.bake.emotion_clip`) and, with a joint clip,
+  on the joints' ``rotation`` / ``translation``.
 
 Vertex order: glTF needs one UV per vertex, so a source point used with
 several UVs (a UV seam) becomes several glTF vertices. glTF vertex ``k`` of
@@ -272,6 +283,9 @@ def bake_gltf(
     if clip is None:
         clip = emotion_clip(names, recipes)
 
+    # skinned, the vertices are in glTF space (the root node's rotation and scale applied to the data,
+    # see _scene); unskinned, the root node carries them
+    lin, turn = (_root_linear(head) if skin is not None else (np.eye(3), np.eye(3)))
     gltf = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0", generator=f"usd_autorig {__version__}"))
     w = _Writer(gltf)
     primitives, source_points = [], []
@@ -280,9 +294,9 @@ def bake_gltf(
         src, uv_index, corner_vertex = gltf_vertices(m)
         source_points.append(src)
         k = len(src)
-        pts = head.vertices[m.vertex_offset : m.vertex_offset + m.n_points]
+        pts = head.vertices[m.vertex_offset : m.vertex_offset + m.n_points] @ lin.T
         flip = np.linalg.det(m.transform[:3, :3]) < 0  # mirrored: file-space winding is reversed
-        normals = deltas.rest_normals[i] * (-1.0 if flip else 1.0)
+        normals = deltas.rest_normals[i] @ turn.T * (-1.0 if flip else 1.0)
         attrs = pygltflib.Attributes(
             POSITION=w.accessor(pts[src], "VEC3", _FLOAT, _ARRAY_BUFFER, minmax=True),
             NORMAL=w.accessor(normals[src], "VEC3", _FLOAT, _ARRAY_BUFFER),
@@ -320,8 +334,8 @@ def bake_gltf(
             reps = copies[d.indices]
             keep = index_ranges(first[d.indices], reps)
             shared: dict = {}
-            pa, pb = w.morph(k, keep, np.repeat(d.offsets, reps, axis=0), shared)
-            na, nb = w.morph(k, keep, sign * np.repeat(d.normal_offsets, reps, axis=0), shared)
+            pa, pb = w.morph(k, keep, np.repeat(d.offsets @ lin.T, reps, axis=0), shared)
+            na, nb = w.morph(k, keep, sign * np.repeat(d.normal_offsets @ turn.T, reps, axis=0), shared)
             sparse_bytes += pb + nb
             dense_bytes += 2 * k * 12
             targets.append({"POSITION": pa, "NORMAL": na})
@@ -344,6 +358,19 @@ def bake_gltf(
         glb=glb, names=names, source_points=tuple(source_points), sparse_bytes=sparse_bytes,
         dense_bytes=dense_bytes, deltas=deltas, clip=clip,
     )
+
+
+def _root_linear(head: Head) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(3, 3) matrices of the root node's rotation and scale, and of its rotation alone."""
+    rotation, scale = root_transform(head)
+    turn = np.eye(3)
+    if rotation is not None:
+        x, y, z, w = rotation
+        turn = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    k = 1.0 if scale is None else float(scale[0])
+    return turn * k, turn
 
 
 def _source_node(head: Head, m: SourceMesh) -> str:
@@ -382,25 +409,26 @@ def _scene(gltf, w: _Writer, head: Head, primitives, names, clip, skin, joint_cl
     """Nodes (root, joints, the source meshes by name and hierarchy), the skin and the animation."""
     import pygltflib
 
-    rotation, scale = root_transform(head)
-    gltf.nodes.append(pygltflib.Node(name=_root_name(head), children=[], rotation=rotation, scale=scale))
+    rotation, scale = root_transform(head) if skin is None else (None, None)
+    gltf.nodes.append(pygltflib.Node(name=_root_name(head), rotation=rotation, scale=scale))
     gltf.scenes.append(pygltflib.Scene(name="Scene", nodes=[0]))
     gltf.scene = 0
     skin_index = joint_nodes = None
     if skin is not None:
+        # skinned: no transform above the joints (importers such as Blender's place a skinned mesh in
+        # its armature's space); joints, vertices and joint motions are all in glTF space (+Y up, metres)
+        lin, turn = _root_linear(head)
         p = np.asarray(joints, np.float64).reshape(len(JOINT_NAMES), 3)
         joint_nodes = []
         for j, path in enumerate(JOINT_NAMES):
             parent = path.rsplit("/", 1)[0] if "/" in path else None
-            offset = p[j] - (p[JOINT_NAMES.index(parent)] if parent else 0.0)
+            offset = lin @ (p[j] - (p[JOINT_NAMES.index(parent)] if parent else 0.0))
             gltf.nodes.append(pygltflib.Node(name=path.rsplit("/", 1)[-1], translation=[float(x) for x in offset]))
             joint_nodes.append(len(gltf.nodes) - 1)
-            (gltf.nodes[joint_nodes[JOINT_NAMES.index(parent)]].children if parent else gltf.nodes[0].children) \
-                .append(joint_nodes[-1])
-        for n in gltf.nodes[1:]:
-            n.children = n.children or None
+            owner = gltf.nodes[joint_nodes[JOINT_NAMES.index(parent)] if parent else 0]
+            owner.children = (owner.children or []) + [joint_nodes[-1]]
         ibm = np.tile(np.eye(4), (len(JOINT_NAMES), 1, 1))
-        ibm[:, :3, 3] = -p
+        ibm[:, :3, 3] = -(p @ lin.T)
         inverse = w.accessor(np.transpose(ibm, (0, 2, 1)).reshape(-1, 16), "MAT4", _FLOAT)
         gltf.skins.append(pygltflib.Skin(name="Skel", joints=joint_nodes, skeleton=joint_nodes[0],
                                          inverseBindMatrices=inverse))
@@ -411,6 +439,10 @@ def _scene(gltf, w: _Writer, head: Head, primitives, names, clip, skin, joint_cl
     mesh_nodes = []
     for (source, members), path in zip(groups, _node_names([g for g, _ in groups])):
         parent = 0
+        if skin_index is not None:
+            # glTF ignores the parents of a skinned mesh node (its joints place it): it must be a scene
+            # root (Khronos NODE_SKINNED_MESH_NON_ROOT); the source hierarchy stays in extras.sourcePath
+            path = path[-1:]
         for depth in range(1, len(path)):
             key = tuple(path[:depth])
             if key not in node_of:
@@ -426,7 +458,10 @@ def _scene(gltf, w: _Writer, head: Head, primitives, names, clip, skin, joint_cl
         gltf.nodes.append(pygltflib.Node(name=path[-1], mesh=len(gltf.meshes) - 1, skin=skin_index,
                                          extras={"sourcePath": source}))
         mesh_nodes.append(len(gltf.nodes) - 1)
-        gltf.nodes[parent].children = (gltf.nodes[parent].children or []) + [mesh_nodes[-1]]
+        if skin_index is not None:
+            gltf.scenes[0].nodes.append(mesh_nodes[-1])
+        else:
+            gltf.nodes[parent].children = (gltf.nodes[parent].children or []) + [mesh_nodes[-1]]
 
     samplers, channels = [], []
     if clip.n_frames > 1 and ((names and clip.names) or (joint_clip is not None and joint_clip.moves)):
@@ -439,10 +474,11 @@ def _scene(gltf, w: _Writer, head: Head, primitives, names, clip, skin, joint_cl
                     sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node, path="weights")))
         if joint_nodes is not None and joint_clip is not None and joint_clip.moves:
             for j, node in enumerate(joint_nodes):
-                t = joint_clip.translations[:, j]
+                t = joint_clip.translations[:, j] @ lin.T
                 q = joint_clip.rotations[:, j]
                 if np.abs(q[:, 1:]).max() > 0:
-                    xyzw = np.concatenate([q[:, 1:], q[:, :1]], axis=1)
+                    # a rotation about axis a in file space is one about turn @ a in glTF space
+                    xyzw = np.concatenate([q[:, 1:] @ turn.T, q[:, :1]], axis=1)
                     samplers.append(pygltflib.AnimationSampler(
                         input=times, output=w.accessor(xyzw, "VEC4", _FLOAT), interpolation="LINEAR"))
                     channels.append(pygltflib.AnimationChannel(

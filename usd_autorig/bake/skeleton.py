@@ -41,6 +41,7 @@ __all__ = ["JOINT_NAMES", "JAW", "EYE_LEFT", "EYE_RIGHT", "Skinning", "JointClip
 JOINT_NAMES = ("head", "head/jaw", "head/eye_L", "head/eye_R")
 HEAD, JAW, EYE_LEFT, EYE_RIGHT = 0, 1, 2, 3
 _PARENT = (-1, 0, 0, 0)
+_NEGLIGIBLE = 1e-3
 _CONTROLS = ("jaw_open", "jaw_forward", "jaw_sideways", "eye_yaw", "eye_pitch")
 
 
@@ -98,6 +99,9 @@ def skinning(n: int, eyes: Sequence[NDArray[np.bool_]] | None = None, jaw_weight
         if jaw_weights is None:
             raise ValueError("jaw='joint' needs jaw weights")
         w = np.clip(np.asarray(jaw_weights, np.float64).reshape(n), 0.0, 1.0).astype(np.float32)
+        # the solver's weights are diffused over the surface: a thousandth is no influence (nor its complement)
+        w[w < _NEGLIGIBLE] = 0.0
+        w[w > 1.0 - _NEGLIGIBLE] = 1.0
         on = w > 0
         indices[on, 1] = JAW
         weights[on, 0] = 1.0 - w[on]

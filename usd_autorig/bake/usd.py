@@ -385,7 +385,8 @@ def bake_usd(
             log.warning("%s: units unknown, writing metersPerUnit = 1", head.path)
         UsdGeom.SetStageMetersPerUnit(stage, float(head.meters_per_unit or 1.0))
     data = dict(layer.customLayerData)
-    data["usdAutorig"] = {"version": __version__, "shapes": len(names), "clipFrames": clip.n_frames}
+    data["usdAutorig"] = {"version": __version__, "shapes": len(names), "clipFrames": clip.n_frames,
+                          "jaw": skin.jaw if skin is not None else "unbound"}
     layer.customLayerData = data
     log.info("USD rig: %d shapes on %d meshes, %d frames", len(names), len(blend_paths), clip.n_frames)
     return UsdBake(
