@@ -57,4 +57,14 @@ if [ ! -x "$TOOLS/usdcheck-venv/bin/python" ] || \
     "$TOOLS/usdcheck-venv/bin/pip" install --quiet --upgrade pip
     "$TOOLS/usdcheck-venv/bin/pip" install --quiet "usd-core==$CHECKER_USD_VERSION" "numpy<2"
 fi
+# that wheel ships without the shader definitions (UsdPreviewSurface, UsdUVTexture, ...): without them the
+# checker calls every shader invalid. The project's own usd-core has the same (data) files: copy them in.
+CHECKER_PLUG="$("$TOOLS/usdcheck-venv/bin/python" -c 'import os, pxr; print(os.path.join(os.path.dirname(pxr.__file__), "pluginfo"))')"
+if [ ! -f "$CHECKER_PLUG/usdShaders/resources/shaders/shaderDefs.usda" ]; then
+    MAIN_PY="${MAIN_PYTHON:-$REPO/.venv/bin/python}"
+    MAIN_PLUG="$("$MAIN_PY" -c 'import os, pxr; print(os.path.join(os.path.dirname(pxr.__file__), "pluginfo"))')"
+    cp -r "$MAIN_PLUG/usdShaders" "$CHECKER_PLUG/"
+    mkdir -p "$CHECKER_PLUG/usdHydra/resources"
+    cp -r "$MAIN_PLUG/usdHydra/resources/shaders" "$CHECKER_PLUG/usdHydra/resources/"
+fi
 echo "consumers.sh: tinygltf, gltf-validator $VALIDATOR_VERSION, bpy $BPY_VERSION, usd-core $CHECKER_USD_VERSION (ARKit checker) ready under $TOOLS"

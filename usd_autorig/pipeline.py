@@ -293,6 +293,13 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     progress.done()
 
     progress.start("bake")
+    textured = ()
+    if head.format not in ("usd", "usda", "usdc", "usdz"):  # a USD source is referenced untouched
+        from usd_autorig.geometry.atlas import with_color_texture
+
+        head, textured = with_color_texture(head)
+        if textured:
+            log.info("UV atlas and base-colour texture baked from the vertex colours of %s", ", ".join(textured))
     asset = create_asset(head, output)
     prims = author_rig_prims(asset, layer, landmarks)
     expr_paths = author_expressions(asset.stage, asset.rig_path.AppendChild("Expressions"), recipes)
@@ -301,8 +308,16 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     eye_r, eye_l = controls.eye_centres
     neck = controls.jaw_pivot - 0.6 * controls.face_size * controls.up
     joints = Joints(head=neck, jaw=controls.jaw_pivot, eye_left=eye_l, eye_right=eye_r)
-    skin, baked, clip, motion_clip, skeleton = _skeleton(head, shapes, recipes, controls, sim, joints, options.jaw)
-    usd_bake = bake_usd(asset.stage, head, [str(p) for p in asset.mesh_paths], baked, joints=joints, clip=clip,
+    rig_head, rig_shapes, eyes, jaw_weights, bag_note = _mouth_bag(head, shapes, recipes, controls, sim,
+                                                                   options.mouth_bag)
+    if rig_head is not head:
+        from usd_autorig.usd.asset import add_meshes
+
+        add_meshes(asset, rig_head, output)
+    skin, baked, clip, motion_clip, skeleton = _skeleton(rig_head, rig_shapes, recipes, controls, eyes, jaw_weights,
+                                                         joints, options.jaw)
+    skeleton["mouth_bag"] = bag_note
+    usd_bake = bake_usd(asset.stage, rig_head, [str(p) for p in asset.mesh_paths], baked, joints=joints, clip=clip,
                         skin=skin, joint_clip=motion_clip)
     extra = {}
     rig_layer = None
@@ -315,7 +330,7 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
             extra[str(rig_layer)] = sidecar
     glb = None
     if gltf is not None:
-        glb = bake_gltf(head, baked, deltas=usd_bake.deltas.in_space(head, "file"), clip=clip, skin=skin,
+        glb = bake_gltf(rig_head, baked, deltas=usd_bake.deltas.in_space(rig_head, "file"), clip=clip, skin=skin,
                         joint_clip=motion_clip, joints=joints.positions())
         extra[str(Path(gltf).absolute())] = glb.glb
     progress.done()
@@ -357,7 +372,8 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
                     "hero": None if hero is None else str(hero),
                     "report": None if report_path is None else str(report_path)},
         "head": {"meshes": len(head.meshes), "points": head.n_vertices, "triangles": head.n_faces,
-                 "meters_per_unit": head.meters_per_unit, "up_axis": head.up_axis},
+                 "meters_per_unit": head.meters_per_unit, "up_axis": head.up_axis,
+                 "textures_from_vertex_colors": list(textured)},
         "detector": {"confidence": float(landmarks.score), "detector": landmarks.detector},
         "view": {"direction": np.asarray(landmarks.view_direction).tolist(), "up": np.asarray(landmarks.view_up).tolist(),
                  "method": landmarks.view_method, "views_tried": int(landmarks.views_tried)},
@@ -401,18 +417,36 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
 
 
 
-def _skeleton(head, shapes, recipes, controls, sim, joints, jaw):
+def _mouth_bag(head, shapes, recipes, controls, sim, wanted: bool):
+    """The head to bake (with a mouth bag when it has no mouth interior), its shapes, eyeball and jaw weights."""
+    from usd_autorig.bake.mouth_bag import bag_shapes, has_mouth_interior, mouth_bag, with_mouth_bag
+
+    eyes, jaw_weights = sim.eye_vertices, sim.jaw_weights
+    if not wanted:
+        return head, shapes, eyes, jaw_weights, "not asked for (--no-mouth-bag)"
+    if has_mouth_interior(head.vertices, controls):
+        return head, shapes, eyes, jaw_weights, "none needed: the head has a mouth interior"
+    bag = mouth_bag(controls)
+    moved = bag_shapes(bag, recipes, controls)
+    k = len(bag.points)
+    log.info("mouth bag: the head has no mouth interior; a %d-point bag behind the lips follows the jaw", k)
+    return (with_mouth_bag(head, bag), {n: np.vstack([d, moved[n]]) for n, d in shapes.items()},
+            tuple(np.concatenate([m, np.zeros(k, bool)]) for m in eyes),
+            np.concatenate([jaw_weights, bag.jaw_weights]), f"added: {k} points behind the lips, moved by the jaw")
+
+
+def _skeleton(head, shapes, recipes, controls, eyes, jaw_weights, joints, jaw):
     """Joint influences, the shapes to bake (relative to their skinned pose), the clip and its joint poses."""
     from usd_autorig.bake.emotion_clip import emotion_clip
     from usd_autorig.bake.skeleton import JAW, JOINT_NAMES, joint_clip, joint_motions, rebase_shapes, skinning
 
-    skin = skinning(head.n_vertices, eyes=sim.eye_vertices, jaw_weights=sim.jaw_weights, jaw=jaw)
+    skin = skinning(head.n_vertices, eyes=eyes, jaw_weights=jaw_weights, jaw=jaw)
     motions = joint_motions(recipes, controls, jaw=jaw == "joint")
     baked = rebase_shapes(head.vertices, shapes, skin, motions)
     clip = emotion_clip(list(shapes), gaze=True)
     poses = joint_clip(clip.names, clip.weights, {r.name: r for r in recipes}, controls, joints.positions(),
                        jaw=jaw == "joint")
-    eyes = [int(np.count_nonzero(m)) for m in (sim.eye_vertices or ((), ()))]
+    eyes = [int(np.count_nonzero(m)) for m in (eyes or ((), ()))]
     jaw_bound = int(np.count_nonzero(skin.moving(JAW)))
     if jaw == "blendshape":
         note = ("blendshape-only jaw: the jaw joint binds no vertex, the jaw shapes carry the whole jaw motion "

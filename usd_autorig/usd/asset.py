@@ -36,7 +36,7 @@ from usd_autorig.io.atomic import check_writable, staged_many
 from usd_autorig.errors import OutputError
 from usd_autorig.head import Head
 
-__all__ = ["Asset", "create_asset", "save_asset", "apply_rig_api", "detach_rig", "rig_layer_name", "prim_name",
+__all__ = ["Asset", "add_meshes", "create_asset", "save_asset", "apply_rig_api", "detach_rig", "rig_layer_name", "prim_name",
            "OUTPUT_EXTENSIONS"]
 
 OUTPUT_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
@@ -202,7 +202,7 @@ def _reference_usd_source(stage, head: Head, geom_path) -> tuple:
 
 
 def _convert_meshes(asset: Asset, output_path: Path) -> tuple:
-    from pxr import Gf, Sdf, UsdGeom, UsdShade, Vt
+    from pxr import UsdGeom
 
     stage, head = asset.stage, asset.head
     UsdGeom.Scope.Define(stage, asset.geom_path)
@@ -210,39 +210,101 @@ def _convert_meshes(asset: Asset, output_path: Path) -> tuple:
     paths = []
     materials: dict[tuple, object] = {}
     for i, mesh in enumerate(head.meshes):
-        name = prim_name(mesh.name.split("/")[-1], f"mesh{i}")
-        while name in used:
-            name = f"{name}_{i}"
-        used.add(name)
-        path = asset.geom_path.AppendChild(name)
-        usd_mesh = UsdGeom.Mesh.Define(stage, path)
-        points = Vt.Vec3fArray.FromNumpy(mesh.points.astype(np.float32))
-        usd_mesh.CreatePointsAttr(points)
-        usd_mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(mesh.face_vertex_counts.astype(np.int32)))
-        usd_mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(mesh.face_vertex_indices.astype(np.int32)))
-        usd_mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        usd_mesh.CreateExtentAttr(UsdGeom.PointBased.ComputeExtent(points))
-        if mesh.normals is not None:
-            usd_mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(mesh.normals.astype(np.float32)))
-            usd_mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-        pv_api = UsdGeom.PrimvarsAPI(usd_mesh)
-        if mesh.uv is not None:
-            st = pv_api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
-            st.Set(Vt.Vec2fArray.FromNumpy(mesh.uv.astype(np.float32)))
-            st.SetIndices(Vt.IntArray.FromNumpy(mesh.uv_indices.astype(np.int32)))
-        if mesh.colors is not None:
-            dc = pv_api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex)
-            dc.Set(Vt.Vec3fArray.FromNumpy(mesh.colors[:, :3].astype(np.float32)))
-        if not np.allclose(mesh.transform, np.eye(4)):
-            usd_mesh.AddTransformOp().Set(Gf.Matrix4d(mesh.transform.T.tolist()))
-        if mesh.texture is not None and mesh.uv is not None:
-            key = (mesh.texture_path, mesh.material, mesh.texture.shape) if mesh.texture_path != "<embedded>" \
-                else ("<embedded>", i)
-            if key not in materials:
-                materials[key] = _define_material(asset, output_path, mesh, len(materials))
-            UsdShade.MaterialBindingAPI.Apply(usd_mesh.GetPrim()).Bind(materials[key])
-        paths.append(path)
+        name = _unique_name(mesh, i, used)
+        paths.append(_define_mesh(asset, output_path, mesh, asset.geom_path.AppendChild(name), i, materials))
     return tuple(paths)
+
+
+def _unique_name(mesh, i: int, taken: set[str]) -> str:
+    """A prim name for source mesh ``i`` not in ``taken`` (added to it)."""
+    name = prim_name(mesh.name.split("/")[-1], f"mesh{i}")
+    while name in taken:
+        name = f"{name}_{i}"
+    taken.add(name)
+    return name
+
+
+def add_meshes(asset: Asset, head: Head, output_path: str | Path) -> None:
+    """Add the meshes ``head`` has beyond the asset's own (made by the rig, e.g. a mouth bag) to the asset.
+
+    ``head`` is the asset's head with meshes appended (same points and order before them);
+    each new mesh is authored under the geometry scope (converted as a non-USD input's
+    meshes are, also when the rest is a reference) and ``asset.head`` becomes ``head``.
+    """
+    from pxr import UsdGeom
+
+    output_path = Path(output_path).absolute()
+    known = len(asset.mesh_paths)
+    if len(head.meshes) < known or any(a is not b for a, b in zip(head.meshes, asset.head.meshes)):
+        raise OutputError("the head to add meshes from does not extend the asset's head", output_path)
+    taken = {c.GetName() for c in asset.stage.GetPrimAtPath(asset.geom_path).GetAllChildren()}
+    if not asset.stage.GetPrimAtPath(asset.geom_path):
+        UsdGeom.Scope.Define(asset.stage, asset.geom_path)
+    paths = list(asset.mesh_paths)
+    materials: dict = {}
+    for i in range(known, len(head.meshes)):
+        mesh = head.meshes[i]
+        name = _unique_name(mesh, i, taken)
+        paths.append(_define_mesh(asset, output_path, mesh, asset.geom_path.AppendChild(name), i, materials))
+    asset.mesh_paths = tuple(paths)
+    asset.head = head
+
+
+def _define_mesh(asset: Asset, output_path: Path, mesh, path, i: int, materials: dict):
+    """Author one converted source mesh at ``path``; returns the path."""
+    from pxr import Gf, Sdf, UsdGeom, UsdShade, Vt
+
+    stage = asset.stage
+    usd_mesh = UsdGeom.Mesh.Define(stage, path)
+    points = Vt.Vec3fArray.FromNumpy(mesh.points.astype(np.float32))
+    usd_mesh.CreatePointsAttr(points)
+    usd_mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(mesh.face_vertex_counts.astype(np.int32)))
+    usd_mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(mesh.face_vertex_indices.astype(np.int32)))
+    usd_mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    usd_mesh.CreateExtentAttr(UsdGeom.PointBased.ComputeExtent(points))
+    if mesh.normals is not None:
+        usd_mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(mesh.normals.astype(np.float32)))
+        usd_mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    pv_api = UsdGeom.PrimvarsAPI(usd_mesh)
+    if mesh.uv is not None:
+        st = pv_api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
+        st.Set(Vt.Vec2fArray.FromNumpy(mesh.uv.astype(np.float32)))
+        st.SetIndices(Vt.IntArray.FromNumpy(mesh.uv_indices.astype(np.int32)))
+    if mesh.colors is not None:
+        dc = pv_api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex)
+        dc.Set(Vt.Vec3fArray.FromNumpy(mesh.colors[:, :3].astype(np.float32)))
+    if not np.allclose(mesh.transform, np.eye(4)):
+        usd_mesh.AddTransformOp().Set(Gf.Matrix4d(mesh.transform.T.tolist()))
+    if mesh.texture is not None and mesh.uv is not None:
+        key = (mesh.texture_path, mesh.material, mesh.texture.shape) if mesh.texture_path != "<embedded>" \
+            else ("<embedded>", i)
+        if key not in materials:
+            materials[key] = _define_material(asset, output_path, mesh, len(materials))
+        UsdShade.MaterialBindingAPI.Apply(usd_mesh.GetPrim()).Bind(materials[key])
+    elif mesh.texture is None and mesh.colors is not None and np.ptp(mesh.colors[:, :3], axis=0).max() == 0:
+        # one colour (a made part such as the mouth bag): a plain material, so renderers that ignore
+        # displayColor (AR Quick Look) show it too
+        key = ("<constant>", tuple(float(x) for x in mesh.colors[0, :3]))
+        if key not in materials:
+            materials[key] = _constant_material(asset, mesh, key[1])
+        UsdShade.MaterialBindingAPI.Apply(usd_mesh.GetPrim()).Bind(materials[key])
+    return path
+
+
+def _constant_material(asset: Asset, mesh, color):
+    from pxr import Gf, Sdf, UsdGeom, UsdShade
+
+    stage = asset.stage
+    mat_path = asset.root_path.AppendChild("Materials").AppendChild(prim_name(mesh.material or mesh.name, "Plain"))
+    UsdGeom.Scope.Define(stage, mat_path.GetParentPath())
+    material = UsdShade.Material.Define(stage, mat_path)
+    surface = UsdShade.Shader.Define(stage, mat_path.AppendChild("PreviewSurface"))
+    surface.CreateIdAttr("UsdPreviewSurface")
+    surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*color))
+    surface.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.9)
+    surface.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
+    material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+    return material
 
 
 def _define_material(asset: Asset, output_path: Path, mesh, index: int):
