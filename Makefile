@@ -24,9 +24,10 @@ consumers:
 demo: setup
 	mkdir -p out
 	$(VENV)/bin/usdautorig info $(SAMPLE)
-	$(VENV)/bin/usdautorig rig $(SAMPLE) -o out/face.usda --gltf out/face.glb \
+	$(VENV)/bin/usdautorig rig $(SAMPLE) -o out/face.usdc --gltf out/face.glb \
 		--preview out/face_sheet.png --report out/face_report.json
-	$(VENV)/bin/usdautorig validate out/face.usda
+	$(VENV)/bin/usdautorig validate out/face.usdc
+	$(VENV)/bin/usdautorig validate out/face.glb
 
 test: setup consumers
 	PYTHONPATH=$(CURDIR) $(VENV)/bin/lint-imports
