@@ -3,6 +3,7 @@
 # (gitignored). Idempotent: a second run only checks what is there.
 #   - tinygltf (Debian libtinygltf-dev + nlohmann-json3-dev) -> system headers and library
 #   - Khronos glTF-Validator (npm)            -> .tools/node/node_modules/gltf-validator
+#   - three.js (npm) in headless Chromium (Debian chromium) -> .tools/node/node_modules/three
 #   - Blender as a Python module (PyPI bpy)   -> .tools/bpy-venv (needs numpy<2, so its own venv)
 #   - usd-core with the ARKit compliance checker (UsdUtils.ComplianceChecker, gone from the
 #     usd-core the package uses)              -> .tools/usdcheck-venv (test-only)
@@ -37,6 +38,14 @@ if [ ! -f "$TOOLS/node/node_modules/gltf-validator/package.json" ] || \
     npm install --prefix "$TOOLS/node" --no-audit --no-fund "gltf-validator@$VALIDATOR_VERSION"
 fi
 
+# --- three.js + Chromium ----------------------------------------------------------
+THREE_VERSION="0.170.0"
+command -v chromium >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y chromium || { apt-get update && apt-get install -y chromium; }; }
+if [ ! -f "$TOOLS/node/node_modules/three/package.json" ] || \
+   ! grep -q "\"version\": \"$THREE_VERSION\"" "$TOOLS/node/node_modules/three/package.json"; then
+    npm install --prefix "$TOOLS/node" --no-audit --no-fund "three@$THREE_VERSION"
+fi
+
 # --- Blender (bpy) ------------------------------------------------------------
 BPY_VERSION="5.0.1"
 PY="${PYTHON:-python3.11}"
@@ -67,4 +76,4 @@ if [ ! -f "$CHECKER_PLUG/usdShaders/resources/shaders/shaderDefs.usda" ]; then
     mkdir -p "$CHECKER_PLUG/usdHydra/resources"
     cp -r "$MAIN_PLUG/usdHydra/resources/shaders" "$CHECKER_PLUG/usdHydra/resources/"
 fi
-echo "consumers.sh: tinygltf, gltf-validator $VALIDATOR_VERSION, bpy $BPY_VERSION, usd-core $CHECKER_USD_VERSION (ARKit checker) ready under $TOOLS"
+echo "consumers.sh: tinygltf, gltf-validator $VALIDATOR_VERSION, three $THREE_VERSION + chromium, bpy $BPY_VERSION, usd-core $CHECKER_USD_VERSION (ARKit checker) ready under $TOOLS"
