@@ -51,6 +51,10 @@ def test_rig_validates_on_each_source(rigged, name):
         assert any("fused" in w for w in report["warnings"])
     sizes = report["sizes"]["files"]
     assert sizes[str(usd)] == usd.stat().st_size and sizes[str(glb)] == glb.stat().st_size
+    skeleton = report["skeleton"]
+    assert skeleton["head_bound_vertices"] >= report["head"]["points"] and skeleton["jaw"] == "blendshape"
+    if sim["has_eyeballs"]:  # eyeballs found by the solver are bound rigidly to the eye joints
+        assert skeleton["eye_bound_vertices"]["left"] > 0 and skeleton["eye_bound_vertices"]["right"] > 0
 
 
 def test_rig_shapes_move_the_face(rigged):
