@@ -22,7 +22,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared" / "data" / "heads"
+# ../shared/data from the project root; a git worktree one level deeper (e.g. wt/<branch>) looks one more up
+SHARED = next((p / "shared" / "data" / "heads" for p in (ROOT.parent, ROOT.parent.parent)
+               if (p / "shared" / "data").is_dir()), ROOT.parent / "shared" / "data" / "heads")
 
 HEADS = {
     "sample": ROOT / "samples" / "meshmonk_face" / "face.ply",
