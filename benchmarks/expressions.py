@@ -148,7 +148,7 @@ class SkullCheck:
     """Skin points a shape pushes behind the skull.
 
     The skull moves as two rigid pieces, the way the solver's guard sees it: the
-    cranium stays and the mandible (``model.skull_mandible``: the skull under skin
+    cranium stays and the mandible (``model.guard.mandible``: the skull under skin
     that moves with the jaw) turns and shifts with the recipe's jaw; triangles
     joining the pieces are dropped. A skin point is behind a piece when its
     signed distance to it (libigl, pseudonormal sign; an implementation
@@ -167,10 +167,10 @@ class SkullCheck:
         self.model = model
         self.v = np.asarray(vertices, float)
         self.sv = np.ascontiguousarray(skull.vertices, dtype=np.float64)
-        self.mand = model.skull_mandible
-        self.pieces = model.skull_pieces
+        self.mand = model.guard.mandible
+        self.pieces = [(p.moves_with_jaw, p.faces, p.rim) for p in model.guard.pieces]
         self.skin = np.flatnonzero(model.parts.skin)
-        self.backed = np.isin(self.skin, model.skull_idx)
+        self.backed = np.isin(self.skin, model.backing.index)
         self.rest = [self._side(self.sv, faces, rim, self.v[self.skin]) for _jaw, faces, rim in self.pieces]
 
     @staticmethod
@@ -261,7 +261,7 @@ def speed(quick: bool) -> list[dict]:
         model.solve(recipes)
         t2 = time.perf_counter()
         rows.append({"head": "meshmonk_face", "subdivisions": times, "triangles": int(len(f)), "vertices": int(len(v)),
-                     "region_vertices": int(model.region.sum()), "shapes": len(recipes),
+                     "region_vertices": int(model.local.region.sum()), "shapes": len(recipes),
                      "factor_seconds": t1 - t0, "solve_seconds": t2 - t1})
     return rows
 
@@ -271,7 +271,7 @@ def repair(quick: bool) -> list[dict]:
     rigged sample subdivided once (56k triangles), for several repair settings."""
     from dataclasses import replace
 
-    from usd_autorig.simulation.model import SolverSettings
+    from usd_autorig.simulation.settings import SolverSettings
 
     v0, f0, ms, skull, c = _sample_rig()
     v, f = _subdivide(v0, f0, 0 if quick else 1)
@@ -298,18 +298,18 @@ def factor(quick: bool) -> list[dict]:
     seconds of one 24-right-hand-side solve (a batch of 8 shapes, 3 components; median of 15)."""
     from scipy.sparse.linalg import splu
 
-    from usd_autorig.simulation.model import _Cholesky
+    from usd_autorig.simulation.system import Cholesky
 
     v0, f0, ms, skull, c = _sample_rig()
     rows = []
     for times in (0,) if quick else (0, 1):
         v, f = _subdivide(v0, f0, times)
-        a = build_model(v, f, ms, skull, c).matrix
+        a = build_model(v, f, ms, skull, c).system.matrix
         b = np.random.default_rng(0).normal(size=(a.shape[0], 24))
         row = {"triangles": int(len(f)), "free_vertices": int(a.shape[0]), "nonzeros": int(a.nnz)}
         for name, make in (("superlu", lambda: splu(a.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                                                         options={"SymmetricMode": True})),
-                           ("cholmod", lambda: _Cholesky(a))):
+                           ("cholmod", lambda: Cholesky(a))):
             t0 = time.perf_counter()
             fac = make()
             row[f"{name}_factor_seconds"] = time.perf_counter() - t0

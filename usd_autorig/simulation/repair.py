@@ -1,0 +1,150 @@
+"""
+repair.py
+---------
+
+The fold repair after the solve: where a triangle has folded over (the skin bunched past what the
+membrane resolved in the iterations), the displacement around it is relaxed toward its
+neighbours' mean over a growing ring; the folds the relaxation leaves are settled by rigid patches
+(:meth:`usd_autorig.geometry.folds.FoldPatches.settle`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix
+
+from usd_autorig.geometry.folds import FoldPatches, folded_over
+from usd_autorig.simulation.region import LocalVertices
+from usd_autorig.simulation.settings import SolverSettings
+
+__all__ = ["FoldRepair"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FoldRepair:
+    """The skin the repair works on: every skin triangle within the local vertices (working frame).
+
+    Attributes
+    ----------
+    settings : SolverSettings
+        ``untangle_rounds`` and ``untangle_smoothing`` size the relaxation.
+    local : LocalVertices
+    triangles : (t, 3) int64
+        Local numbers of the skin triangles whose three corners the solve touches.
+    patches : FoldPatches
+        Those triangles at rest (local vertices, the free ones movable): folds are found and
+        settled on it, and its edge adjacency ``patches.adj`` (nl, nl) is the relaxation's.
+    degree : (nl,) float64
+        Edges at every local vertex (at least 1).
+    """
+
+    settings: SolverSettings
+    local: LocalVertices
+    triangles: NDArray[np.int64]
+    patches: FoldPatches
+    degree: NDArray[np.float64]
+
+    @classmethod
+    def build(cls, rest: NDArray[np.float64], skin_faces: NDArray[np.int64], local: LocalVertices,
+              settings: SolverSettings) -> FoldRepair:
+        """The repair of ``skin_faces`` (k, 3) int64 at ``rest`` (n, 3) float64 working frame."""
+        pos = local.position
+        ext = pos[skin_faces[np.all(pos[skin_faces] >= 0, axis=1)]]
+        patches = FoldPatches(rest[local.vertices], ext, np.ones(len(ext), bool), local.is_free)
+        degree = np.maximum(np.asarray(patches.adj.sum(axis=1)).ravel(), 1.0)
+        return cls(settings, local, ext, patches, degree)
+
+    def settle(self, x: NDArray[np.float64], finish=None):
+        """Settle the folds left at positions ``x`` (3, nl, S) with rigid patches
+        (:meth:`FoldPatches.settle`): the positions, and per shape the vertices moved and the folds left."""
+        return self.patches.settle(x, finish=finish)
+
+    def relax(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+        """Reduce folded triangles by relaxing the displacement around them.
+
+        ``x`` (3, nl, S): solved positions of the local vertices. Where the solve left
+        triangles folded over (muscle and control targets bunching the skin past what
+        the membrane resolved, mostly at the mouth corners, inside the lips and at the
+        lid margins), the displacement of the free vertices around them is relaxed
+        toward its neighbours' mean, over a patch that grows round after round. Each
+        shape keeps the state with the fewest folds (never more than the solve left).
+        The work runs on the sub-mesh the patches can reach. Returns the repaired
+        positions and, per shape, how many vertices were relaxed and how many
+        triangles stay folded.
+        """
+        rounds = self.settings.untangle_rounds
+        relaxed = np.zeros(x.shape[2], np.int64)
+        bad = self.patches.folded(x) & self.patches.counted[:, None]
+        best_count = bad.sum(axis=0)
+        todo = np.flatnonzero(best_count)
+        if len(todo) == 0 or rounds <= 0:
+            return x, relaxed, best_count
+        growth = [1 + r // 2 for r in range(rounds)]  # rings added per round: the patch grows
+
+        def grow(mask, rings):
+            out = np.zeros(len(mask), bool)
+            out[self.patches.rings(np.flatnonzero(mask), rings)] = True
+            return out
+
+        zone = np.zeros(len(self.local.vertices), bool)
+        zone[self.triangles[bad[:, todo].any(axis=1)].ravel()] = True
+        zone = grow(zone, sum(growth))  # every vertex a patch may reach
+        near = grow(zone, 2)  # their triangles, and the triangles around those (for the ring normals)
+        tri3 = np.flatnonzero(near[self.triangles].any(axis=1))
+        sub_v = np.unique(self.triangles[tri3])
+        lut = np.full(len(self.local.vertices), -1, np.int64)
+        lut[sub_v] = np.arange(len(sub_v))
+        sub_t = lut[self.triangles[tri3]]
+        counted = grow(zone, 1)[self.triangles[tri3]].any(axis=1)  # the triangles whose flag can change
+        inc = coo_matrix((np.ones(3 * len(tri3)), (np.repeat(np.arange(len(tri3)), 3), sub_t.ravel())),
+                         shape=(len(tri3), len(sub_v))).tocsr()
+        inc_t = inc.T.tocsr()
+        keep = self.patches.counted[tri3] & counted
+        sadj = self.patches.adj[sub_v][:, sub_v].tocsr()
+        sdeg = self.degree[sub_v][:, None]
+        movable = (zone & self.local.is_free)[sub_v]
+        rest = self.patches.rest[sub_v].T[:, :, None]
+
+        def folds(xx):
+            return folded_over(xx, sub_t, inc, inc_t) & keep[:, None]
+
+        cur = x[:, sub_v][:, :, todo]
+        folded = folds(cur)
+        outside = best_count[todo] - folded.sum(axis=0)  # folds no patch can reach stay as they are
+        mark = np.zeros((len(sub_v), len(todo)), bool)
+        for rnd in range(rounds):
+            mark |= (inc_t @ folded.astype(np.float64)) > 0
+            for _ in range(growth[rnd]):
+                mark |= (sadj @ mark.astype(np.float64)) > 0
+            mark &= movable[:, None]
+            # vertex-major (ns, 3, T), so that one product per sweep relaxes all three components
+            d = (cur - rest).transpose(1, 0, 2).copy()
+            flat = d.reshape(len(sub_v), -1)
+            # only the rows some shape marked change: relax those (their neighbours are read in full)
+            rows = np.flatnonzero(mark.any(axis=1))
+            radj, rdeg, rmark = sadj[rows], sdeg[rows][:, :, None], mark[rows][:, None, :]
+            for _ in range(self.settings.untangle_smoothing):
+                mean = (radj @ flat).reshape(len(rows), 3, -1)
+                now = d[rows]
+                d[rows] = np.where(rmark, 0.5 * now + 0.5 * mean / rdeg, now)
+            cur = rest + d.transpose(1, 0, 2)
+            folded = folds(cur)
+            count = folded.sum(axis=0) + outside
+            relaxed[todo] = mark.sum(axis=0)
+            better = count < best_count[todo]
+            for j in np.flatnonzero(better):
+                x[:, sub_v, todo[j]] = cur[:, :, j]
+            best_count[todo[better]] = count[better]
+            log.debug("untangle round %d: folded %s", rnd, count)
+            going = count > 0  # shapes without folds are done
+            if not going.any():
+                break
+            todo, cur, folded, mark, outside = (todo[going], cur[:, :, going], folded[:, going], mark[:, going],
+                                                outside[going])
+        return x, relaxed, best_count

@@ -1,0 +1,116 @@
+"""
+settings.py
+-----------
+
+What the skin solve is told (:class:`SolverSettings`: stiffnesses, iteration counts, repair and
+guard sizes) and what it reports back (:class:`SimulationReport`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+__all__ = ["SolverSettings", "SimulationReport"]
+
+
+@dataclass(frozen=True, slots=True)
+class SolverSettings:
+    """Stiffnesses (working frame: face size 1) and iteration counts.
+
+    Attributes
+    ----------
+    membrane : float
+        Soft co-rotational membrane weight (per unit area).
+    strain_limit : float
+        Principal stretch band ``[1 - c, 1 + c]`` beyond which skin stiffens.
+    stiffening : float
+        Weight of the stiff phase relative to ``membrane``.
+    attachment : float
+        Skull attachment weight per unit area at the reference depth.
+    muscle : float
+        Muscle-target weight per unit area at full influence.
+    thickness : float
+        Thickness-preservation weight per unit area.
+    lid : float
+        Extra attachment weight on eyelid vertices (the lids follow the control).
+    iterations : int
+        Most local/global iterations per shape.
+    tolerance : float
+        A shape stops iterating once no vertex moves more than this (face sizes).
+    margin : float
+        Region grown around actuated vertices, fraction of the face size.
+    untangle_rounds : int
+        Most rounds of the fold repair after the solve: where a triangle has
+        folded over (the skin bunched past what the membrane resolves in the
+        iterations), the displacement around it is relaxed toward its
+        neighbours' mean, over a growing ring, until no triangle is folded.
+    untangle_smoothing : int
+        Relaxation sweeps per round of the fold repair. Folds the relaxation leaves
+        are settled by rigid patches (:meth:`FoldPatches.settle`).
+    skull_clearance : float
+        Fraction of its rest tissue depth that every skin point keeps between itself
+        and the skull, whatever the shape (the hard non-penetration guard).
+    skull_spread : int
+        Rings over which a guard push is spread with a fall-off around the pushed
+        points.
+    """
+
+    membrane: float = 1.0
+    strain_limit: float = 0.12
+    stiffening: float = 6.0
+    attachment: float = 400.0
+    muscle: float = 500.0
+    thickness: float = 50.0
+    lid: float = 4000.0
+    iterations: int = 6
+    tolerance: float = 1e-3
+    margin: float = 0.08
+    untangle_rounds: int = 6
+    untangle_smoothing: int = 10
+    skull_clearance: float = 0.3
+    skull_spread: int = 5
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SimulationReport:
+    """What the solve found and did, for the command's report.
+
+    Attributes
+    ----------
+    lips_separate : bool
+        True when the upper and lower lips are separate surfaces (they can part).
+    eyes_separate : (bool, bool)
+        Per eye (right, left): whether the lids are separate surfaces.
+    has_eyeballs : bool
+    parts : tuple of str
+    region_vertices, region_triangles : int
+    factor_seconds, solve_seconds : float
+    support : dict[str, str]
+        Per shape ``full`` / ``approximated`` / ``unsupported``.
+    notes : dict[str, str]
+    relaxed : dict[str, int]
+        Per shape, how many vertices the fold repair relaxed (0: none folded).
+    folded : dict[str, int]
+        Per shape, triangles still folded over after the repair (target 0).
+    settled : dict[str, int]
+        Per shape, how many vertices were moved by a rigid patch because relaxing
+        did not unfold them (0: none).
+    guarded : dict[str, int]
+        Per shape, skin points the skull guard moved: pushed back out of the skull, or lifted
+        with a pushed neighbour.
+    """
+
+    lips_separate: bool
+    eyes_separate: tuple[bool, bool]
+    has_eyeballs: bool
+    parts: tuple[str, ...]
+    region_vertices: int
+    region_triangles: int
+    factor_seconds: float
+    solve_seconds: float = 0.0
+    support: dict = field(default_factory=dict)
+    notes: dict = field(default_factory=dict)
+    relaxed: dict = field(default_factory=dict)
+    folded: dict = field(default_factory=dict)
+    settled: dict = field(default_factory=dict)
+    guarded: dict = field(default_factory=dict)

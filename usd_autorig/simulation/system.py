@@ -1,0 +1,208 @@
+"""
+system.py
+---------
+
+The global step of the solve: one sparse system over the free vertices (membrane, attachment,
+muscle, thickness and pin weights, all fixed when the model is built) factored once (sparse
+Cholesky: CHOLMOD through ``cholespy``), and the local/global iterations that reuse the factor
+for every shape and every iteration.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix, diags
+from scipy.sparse import hstack as sparse_hstack
+
+from usd_autorig.simulation.bones import BoneTargets, SkullBacking
+from usd_autorig.simulation.membrane import Membrane
+from usd_autorig.simulation.region import LocalVertices
+from usd_autorig.simulation.settings import SolverSettings
+
+__all__ = ["Cholesky", "FactoredSystem"]
+
+log = logging.getLogger(__name__)
+
+
+class Cholesky:
+    """Sparse Cholesky factor of a symmetric positive definite matrix (CHOLMOD through cholespy).
+
+    Against SuperLU's LU of the same matrix (``SymmetricMode``, minimum degree), each
+    24-right-hand-side solve is 4.5-4.8x faster on face regions and the factorisation 2x slower
+    (``benchmarks/expressions.py --only factor``); the solves are what the iterations repeat. Its
+    ordering also stays fast on large regions, where SuperLU's minimum degree took minutes.
+    """
+
+    def __init__(self, a):
+        from cholespy import CholeskySolverD, MatrixType
+
+        a = a.tocsr()
+        a.sort_indices()
+        self.shape = a.shape
+        try:
+            self._factor = CholeskySolverD(a.shape[0], a.indptr.astype(np.int32), a.indices.astype(np.int32),
+                                           a.data.astype(np.float64), MatrixType.CSR)
+        except ValueError as error:
+            raise ValueError(f"the solve matrix ({a.shape[0]} free vertices) cannot be factored: {error}") from None
+        self._lock = threading.Lock()  # one factor, one CHOLMOD workspace: one solve at a time
+
+    def solve(self, b: NDArray) -> NDArray[np.float64]:
+        """``A^-1 b`` for ``b`` (n, k) float64."""
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        x = np.empty_like(b)
+        with self._lock:
+            self._factor.solve(b, x)
+        return x
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FactoredSystem:
+    """The factored global system of the solve (working frame).
+
+    Every point weight is a per-vertex area (working units squared) times a stiffness of
+    :class:`~usd_autorig.simulation.settings.SolverSettings`; arrays over head vertices are (n,),
+    over local vertices (:class:`~usd_autorig.simulation.region.LocalVertices`) (nl,).
+
+    Attributes
+    ----------
+    settings : SolverSettings
+    local : LocalVertices
+    membrane : Membrane
+    backing : SkullBacking
+    attachment : (n,) float64
+        Weight of the spring to the control target: ``attachment * stiffness * blend`` (loosened
+        where the jaw weight blends) plus ``lid`` times the lid weight.
+    muscle : (n,) float64
+        Weight of the muscle target: ``muscle * min(support, 1)``.
+    thickness : (n,) float64
+        Weight of the thickness term on the bone-backed vertices (0 elsewhere).
+    pin : (n,) float64
+        Weight pinning to its target a free vertex no usable triangle touches (0 elsewhere).
+    matrix : (nf, nf) CSR float64
+        The system matrix on the free vertices (membrane stiffness plus the point weights).
+    factor : Cholesky
+        Its factor.
+    fixed_coupling : (nf, nx) CSR float64
+        The matrix's block coupling the free vertices to the fixed (rim) ones.
+    membrane_load : (nf, 2m) CSR float64
+        ``G^T W`` on the free rows, both gradient columns side by side: maps the projected
+        gradients of the local step to the right-hand side.
+    """
+
+    settings: SolverSettings
+    local: LocalVertices
+    membrane: Membrane
+    backing: SkullBacking
+    attachment: NDArray[np.float64]
+    muscle: NDArray[np.float64]
+    thickness: NDArray[np.float64]
+    pin: NDArray[np.float64]
+    matrix: csr_matrix
+    factor: Cholesky
+    fixed_coupling: csr_matrix
+    membrane_load: csr_matrix
+
+    @classmethod
+    def build(cls, membrane: Membrane, local: LocalVertices, bones: BoneTargets, backing: SkullBacking,
+              support: NDArray[np.float64], settings: SolverSettings) -> FactoredSystem:
+        """Assemble and factor the system; ``support`` (n,) float64 is the largest actuator weight per vertex."""
+        s = settings
+        n = len(local.region)
+        loc = local.vertices
+        vert_area = membrane.vertex_area(n)
+        lid_w = np.maximum.reduce([w for pair in bones.lids for w in pair])
+        # where the jaw weight blends (0 < w < 1) the skin is stretched or bunched between the moving
+        # mandible and the still skull: loosen the attachment there so the membrane spreads the strain
+        blend = 1.0 - 0.99 * np.sqrt(np.clip(4.0 * bones.jaw * (1.0 - bones.jaw), 0.0, 1.0))
+        attachment = vert_area * (s.attachment * backing.stiffness * blend + s.lid * lid_w)
+        muscle = vert_area * s.muscle * np.minimum(support, 1.0)
+        thickness = np.zeros(n)
+        if backing.present:
+            thickness[backing.index] = vert_area[backing.index] * s.thickness
+        weighted, kmat = membrane.stiffness()
+        diag = (attachment + muscle + thickness)[loc]
+        # a free vertex that no usable triangle touches (unreferenced, or only in degenerate
+        # triangles) has no stiffness at all: pin it to its target so the system stays regular
+        lonely = diag + np.asarray(abs(kmat).sum(axis=1)).ravel() <= 0.0
+        pin = np.zeros(n)
+        if lonely.any():
+            pin[loc[lonely]] = float(np.median(diag[diag > 0])) if np.any(diag > 0) else 1.0
+        kmat = kmat + diags(diag + pin[loc])
+        free, fixed = local.free, local.fixed
+        kff = kmat[free][:, free]
+        return cls(s, local, membrane, backing, attachment, muscle, thickness, pin, kff, Cholesky(kff),
+                   kmat[free][:, fixed].tocsr(), sparse_hstack([g[free] for g in weighted]).tocsr())
+
+    def iterate(self, bones: NDArray[np.float64], offsets: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Solve a batch of shapes by local/global iterations.
+
+        Parameters
+        ----------
+        bones : (3, nl, S) float64
+            Control targets of the local vertices (working frame), per component and shape.
+        offsets : (3, nl, S) float64
+            Muscle offsets of the local vertices (working units).
+
+        Returns
+        -------
+        (3, nl, S) float64
+            Local positions: the free ones solved, the fixed ones at ``bones + offsets``. A shape
+            stops iterating once no free vertex moves more than ``tolerance``.
+        """
+        s = self.settings
+        lf, lx = self.local.free, self.local.fixed
+        loc = self.local.vertices
+        nb = bones.shape[2]
+        nf = len(lf)
+        # every array of the loop is component-major, (3, vertices, shapes): contiguous per component
+        c_pt = (self.attachment + self.muscle + self.pin)[loc]
+        c_mus = self.muscle[loc]
+        pt_rhs = c_pt[:, None] * bones + c_mus[:, None] * offsets  # (3, nl, S)
+        x = bones + offsets
+        # the rim (fixed) vertices stay at their targets: their pull on the free ones is the same every iteration
+        rhs_fixed = np.stack([pt_rhs[k][lf] - self.fixed_coupling @ x[k][lx] for k in range(3)])  # (3, nf, S)
+        # thickness planes move with their vertex's control transform (anchor displacement ~ bone displacement)
+        backing = self.backing
+        if backing.present:
+            si = backing.local
+            anchor = backing.anchor.T[:, :, None] + (bones[:, si] - backing.rest.T[:, :, None])  # (3, k, S)
+            nrm = backing.normal.T[:, :, None]  # (3, k, 1)
+            depth = backing.depth[:, None]
+            c_th = self.thickness[backing.index][:, None]
+            # rows of the free block that carry a thickness term
+            free_pos = np.full(len(loc), -1, np.int64)
+            free_pos[lf] = np.arange(nf)
+            si_free = free_pos[si]
+        active = np.arange(nb)
+        prev = x[:, lf]  # the free positions before each iteration (its change decides when a shape stops)
+        for it in range(max(s.iterations, 1)):
+            na = len(active)
+            xa = x[:, :, active] if na < nb else x
+            # local step: membrane projections (rotation blended with the strain-limited stretch)
+            pa, pb = self.membrane.local_step(xa, s)
+            rhs = rhs_fixed[:, :, active] if na < nb else rhs_fixed.copy()
+            for k in range(3):
+                rhs[k] += self.membrane_load @ np.concatenate([pa[k], pb[k]])
+            if backing.present:
+                xs = xa[:, si]
+                d = np.einsum("jis,jis->is", xs - anchor[:, :, active], nrm)
+                rhs[:, si_free] += c_th * (xs - (d - depth)[None] * nrm)
+            sol = self.factor.solve(rhs.transpose(1, 0, 2).reshape(nf, 3 * na))
+            sol = sol.reshape(nf, 3, na).transpose(1, 0, 2)
+            change = np.abs(sol - (prev[:, :, active] if na < nb else prev)).max(axis=(0, 1))
+            if na < nb:
+                x[np.ix_(np.arange(3), lf, active)] = sol
+                prev[:, :, active] = sol
+            else:
+                x[:, lf] = sol
+                prev = sol
+            log.debug("iteration %d: largest change %s", it, np.round(change, 5))
+            active = active[change > s.tolerance]
+            if len(active) == 0:
+                break
+        return x
