@@ -138,18 +138,18 @@ class SkullGuard:
         if not backing.present:
             return x, np.zeros(x.shape[2], np.int64)
         clear = self.settings.skull_clearance
-        si = backing.local
+        backed = backing.local
         b_anchor, b_normal, b_depth, b_rest = backing.anchor, backing.normal, backing.depth, backing.rest
         if only is not None:
-            keep = only[si]
-            si, b_anchor, b_normal = si[keep], b_anchor[keep], b_normal[keep]
+            keep = only[backed]
+            backed, b_anchor, b_normal = backed[keep], b_anchor[keep], b_normal[keep]
             b_depth, b_rest = b_depth[keep], b_rest[keep]
-        anchor = b_anchor.T[:, :, None] + (bones[:, si] - b_rest.T[:, :, None])
+        anchor = b_anchor.T[:, :, None] + (bones[:, backed] - b_rest.T[:, :, None])
         nrm = b_normal.T[:, :, None]
-        d = np.einsum("jis,jis->is", x[:, si] - anchor, nrm)
+        d = np.einsum("jis,jis->is", x[:, backed] - anchor, nrm)
         lift = np.maximum(clear * b_depth[:, None] - d, 0.0)
         before = x.copy()
-        x[:, si] += lift[None] * nrm
+        x[:, backed] += lift[None] * nrm
         cw = self.controls
         patches = self.repair.patches
         for piece in self.pieces:

@@ -207,10 +207,10 @@ class SkinModel:
     def _solve_batch(self, recipes) -> tuple[list[NDArray], dict]:
         """Solve one batch: per recipe the (n, 3) file-space displacement, and per name the
         (relaxed, settled, folded, guarded) counts of its repairs."""
-        loc, lf = self.local.vertices, self.local.free
+        local, free = self.local.vertices, self.local.free
         # every array of the solve is component-major, (3, vertices, shapes): contiguous per component
-        bones = np.stack([self.bones.targets(r, loc).T for r in recipes], -1)  # (3, nl, S)
-        offs = np.stack([self.actuators.offsets(r)[loc].T for r in recipes], -1)
+        bones = np.stack([self.bones.targets(r, local).T for r in recipes], -1)  # (3, nl, S)
+        offs = np.stack([self.actuators.offsets(r)[local].T for r in recipes], -1)
         x = self.system.iterate(bones, offs)
         x, relaxed, _ = self.repair.relax(x)
         x, guarded = self.guard.apply(x, bones, recipes)
@@ -218,11 +218,11 @@ class SkinModel:
             x, finish=lambda xx, j, changed: self.guard.apply(xx, bones[:, :, j : j + 1], recipes[j : j + 1],
                                                               changed)[0])
         results, stats = [], {}
-        free_full = loc[lf]
+        moved = local[free]
         v0 = self.rest
         for k, r in enumerate(recipes):
             disp = np.zeros((self.n, 3))
-            disp[free_full] = (x[:, lf, k].T - v0[free_full]) * self.frame.scale
+            disp[moved] = (x[:, free, k].T - v0[moved]) * self.frame.scale
             disp, fol_moved, fol_left = self.parts.settle(self.parts.move(disp, r))
             results.append(disp)
             stats[r.name] = (int(relaxed[k]), int(settled[k] + fol_moved), int(folded[k] + fol_left), int(guarded[k]))

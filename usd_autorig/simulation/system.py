@@ -124,19 +124,19 @@ class FactoredSystem:
         thickness = np.zeros(n)
         if backing.present:
             thickness[backing.index] = vert_area[backing.index] * s.thickness
-        weighted, kmat = membrane.stiffness()
-        diag = (attachment + muscle + thickness)[loc]
+        weighted, matrix = membrane.stiffness()
+        point = (attachment + muscle + thickness)[loc]
         # a free vertex that no usable triangle touches (unreferenced, or only in degenerate
         # triangles) has no stiffness at all: pin it to its target so the system stays regular
-        lonely = diag + np.asarray(abs(kmat).sum(axis=1)).ravel() <= 0.0
+        lonely = point + np.asarray(abs(matrix).sum(axis=1)).ravel() <= 0.0
         pin = np.zeros(n)
         if lonely.any():
-            pin[loc[lonely]] = float(np.median(diag[diag > 0])) if np.any(diag > 0) else 1.0
-        kmat = kmat + diags(diag + pin[loc])
+            pin[loc[lonely]] = float(np.median(point[point > 0])) if np.any(point > 0) else 1.0
+        matrix = matrix + diags(point + pin[loc])
         free, fixed = local.free, local.fixed
-        kff = kmat[free][:, free]
-        return cls(s, local, membrane, backing, attachment, muscle, thickness, pin, kff, Cholesky(kff),
-                   kmat[free][:, fixed].tocsr(), sparse_hstack([g[free] for g in weighted]).tocsr())
+        free_block = matrix[free][:, free]
+        return cls(s, local, membrane, backing, attachment, muscle, thickness, pin, free_block, Cholesky(free_block),
+                   matrix[free][:, fixed].tocsr(), sparse_hstack([g[free] for g in weighted]).tocsr())
 
     def iterate(self, bones: NDArray[np.float64], offsets: NDArray[np.float64]) -> NDArray[np.float64]:
         """Solve a batch of shapes by local/global iterations.
@@ -155,52 +155,53 @@ class FactoredSystem:
             stops iterating once no free vertex moves more than ``tolerance``.
         """
         s = self.settings
-        lf, lx = self.local.free, self.local.fixed
-        loc = self.local.vertices
-        nb = bones.shape[2]
-        nf = len(lf)
+        free, fixed = self.local.free, self.local.fixed
+        local = self.local.vertices
+        shapes = bones.shape[2]
+        n_free = len(free)
         # every array of the loop is component-major, (3, vertices, shapes): contiguous per component
-        c_pt = (self.attachment + self.muscle + self.pin)[loc]
-        c_mus = self.muscle[loc]
-        pt_rhs = c_pt[:, None] * bones + c_mus[:, None] * offsets  # (3, nl, S)
+        point_weight = (self.attachment + self.muscle + self.pin)[local]
+        muscle_weight = self.muscle[local]
+        point_rhs = point_weight[:, None] * bones + muscle_weight[:, None] * offsets  # (3, nl, S)
         x = bones + offsets
         # the rim (fixed) vertices stay at their targets: their pull on the free ones is the same every iteration
-        rhs_fixed = np.stack([pt_rhs[k][lf] - self.fixed_coupling @ x[k][lx] for k in range(3)])  # (3, nf, S)
+        rhs_fixed = np.stack([point_rhs[k][free] - self.fixed_coupling @ x[k][fixed]
+                              for k in range(3)])  # (3, n_free, S)
         # thickness planes move with their vertex's control transform (anchor displacement ~ bone displacement)
         backing = self.backing
         if backing.present:
-            si = backing.local
-            anchor = backing.anchor.T[:, :, None] + (bones[:, si] - backing.rest.T[:, :, None])  # (3, k, S)
-            nrm = backing.normal.T[:, :, None]  # (3, k, 1)
+            backed = backing.local
+            anchor = backing.anchor.T[:, :, None] + (bones[:, backed] - backing.rest.T[:, :, None])  # (3, k, S)
+            normal = backing.normal.T[:, :, None]  # (3, k, 1)
             depth = backing.depth[:, None]
-            c_th = self.thickness[backing.index][:, None]
+            thickness_weight = self.thickness[backing.index][:, None]
             # rows of the free block that carry a thickness term
-            free_pos = np.full(len(loc), -1, np.int64)
-            free_pos[lf] = np.arange(nf)
-            si_free = free_pos[si]
-        active = np.arange(nb)
-        prev = x[:, lf]  # the free positions before each iteration (its change decides when a shape stops)
+            free_row = np.full(len(local), -1, np.int64)
+            free_row[free] = np.arange(n_free)
+            backed_rows = free_row[backed]
+        active = np.arange(shapes)
+        prev = x[:, free]  # the free positions before each iteration (its change decides when a shape stops)
         for it in range(max(s.iterations, 1)):
-            na = len(active)
-            xa = x[:, :, active] if na < nb else x
+            n_active = len(active)
+            x_active = x[:, :, active] if n_active < shapes else x
             # local step: membrane projections (rotation blended with the strain-limited stretch)
-            pa, pb = self.membrane.local_step(xa, s)
-            rhs = rhs_fixed[:, :, active] if na < nb else rhs_fixed.copy()
+            column0, column1 = self.membrane.local_step(x_active, s)
+            rhs = rhs_fixed[:, :, active] if n_active < shapes else rhs_fixed.copy()
             for k in range(3):
-                rhs[k] += self.membrane_load @ np.concatenate([pa[k], pb[k]])
+                rhs[k] += self.membrane_load @ np.concatenate([column0[k], column1[k]])
             if backing.present:
-                xs = xa[:, si]
-                d = np.einsum("jis,jis->is", xs - anchor[:, :, active], nrm)
-                rhs[:, si_free] += c_th * (xs - (d - depth)[None] * nrm)
-            sol = self.factor.solve(rhs.transpose(1, 0, 2).reshape(nf, 3 * na))
-            sol = sol.reshape(nf, 3, na).transpose(1, 0, 2)
-            change = np.abs(sol - (prev[:, :, active] if na < nb else prev)).max(axis=(0, 1))
-            if na < nb:
-                x[np.ix_(np.arange(3), lf, active)] = sol
-                prev[:, :, active] = sol
+                x_backed = x_active[:, backed]
+                d = np.einsum("jis,jis->is", x_backed - anchor[:, :, active], normal)
+                rhs[:, backed_rows] += thickness_weight * (x_backed - (d - depth)[None] * normal)
+            solved = self.factor.solve(rhs.transpose(1, 0, 2).reshape(n_free, 3 * n_active))
+            solved = solved.reshape(n_free, 3, n_active).transpose(1, 0, 2)
+            change = np.abs(solved - (prev[:, :, active] if n_active < shapes else prev)).max(axis=(0, 1))
+            if n_active < shapes:
+                x[np.ix_(np.arange(3), free, active)] = solved
+                prev[:, :, active] = solved
             else:
-                x[:, lf] = sol
-                prev = sol
+                x[:, free] = solved
+                prev = solved
             log.debug("iteration %d: largest change %s", it, np.round(change, 5))
             active = active[change > s.tolerance]
             if len(active) == 0:
