@@ -80,15 +80,15 @@ class _Progress:
             self.callback(self._name, STAGES.index(self._name) + 1, len(STAGES), dt)
 
 
-def _check_outputs(output: Path, gltf, preview, report, hero=None, profile: str = "full") -> None:
+def _check_outputs(output: Path, gltf, preview, report, hero=None, profile: str = "full", view=None) -> None:
     from usd_autorig.usd.asset import OUTPUT_EXTENSIONS
 
     if output.suffix.lower() not in OUTPUT_EXTENSIONS:
         raise OutputError(f"the rig must be .usda, .usdc or .usdz, not '{output.suffix}'", output)
-    for path, ext in ((gltf, ".glb"), (preview, ".png"), (hero, ".png"), (report, ".json")):
+    for path, ext in ((gltf, ".glb"), (preview, ".png"), (hero, ".png"), (report, ".json"), (view, ".html")):
         if path is not None and Path(path).suffix.lower() != ext:
             raise OutputError(f"must end in {ext}", path)
-    finals = [Path(p).absolute() for p in (output, gltf, preview, hero, report) if p is not None]
+    finals = [Path(p).absolute() for p in (output, gltf, preview, hero, report, view) if p is not None]
     if profile == "arkit":
         from usd_autorig.usd.asset import rig_layer_name
 
@@ -125,6 +125,7 @@ def rig(
     profile: str = "full",
     jaw: str = "blendshape",
     mouth_bag: bool = True,
+    view: str | Path | None = None,
 ) -> RigResult:
     """Rig a head file and bake it to USD (and optionally glTF).
 
@@ -163,6 +164,8 @@ def rig(
         One of :data:`JAW_MODES`.
     mouth_bag : bool
         Add a dark mouth bag behind the lips when the head has no mouth interior.
+    view : str or Path, optional
+        ``.html`` viewer page of the glb (:mod:`usd_autorig.view.page`), written in the same run.
 
     Returns
     -------
@@ -179,7 +182,7 @@ def rig(
 
     input_path = Path(input_path)
     output = Path(output).absolute()
-    _check_outputs(output, gltf, preview, report, hero, profile)
+    _check_outputs(output, gltf, preview, report, hero, profile, view)
     progress = _Progress(on_stage)
     trap = _WarningTrap()
     root_logger = logging.getLogger("usd_autorig")
@@ -195,7 +198,7 @@ def rig(
             selection = parse_shapes(shapes)
         except UnknownNameError as error:
             raise UsageError(f"--shapes: {error}") from None
-        options = _Options(profile=profile, jaw=jaw, mouth_bag=bool(mouth_bag))
+        options = _Options(profile=profile, jaw=jaw, mouth_bag=bool(mouth_bag), view=view)
         return _run(input_path, output, gltf, preview, hero, report, selection, predictor, progress, trap, options,
                     preload_modules=enabled(preload))
     except BaseException as error:
@@ -216,6 +219,7 @@ class _Options:
     profile: str
     jaw: str
     mouth_bag: bool
+    view: str | Path | None = None
 
 
 def _write_failure_report(path, error: BaseException, input_path: Path, progress: _Progress, trap) -> None:
@@ -329,10 +333,19 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
             rig_layer = output.with_name(rig_layer_name(output))
             extra[str(rig_layer)] = sidecar
     glb = None
-    if gltf is not None:
+    if gltf is not None or options.view is not None:
+        from usd_autorig.bake.overlays import rig_overlays
+
+        overlays = rig_overlays(landmarks.names, landmarks.points, layer.muscles, layer.skull,
+                                view_direction=landmarks.view_direction, view_up=landmarks.view_up)
         glb = bake_gltf(rig_head, baked, deltas=usd_bake.deltas.in_space(rig_head, "file"), clip=clip, skin=skin,
-                        joint_clip=motion_clip, joints=joints.positions())
-        extra[str(Path(gltf).absolute())] = glb.glb
+                        joint_clip=motion_clip, joints=joints.positions(), overlays=overlays)
+        if gltf is not None:
+            extra[str(Path(gltf).absolute())] = glb.glb
+    if options.view is not None:
+        from usd_autorig.view.page import build_page
+
+        extra[str(Path(options.view).absolute())] = build_page(glb.glb, title=input_path.stem).encode("utf-8")
     progress.done()
 
     if preview is not None or hero is not None:
@@ -370,7 +383,8 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
                     "gltf": None if gltf is None else str(gltf),
                     "preview": None if preview is None else str(preview),
                     "hero": None if hero is None else str(hero),
-                    "report": None if report_path is None else str(report_path)},
+                    "report": None if report_path is None else str(report_path),
+                    "view": None if options.view is None else str(options.view)},
         "head": {"meshes": len(head.meshes), "points": head.n_vertices, "triangles": head.n_faces,
                  "meters_per_unit": head.meters_per_unit, "up_axis": head.up_axis,
                  "textures_from_vertex_colors": list(textured)},

@@ -33,6 +33,12 @@ Layout of the file :func:`bake_gltf` writes:
 * one animation, ``emotions``, on every mesh node's ``weights`` (LINEAR, one key
   per frame of :mod:`usd_autorig.bake.emotion_clip`) and, with a joint clip,
   on the joints' ``rotation`` / ``translation``.
+  Further named clips (a performance from ``usdautorig animate``) follow on the
+  mesh nodes' ``weights`` the same way;
+* with ``overlays``, the root node's ``extras.autorig``: the rig's landmarks,
+  muscles and skull for a viewer (:mod:`usd_autorig.bake.overlays`), in file
+  space, with ``fileToNode`` (a column-major 4x4) taking them into the root
+  node's space (identity, or the file -> glTF conversion of a skinned file).
 
 Vertex order: glTF needs one UV per vertex, so a source point used with
 several UVs (a UV seam) becomes several glTF vertices. glTF vertex ``k`` of
@@ -241,6 +247,8 @@ def bake_gltf(
     skin: Skinning | None = None,
     joint_clip: JointClip | None = None,
     joints: NDArray | None = None,
+    more_clips: Mapping[str, Clip] | None = None,
+    overlays: dict | None = None,
 ) -> GltfBake:
     """Build the .glb of ``head`` with one morph target per shape.
 
@@ -267,6 +275,10 @@ def bake_gltf(
         Joint poses per clip frame: rotation and translation channels in the animation.
     joints : (4, 3) float, optional
         Joint rest positions, file space (required with ``skin``).
+    more_clips : mapping str -> Clip, optional
+        Further animations after ``emotions``, by name (columns the rig lacks are dropped).
+    overlays : dict, optional
+        JSON for the root node's ``extras.autorig`` (:func:`usd_autorig.bake.overlays.rig_overlays`).
 
     Returns
     -------
@@ -344,7 +356,7 @@ def bake_gltf(
             pygltflib.Primitive(attributes=attrs, indices=indices, material=material, targets=targets or None, mode=4)
         )
 
-    _scene(gltf, w, head, primitives, names, clip, skin, joint_clip, joints)
+    _scene(gltf, w, head, primitives, names, clip, skin, joint_clip, joints, more_clips, overlays)
     w.blob += b"\0" * (-len(w.blob) % 4)
     gltf.buffers.append(pygltflib.Buffer(byteLength=len(w.blob)))
     gltf.set_binary_blob(bytes(w.blob))
@@ -405,12 +417,19 @@ def _node_names(paths: list[str]) -> list[list[str]]:
     return parts
 
 
-def _scene(gltf, w: _Writer, head: Head, primitives, names, clip, skin, joint_clip, joints) -> None:
-    """Nodes (root, joints, the source meshes by name and hierarchy), the skin and the animation."""
+def _scene(gltf, w: _Writer, head: Head, primitives, names, clip, skin, joint_clip, joints, more_clips=None,
+           overlays=None) -> None:
+    """Nodes (root, joints, the source meshes by name and hierarchy), the skin and the animations."""
     import pygltflib
 
     rotation, scale = root_transform(head) if skin is None else (None, None)
-    gltf.nodes.append(pygltflib.Node(name=_root_name(head), rotation=rotation, scale=scale))
+    extras = {}
+    if overlays:
+        to_node = np.eye(4)
+        if skin is not None:
+            to_node[:3, :3] = _root_linear(head)[0]
+        extras = {"autorig": {**overlays, "fileToNode": [float(x) for x in to_node.T.reshape(-1)]}}
+    gltf.nodes.append(pygltflib.Node(name=_root_name(head), rotation=rotation, scale=scale, extras=extras))
     gltf.scenes.append(pygltflib.Scene(name="Scene", nodes=[0]))
     gltf.scene = 0
     skin_index = joint_nodes = None
@@ -491,6 +510,15 @@ def _scene(gltf, w: _Writer, head: Head, primitives, names, clip, skin, joint_cl
                         target=pygltflib.AnimationChannelTarget(node=node, path="translation")))
     if channels:
         gltf.animations.append(pygltflib.Animation(name="emotions", samplers=samplers, channels=channels))
+    for name, more in (more_clips or {}).items():
+        if not (names and set(more.names) & set(names) and more.n_frames > 1):
+            continue
+        times = w.accessor(more.times, "SCALAR", _FLOAT, minmax=True)
+        values = w.accessor(more.weights_for(names).reshape(-1), "SCALAR", _FLOAT)
+        sampler = pygltflib.AnimationSampler(input=times, output=values, interpolation="LINEAR")
+        gltf.animations.append(pygltflib.Animation(name=name, samplers=[sampler], channels=[
+            pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(node=node, path="weights"))
+            for node in mesh_nodes]))
 
 
 def _root_name(head: Head) -> str:

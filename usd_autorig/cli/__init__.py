@@ -37,6 +37,8 @@ _COMMANDS = (
     "muscles",
     "expressions",
     "rig",
+    "view",
+    "animate",
     "validate",
     "dataset",
     "train",

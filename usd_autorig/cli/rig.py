@@ -1,5 +1,5 @@
 """``usdautorig rig INPUT -o OUT.usdc|.usda|.usdz [--gltf OUT.glb] [--preview SHEET.png] [--hero HERO.png]
-[--report REPORT.json] [--profile full|arkit|game] [--jaw blendshape|joint] [--no-mouth-bag]``."""
+[--report REPORT.json] [--view VIEW.html] [--profile full|arkit|game] [--jaw blendshape|joint] [--no-mouth-bag]``."""
 
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--hero", help="also write a hero sheet PNG: jawOpen, eyeBlink, mouthSmile, browInnerUp, "
                                        "mouthPucker and the six emotions, large")
     parser.add_argument("--report", help="also write the run report as JSON")
+    parser.add_argument("--view", help="also write a self-contained HTML viewer of the rig (see `usdautorig view`)")
     parser.add_argument("--shapes", default="arkit,emotions,muscles",
                         help="groups (arkit, emotions, muscles) and shape names, comma-separated; any alias "
                              "(eyeBlink_L, EyeBlinkLeft, ...) is accepted (default: %(default)s)")
@@ -44,7 +45,7 @@ def run(args) -> int:
 
     result = rig(args.input, args.output, gltf=args.gltf, preview=args.preview, hero=args.hero, report=args.report,
                  shapes=args.shapes, predictor=args.predictor, preload=True, profile=args.profile, jaw=args.jaw,
-                 mouth_bag=not args.no_mouth_bag)
+                 mouth_bag=not args.no_mouth_bag, view=args.view)
     if args.json:
         sys.stdout.write(json.dumps(result.report, indent=2, sort_keys=True) + "\n")
     else:
