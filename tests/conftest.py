@@ -50,3 +50,20 @@ def heads(shared_data) -> dict[str, Path]:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(0)
+
+
+#: the shapes of the bundled sample's rig that tests/view and tests/performance share
+SAMPLE_SHAPES = ("jawOpen,eyeBlinkLeft,eyeBlinkRight,mouthSmileLeft,mouthSmileRight,browInnerUp,browDownLeft,"
+                 "browDownRight,mouthPucker,mouthFunnel,emotions")
+
+
+@pytest.fixture(scope="session")
+def sample_rig(tmp_path_factory) -> dict[str, Path]:
+    """The bundled sample rigged once per session: ``usd``, ``glb`` and ``html`` (the viewer page)."""
+    from usd_autorig.pipeline import rig
+
+    folder = tmp_path_factory.mktemp("sample_rig")
+    files = {"usd": folder / "face.usdc", "glb": folder / "face.glb", "html": folder / "face.html"}
+    rig(ROOT / "samples" / "meshmonk_face" / "face.ply", files["usd"], gltf=files["glb"], view=files["html"],
+        shapes=SAMPLE_SHAPES)
+    return files

@@ -24,21 +24,30 @@ const host = document.getElementById('view');
 const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
 renderer.setPixelRatio(1);
 renderer.toneMapping = THREE.ACESFilmicToneMapping;
-renderer.toneMappingExposure = 0.85;
+renderer.toneMappingExposure = 0.8;
 host.appendChild(renderer.domElement);
 
 const scene = new THREE.Scene();
 scene.background = new THREE.Color(0x2b2e33);
 const pmrem = new THREE.PMREMGenerator(renderer);
 scene.environment = pmrem.fromScene(new RoomEnvironment(), 0.04).texture;
-const key = new THREE.DirectionalLight(0xffffff, 1.6);
-key.position.set(1, 1.2, 2);
-scene.add(key);
-const rim = new THREE.DirectionalLight(0xbfd4ff, 0.6);
-rim.position.set(-1.5, 0.8, -1.5);
-scene.add(rim);
+scene.environmentIntensity = 0.25;
+// studio light: a key from above one side, a dimmer fill from the other, a cool rim behind;
+// attached to the camera so the face stays lit as it turns
+const key = new THREE.DirectionalLight(0xfff4e8, 1.5);
+key.position.set(1.2, 1.4, 1.6);
+const fill = new THREE.DirectionalLight(0xe8f0ff, 0.5);
+fill.position.set(-1.6, 0.2, 1.0);
+const rim = new THREE.DirectionalLight(0xbfd4ff, 0.8);
+rim.position.set(-0.6, 1.0, -2.0);
 
 const camera = new THREE.PerspectiveCamera(30, 1, 0.001, 100);
+for (const light of [key, fill, rim]) {
+  camera.add(light);
+  camera.add(light.target);
+  light.target.position.set(0, 0, -1); // shine along the camera's view, from the light's side
+}
+scene.add(camera);
 const controls = new OrbitControls(camera, renderer.domElement);
 controls.enableDamping = false;
 
@@ -208,6 +217,7 @@ function buildOverlays(data, parent, size) {
     const material = new THREE.PointsMaterial({ color: 0xffd23f, size: 8, sizeAttenuation: false, depthTest: false });
     made.landmarks = new THREE.Points(geometry, material);
     made.landmarks.renderOrder = 3;
+    state.landmarkNames = data.landmarks.names;
   }
   if (data.muscles && data.muscles.length) {
     const pts = [];
@@ -265,6 +275,22 @@ function setOverlay(name, on) {
   return true;
 }
 
+// where each named landmark falls on the canvas, CSS pixels from its top-left corner
+function landmarkPixels() {
+  const out = {};
+  const points = state.overlays.landmarks;
+  if (!points) return out;
+  points.updateMatrixWorld(true);
+  const names = state.landmarkNames || [];
+  const position = points.geometry.getAttribute('position');
+  const w = host.clientWidth, h = host.clientHeight;
+  for (let i = 0; i < position.count; i++) {
+    const p = new THREE.Vector3().fromBufferAttribute(position, i).applyMatrix4(points.matrixWorld).project(camera);
+    out[names[i]] = [(p.x + 1) / 2 * w, (1 - p.y) / 2 * h];
+  }
+  return out;
+}
+
 // ---- camera -------------------------------------------------------------------
 // the rig's frontal view (file space, in the extras) turned into the scene's space
 function frame(object, rigNode) {
@@ -300,7 +326,7 @@ function animate() {
   state.frames += 1;
 }
 
-Object.assign(state, { setWeight, weights, play, pause, seek, select, setOverlay });
+Object.assign(state, { setWeight, weights, play, pause, seek, select, setOverlay, landmarkPixels });
 
 resize();
 new GLTFLoader().parse(glbBytes(), '', (gltf) => {
