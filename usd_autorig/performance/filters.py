@@ -24,7 +24,7 @@ def _alpha(cutoff, dt: float):
     return 1.0 / (1.0 + tau / dt)
 
 
-def one_euro(values: NDArray, fps: float, *, min_cutoff: float = 1.5, beta: float = 0.5,
+def one_euro(values: NDArray, fps: float, *, min_cutoff: float = 1.0, beta: float = 0.3,
              d_cutoff: float = 1.0) -> NDArray[np.float64]:
     """One-euro filter along the first axis.
 
