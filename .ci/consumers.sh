@@ -4,6 +4,7 @@
 #   - tinygltf (Debian libtinygltf-dev + nlohmann-json3-dev) -> system headers and library
 #   - Khronos glTF-Validator (npm)            -> .tools/node/node_modules/gltf-validator
 #   - three.js (npm) in headless Chromium (Debian chromium) -> .tools/node/node_modules/three
+#   - chromedriver (Debian chromium-driver)  -> the viewer page's tests (Selenium)
 #   - Blender as a Python module (PyPI bpy)   -> .tools/bpy-venv (needs numpy<2, so its own venv)
 #   - usd-core with the ARKit compliance checker (UsdUtils.ComplianceChecker, gone from the
 #     usd-core the package uses)              -> .tools/usdcheck-venv (test-only)
@@ -40,7 +41,11 @@ fi
 
 # --- three.js + Chromium ----------------------------------------------------------
 THREE_VERSION="0.170.0"
-command -v chromium >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y chromium || { apt-get update && apt-get install -y chromium; }; }
+# chromium-driver: the viewer page's tests drive Chromium with Selenium (tests/view)
+if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get install -y chromium chromium-driver || { apt-get update && apt-get install -y chromium chromium-driver; }
+fi
 if [ ! -f "$TOOLS/node/node_modules/three/package.json" ] || \
    ! grep -q "\"version\": \"$THREE_VERSION\"" "$TOOLS/node/node_modules/three/package.json"; then
     npm install --prefix "$TOOLS/node" --no-audit --no-fund "three@$THREE_VERSION"
