@@ -59,6 +59,8 @@ def test_emotion_clip_comes_back_through_arkit_channels(sample_rig, tmp_path):
     assert set(clip.names) == {"anger", "fear", "surprise", "sadness", "joy", "disgust"}
     rt = round_trip(sample_rig["usd"], clip.names, clip.weights, FPS, tmp_path / "emotions.mp4")
     log.info("round trip (emotions): %s", {k: (c, round(v, 3)) for k, (c, v) in rt.best.items()})
-    channel, score = rt.best["joy"]
-    assert channel.startswith(("mouthSmile", "cheekSquint", "mouthDimple")) and score >= 0.7, rt.best
-    assert np.nanmedian([v for _, v in rt.best.values()]) >= 0.5, rt.best
+    scores = [v for _, v in rt.best.values()]
+    # each emotion shows in some channel (its segment alone moves it), and not all in the same one
+    assert min(scores) >= 0.5 and float(np.median(scores)) >= 0.7, rt.best
+    assert len({c for c, _ in rt.best.values()}) >= 4, rt.best
+    assert rt.best["joy"][1] >= 0.8, rt.best
