@@ -40,7 +40,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
 MAX_PIXELS = 8192 * 8192
 
 
-def _video_frames(path: Path, fps: float | None) -> tuple[float, int, Iterator[np.ndarray]]:
+def _video_frames(path: Path, fps: float | None) -> tuple[float, Iterator[np.ndarray]]:
     import cv2
 
     capture = cv2.VideoCapture(str(path))
@@ -73,10 +73,10 @@ def _video_frames(path: Path, fps: float | None) -> tuple[float, int, Iterator[n
         finally:
             capture.release()
 
-    return rate, count, frames()
+    return rate, frames()
 
 
-def _folder_frames(path: Path, fps: float | None) -> tuple[float, int, Iterator[np.ndarray]]:
+def _folder_frames(path: Path, fps: float | None) -> tuple[float, Iterator[np.ndarray]]:
     import cv2
 
     files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
@@ -96,7 +96,7 @@ def _folder_frames(path: Path, fps: float | None) -> tuple[float, int, Iterator[
             size = bgr.shape[:2]
             yield cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
-    return float(fps or 30.0), len(files), frames()
+    return float(fps or 30.0), frames()
 
 
 def read_video_take(path: str | Path, *, fps: float | None = None, min_confidence: float = 0.3) -> Take:
@@ -129,9 +129,9 @@ def read_video_take(path: str | Path, *, fps: float | None = None, min_confidenc
 
     path = Path(path)
     if path.is_dir():
-        rate, count, frames = _folder_frames(path, fps)
+        rate, frames = _folder_frames(path, fps)
     elif path.is_file():
-        rate, count, frames = _video_frames(path, fps)
+        rate, frames = _video_frames(path, fps)
     else:
         raise InputError("does not exist", path)
     mp = import_mediapipe()
