@@ -12,7 +12,7 @@ head, one-euro smoothing, neutral calibration):
 Speed: seconds of reading (decode + landmarker) and cleaning per minute of video, at the render's
 resolution and rate, beside the rendering time of the same frames (one run, side by side).
 
-    python benchmarks/animate.py [--json OUT.json] [--data ../shared/data] [--quick] [--pixels 384]
+    python benchmarks/animate.py [--json OUT.json (default out/animate_benchmark.json)] [--data ../shared/data] [--quick] [--pixels 384]
 """
 
 from __future__ import annotations
@@ -47,7 +47,8 @@ def _heads(data: Path | None, quick: bool) -> dict[str, Path]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--json", default="benchmarks/animate.json", help="where to write the results")
+    parser.add_argument("--json", default=str(ROOT / "out" / "animate_benchmark.json"),
+                        help="where to write the results (default: %(default)s)")
     parser.add_argument("--data", default=str(ROOT.parent / "shared" / "data"))
     parser.add_argument("--quick", action="store_true", help="the bundled sample only")
     parser.add_argument("--pixels", type=int, default=384)
@@ -97,6 +98,7 @@ def main(argv=None) -> int:
     for name, r in results.items():
         s = r["seconds_per_video_minute"]
         print(f"{name:18s} {r['video_seconds']:8.1f} {s['read']:11.2f} {s['clean']:12.3f} {s['render']:13.2f}")
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
     return 0
 
