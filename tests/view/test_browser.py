@@ -76,22 +76,30 @@ def test_jaw_open_changes_the_mouth_region(page, tmp_path):
 
 def test_the_clip_plays(page, tmp_path):
     driver, _ = page
-    driver.execute_script("window.viewer.select('emotions'); window.viewer.seek(4.4)")
+    # surprise at its hold, then let it play into joy (the clip: one emotion per 1.5 s, from neutral)
+    driver.execute_script("window.viewer.select('emotions'); window.viewer.seek(3.6)")
     settle(driver)
     first = screenshot(driver)
     still = screenshot(driver)
     driver.execute_script("window.viewer.play()")
-    end = time.monotonic() + 60
-    while driver.execute_script("return window.viewer.actions.emotions.time") < 6.0 and time.monotonic() < end:
-        time.sleep(0.05)
+    t = -1.0
+    end = time.monotonic() + 120
+    while t < 0 and time.monotonic() < end:
+        # pause in the page itself as soon as the clip reaches joy's hold, so the frame is the one measured
+        t = driver.execute_script("const a = window.viewer.actions.emotions;"
+                                  "if (a.time >= 6.6) { window.viewer.pause(); return a.time; } return -1;")
+        time.sleep(0.02)
+    settle(driver)
     second = screenshot(driver)
-    t = driver.execute_script("return window.viewer.actions.emotions.time")
-    driver.execute_script("window.viewer.pause(); window.viewer.seek(0)")
+    weights = driver.execute_script("return window.viewer.weights()")
+    driver.execute_script("window.viewer.seek(0)")
     settle(driver)
     save(first, tmp_path / "playing_first.png")
     save(second, tmp_path / "playing_second.png")
-    assert t >= 6.0
+    assert t >= 6.6
     assert _changed(first, still).mean() == 0.0  # paused: nothing moves
+    if t < 6.8:  # within joy's hold (a slow machine may have played further)
+        assert weights["joy"] > 0.9
     assert _changed(first, second).mean() > 0.003
 
 
