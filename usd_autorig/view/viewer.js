@@ -209,7 +209,7 @@ function lineSegments(points, color) {
   return lines;
 }
 
-function buildOverlays(data, parent, size) {
+function buildOverlays(data, parent) {
   const made = {};
   if (data.landmarks) {
     const geometry = new THREE.BufferGeometry();
@@ -292,18 +292,32 @@ function landmarkPixels() {
 }
 
 // ---- camera -------------------------------------------------------------------
+// the overlays' file space inside the rig node (fileToNode: identity, or file -> glTF for a skinned glb)
+function fileSpace(rigNode) {
+  const group = new THREE.Group();
+  group.name = 'autorig-overlays';
+  const m = rigNode.userData.autorig.fileToNode;
+  if (m) {
+    group.matrixAutoUpdate = false;
+    group.matrix.fromArray(m);
+  }
+  rigNode.add(group);
+  group.updateMatrixWorld(true);
+  return group;
+}
+
 // the rig's frontal view (file space, in the extras) turned into the scene's space
-function frame(object, rigNode) {
+function frame(object, space) {
   object.updateMatrixWorld(true);
   const box = new THREE.Box3().setFromObject(object);
   const centre = box.getCenter(new THREE.Vector3());
   const size = box.getSize(new THREE.Vector3()).length();
-  const view = (rigNode && rigNode.userData.autorig.view) || {};
+  const view = (space && space.parent.userData.autorig.view) || {};
   const dir = new THREE.Vector3(0, 0, 1);
   const up = new THREE.Vector3(0, 1, 0);
   if (view.direction && view.up) {
-    dir.set(...view.direction).transformDirection(rigNode.matrixWorld);
-    up.set(...view.up).transformDirection(rigNode.matrixWorld);
+    dir.set(...view.direction).transformDirection(space.matrixWorld);
+    up.set(...view.up).transformDirection(space.matrixWorld);
   }
   const distance = size / (2 * Math.tan((camera.fov * Math.PI) / 360)) * 0.9;
   camera.position.copy(centre).addScaledVector(dir, distance);
@@ -337,10 +351,12 @@ new GLTFLoader().parse(glbBytes(), '', (gltf) => {
   state.names = names;
   let rigNode = null;
   root.traverse((o) => { if (!rigNode && o.userData && o.userData.autorig) rigNode = o; });
-  const size = frame(root, rigNode);
+  root.updateMatrixWorld(true);
+  const space = rigNode ? fileSpace(rigNode) : null;
+  frame(root, space);
   buildSliders(names);
   buildClips(gltf.animations, root);
-  if (rigNode) buildOverlays(rigNode.userData.autorig, rigNode, size);
+  if (space) buildOverlays(rigNode.userData.autorig, space);
   else document.getElementById('overlays').textContent = 'none in this file';
   renderer.setAnimationLoop(animate);
   state.ready = true;
