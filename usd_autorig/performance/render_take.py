@@ -23,6 +23,9 @@ from usd_autorig.head import Head
 
 __all__ = ["render_clip", "write_video"]
 
+#: a texture whose luminance varies less than this (std) shows nothing unlit
+_FLAT = 0.03
+
 
 def render_clip(head: Head, shapes: Mapping[str, NDArray], names: Sequence[str], weights: NDArray, *,
                 direction: NDArray, up: NDArray, pixels: int = 384, margin: float = 1.15) -> list[NDArray[np.uint8]]:
@@ -51,6 +54,7 @@ def render_clip(head: Head, shapes: Mapping[str, NDArray], names: Sequence[str],
 
     w = np.asarray(weights, dtype=np.float64)
     basis = np.stack([np.asarray(shapes[n], dtype=np.float64) for n in names])  # (k, n, 3)
+    head = _without_flat_textures(head)
     rest = Scene(head)
     view = rest.view_around(direction, up, pixels=pixels)
     view = dataclasses.replace(view, half_size=view.half_size * margin / 1.05)
@@ -59,6 +63,19 @@ def render_clip(head: Head, shapes: Mapping[str, NDArray], names: Sequence[str],
         posed = dataclasses.replace(head, vertices=head.vertices + np.tensordot(row, basis, axes=1))
         frames.append(render(Scene(posed), view).color)
     return frames
+
+
+def _without_flat_textures(head: Head) -> Head:
+    """``head`` without the textures too uniform to show features (e.g. an all-grey scan's colours baked to a
+    texture by the rig), so the renderer shades those meshes instead of drawing a flat colour."""
+    meshes = []
+    for m in head.meshes:
+        if m.texture is not None:
+            luminance = np.asarray(m.texture[..., :3], dtype=np.float64) @ np.array([0.3, 0.59, 0.11]) / 255.0
+            if float(luminance.std()) < _FLAT:
+                m = dataclasses.replace(m, texture=None, texture_path=None)
+        meshes.append(m)
+    return dataclasses.replace(head, meshes=tuple(meshes))
 
 
 def write_video(path: str | Path, frames: Sequence[NDArray[np.uint8]], fps: float) -> Path:
