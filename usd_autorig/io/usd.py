@@ -1,0 +1,173 @@
+"""
+usd.py
+------
+
+USD / USDA / USDC / USDZ reader: every visible, non-guide Mesh under the default prim with its
+world transform, ``primvars:st``, ``displayColor``, normals, the UsdPreviewSurface diffuse
+texture, ``metersPerUnit`` and ``upAxis``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from usd_autorig.errors import InputError
+from usd_autorig.io.source import RawMesh, read_image
+
+__all__ = ["read"]
+
+
+def read(path: Path, textures: bool, warnings: list[str]):
+    from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade
+
+    if path.suffix.lower() in (".usd", ".usdc", ".usdz"):
+        head = path.read_bytes()[:8]
+        if path.suffix.lower() == ".usdz" and head[:2] != b"PK":
+            raise InputError("is not a USDZ package (not a zip archive)", path)
+    try:
+        layer = Sdf.Layer.FindOrOpen(str(path))
+    except Exception as error:
+        raise InputError(f"cannot be opened as USD: {error}".replace("\n", " "), path) from None
+    if layer is None:
+        raise InputError("cannot be opened as USD", path)
+    stage = Usd.Stage.Open(layer, load=Usd.Stage.LoadAll)
+    root = stage.GetDefaultPrim()
+    if not root or not root.IsValid():
+        root = stage.GetPseudoRoot()
+    xform_cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    raw = []
+    for prim in Usd.PrimRange(root, Usd.TraverseInstanceProxies()):
+        if not prim.IsA(UsdGeom.Mesh):
+            continue
+        imageable = UsdGeom.Imageable(prim)
+        if imageable.ComputeVisibility() == UsdGeom.Tokens.invisible:
+            continue
+        if imageable.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
+            continue
+        mesh = UsdGeom.Mesh(prim)
+        points = mesh.GetPointsAttr().Get()
+        counts = mesh.GetFaceVertexCountsAttr().Get()
+        indices = mesh.GetFaceVertexIndicesAttr().Get()
+        if points is None or counts is None or indices is None or len(points) == 0:
+            continue
+        points = np.asarray(points, dtype=np.float64)
+        counts = np.asarray(counts, dtype=np.int64)
+        indices = np.asarray(indices, dtype=np.int64)
+        if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+            indices = _reverse_polygons(counts, indices)
+        transform = np.asarray(xform_cache.GetLocalToWorldTransform(prim), dtype=np.float64).T
+        uv, uv_idx = _usd_st(prim, counts, indices, warnings)
+        colors = _usd_display_color(prim, len(points))
+        normals = None
+        n_attr = mesh.GetNormalsAttr()
+        if n_attr.HasAuthoredValue() and mesh.GetNormalsInterpolation() in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+            n = n_attr.Get()
+            if n is not None and len(n) == len(points):
+                normals = np.asarray(n, dtype=np.float64)
+        texture = texture_path = material = None
+        bound, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+        if bound:
+            material = bound.GetPrim().GetName()
+            texture_path, texture = _usd_diffuse_texture(bound, textures, warnings, Ar)
+        raw.append(RawMesh(str(prim.GetPath()), points, counts, indices, transform=transform, uv=uv,
+                            uv_indices=uv_idx, normals=normals, colors=colors, texture=texture,
+                            texture_path=texture_path, material=material))
+    meters = float(UsdGeom.GetStageMetersPerUnit(stage))
+    up = str(UsdGeom.GetStageUpAxis(stage))
+    if not stage.HasAuthoredMetadata("metersPerUnit"):
+        warnings.append(f"metersPerUnit is not authored; using USD's fallback {meters}")
+    if stage.GetRootLayer().customLayerData.get("usdAutorig:unitsKnown") is False:
+        meters = None  # written by us from an input that did not say its units
+    return raw, meters, up
+
+
+def _reverse_polygons(counts, indices):
+    out = indices.copy()
+    start = 0
+    for c in counts.tolist():
+        out[start + 1 : start + c] = indices[start + 1 : start + c][::-1]
+        start += c
+    return out
+
+
+def _usd_st(prim, counts, indices, warnings):
+    from pxr import UsdGeom
+
+    api = UsdGeom.PrimvarsAPI(prim)
+    pv = next((api.GetPrimvar(n) for n in ("st", "st0", "UVMap", "uv") if api.HasPrimvar(n)), None)
+    if pv is None:
+        return None, None
+    values = pv.Get()
+    if values is None or len(values) == 0:
+        return None, None
+    uv = np.asarray(values, dtype=np.float64)
+    interp = pv.GetInterpolation()
+    pv_idx = pv.GetIndices() if pv.IsIndexed() else None
+    pv_idx = None if pv_idx is None or len(pv_idx) == 0 else np.asarray(pv_idx, dtype=np.int64)
+    if interp == UsdGeom.Tokens.faceVarying:
+        idx = pv_idx if pv_idx is not None else np.arange(len(indices), dtype=np.int64)
+        if len(idx) != len(indices):
+            warnings.append(f"{prim.GetPath()}: faceVarying st has {len(idx)} values for {len(indices)} corners; ignored")
+            return None, None
+    elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+        per_point = pv_idx if pv_idx is not None else np.arange(len(uv), dtype=np.int64)
+        idx = per_point[indices]
+    else:
+        warnings.append(f"{prim.GetPath()}: st interpolation '{interp}' is not supported; ignored")
+        return None, None
+    return uv, idx
+
+
+def _usd_display_color(prim, n_points):
+    from pxr import UsdGeom
+
+    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
+    if not pv or not pv.HasAuthoredValue():
+        return None
+    values = pv.ComputeFlattened()
+    if values is None or len(values) == 0:
+        return None
+    values = np.asarray(values, dtype=np.float32)
+    interp = pv.GetInterpolation()
+    if interp == UsdGeom.Tokens.constant or len(values) == 1:
+        return np.repeat(values[:1], n_points, axis=0)
+    if interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and len(values) == n_points:
+        return values
+    return None
+
+
+def _usd_diffuse_texture(material, textures, warnings, Ar):
+    from pxr import Sdf, UsdShade
+
+    surface = material.ComputeSurfaceSource()[0]
+    if not surface:
+        return None, None
+    diffuse = surface.GetInput("diffuseColor")
+    if not diffuse or not diffuse.HasConnectedSource():
+        return None, None
+    source = diffuse.GetConnectedSources()[0][0].source
+    shader = UsdShade.Shader(source.GetPrim())
+    file_input = shader.GetInput("file")
+    if not file_input:
+        return None, None
+    asset = file_input.Get()
+    if not isinstance(asset, Sdf.AssetPath) or not asset.path:
+        return None, None
+    resolved = asset.resolvedPath
+    label = asset.path
+    if not textures:
+        return label, None
+    if not resolved:
+        warnings.append(f"texture {label} is missing; loaded without it")
+        return label, None
+    try:
+        stream = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
+        data = bytes(memoryview(stream.GetBuffer())) if stream else None
+    except Exception:
+        data = None
+    if not data:
+        warnings.append(f"texture {label} cannot be opened; loaded without it")
+        return label, None
+    return label, read_image(data, warnings, label)
