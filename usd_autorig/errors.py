@@ -8,6 +8,7 @@ returns for it, so a failure deep in a stage surfaces as one clear message.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 __all__ = [
@@ -23,6 +24,7 @@ __all__ = [
     "EXIT_BAD_INPUT",
     "EXIT_NO_FACE",
     "EXIT_OUTPUT",
+    "excerpt",
     "failure_record",
 ]
 
@@ -32,6 +34,18 @@ EXIT_FAILURE = 1  # a stage or a validation failed
 EXIT_BAD_INPUT = 2  # unreadable, malformed or unusable input (also argparse usage errors)
 EXIT_NO_FACE = 3  # the input loads but no face was found on it
 EXIT_OUTPUT = 4  # an output path cannot be written
+
+
+#: the location prefix of USD's C++ errors ("Error in 'pxrInternal_..::Fn' at line 12 in file x.cpp : ")
+_CPP_WHERE = re.compile(r"(Error in )?'?pxrInternal\S*'? at line \d+ in file \S+ : |\bpxrInternal_\w+::")
+
+
+def excerpt(text: str, limit: int = 160) -> str:
+    """``text`` as a short single line for an error message: C++ locations dropped, whitespace
+    collapsed, at most ``limit`` characters (a file's bad content is never echoed at length)."""
+    line = " ".join(_CPP_WHERE.sub("", str(text)).split())
+    line = "".join(c if c.isprintable() else "?" for c in line)
+    return line if len(line) <= limit else line[: limit - 3] + "..."
 
 
 class AutorigError(Exception):

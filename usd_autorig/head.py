@@ -152,6 +152,8 @@ class Head:
         ``"Y"`` or ``"Z"`` where the format says so, else None.
     warnings : tuple of str
         Problems that did not stop the load (e.g. a missing texture).
+    files : tuple of str
+        Every file the load read, resolved, the input first (outputs are checked against them).
     """
 
     path: str
@@ -165,6 +167,7 @@ class Head:
     meters_per_unit: float | None = None
     up_axis: str | None = None
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    files: tuple[str, ...] = field(default_factory=tuple)
 
     @property
     def n_vertices(self) -> int:

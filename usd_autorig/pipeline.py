@@ -24,6 +24,7 @@ import numpy as np
 
 from usd_autorig import __version__
 from usd_autorig.io.atomic import check_writable, write_text
+from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES, check_memory, check_outputs
 from usd_autorig.errors import OutputError, StageError, UsageError, failure_record
 from usd_autorig.preload import enabled, preload
 
@@ -80,7 +81,7 @@ class _Progress:
             self.callback(self._name, STAGES.index(self._name) + 1, len(STAGES), dt)
 
 
-def _check_outputs(output: Path, gltf, preview, report, hero=None, profile: str = "full") -> None:
+def _check_outputs(input_path: Path, output: Path, gltf, preview, report, hero=None, profile: str = "full") -> None:
     from usd_autorig.usd.asset import OUTPUT_EXTENSIONS
 
     if output.suffix.lower() not in OUTPUT_EXTENSIONS:
@@ -93,8 +94,7 @@ def _check_outputs(output: Path, gltf, preview, report, hero=None, profile: str 
         from usd_autorig.usd.asset import rig_layer_name
 
         finals.append(output.with_name(rig_layer_name(output)))
-    if len(set(finals)) != len(finals):
-        raise OutputError("two outputs share one path", output)
+    check_outputs(finals, [input_path])
     for p in finals:
         check_writable(p)
 
@@ -125,6 +125,8 @@ def rig(
     profile: str = "full",
     jaw: str = "blendshape",
     mouth_bag: bool = True,
+    strict: bool = False,
+    max_triangles: int = DEFAULT_MAX_TRIANGLES,
 ) -> RigResult:
     """Rig a head file and bake it to USD (and optionally glTF).
 
@@ -163,6 +165,10 @@ def rig(
         One of :data:`JAW_MODES`.
     mouth_bag : bool
         Add a dark mouth bag behind the lips when the head has no mouth interior.
+    strict : bool
+        Refuse an input that names files outside its own folder (default: skip them with a warning).
+    max_triangles : int
+        The most triangles the input may have (:mod:`usd_autorig.io.confine`).
 
     Returns
     -------
@@ -179,7 +185,7 @@ def rig(
 
     input_path = Path(input_path)
     output = Path(output).absolute()
-    _check_outputs(output, gltf, preview, report, hero, profile)
+    _check_outputs(input_path, output, gltf, preview, report, hero, profile)
     progress = _Progress(on_stage)
     trap = _WarningTrap()
     root_logger = logging.getLogger("usd_autorig")
@@ -197,7 +203,7 @@ def rig(
             raise UsageError(f"--shapes: {error}") from None
         options = _Options(profile=profile, jaw=jaw, mouth_bag=bool(mouth_bag))
         return _run(input_path, output, gltf, preview, hero, report, selection, predictor, progress, trap, options,
-                    preload_modules=enabled(preload))
+                    preload_modules=enabled(preload), strict=strict, max_triangles=max_triangles)
     except BaseException as error:
         if getattr(error, "stage", None) is None and not isinstance(error, KeyboardInterrupt):
             try:
@@ -231,7 +237,7 @@ def _write_failure_report(path, error: BaseException, input_path: Path, progress
 
 
 def _run(input_path, output, gltf, preview, hero, report_path, selection, predictor_path, progress, trap, options, *,
-         preload_modules: bool) -> RigResult:
+         preload_modules: bool, strict: bool, max_triangles: int) -> RigResult:
     from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.io.load import load
 
@@ -239,7 +245,9 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
         preload()
 
     progress.start("load")
-    head = load(input_path)
+    head = load(input_path, strict=strict, max_triangles=max_triangles)
+    check_outputs([output, gltf, preview, hero, report_path], head.files)
+    check_memory(head, len(selection))
     progress.done()
 
     progress.start("landmarks")

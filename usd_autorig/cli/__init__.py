@@ -24,7 +24,7 @@ import sys
 from collections.abc import Sequence
 
 from usd_autorig import __version__
-from usd_autorig.errors import EXIT_FAILURE, AutorigError, failure_record
+from usd_autorig.errors import EXIT_BAD_INPUT, EXIT_FAILURE, AutorigError, excerpt, failure_record
 
 __all__ = ["main"]
 
@@ -95,8 +95,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         log.error("error: interrupted")
         return 130
+    except MemoryError:
+        log.error("error: out of memory (lower --max-triangles, use a lighter head or free memory)")
+        return EXIT_BAD_INPUT
     except Exception as error:  # a bug, not a user error: say so, keep the trace with -v
-        log.error("error: internal failure: %s: %s (run with -v for the traceback)", type(error).__name__, error)
+        log.error("error: internal failure: %s: %s (run with -v for the traceback)", type(error).__name__,
+                  excerpt(str(error)))
         if args.verbose:
             log.exception("traceback")
         _json_failure(args, error)

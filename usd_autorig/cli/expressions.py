@@ -141,8 +141,9 @@ def run(args) -> int:
     if not src.is_file():
         raise InputError(f"{src}: no such file")
     out = Path(args.output) if args.output else src.with_name(src.stem + "_expressions.usda")
-    if out.resolve() == src.resolve():
-        raise InputError(f"{src}: the output would overwrite the input; pass another -o")
+    from usd_autorig.io.confine import check_outputs
+
+    check_outputs([out, args.preview], [src])
     check_writable(out)
     if args.preview:
         check_writable(args.preview)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
+from usd_autorig.cli.inputs import add_input_arguments
+
 NAME = "info"
 HELP = "describe a head file: meshes, faces by arity, UVs, textures, colours, units, bounds, topology"
 
@@ -12,6 +14,7 @@ HELP = "describe a head file: meshes, faces by arity, UVs, textures, colours, un
 def add_arguments(parser) -> None:
     parser.add_argument("input", help="OBJ, PLY, glTF/GLB or USD/USDA/USDC/USDZ file")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    add_input_arguments(parser)
 
 
 def _fmt_bool(value) -> str:
@@ -62,7 +65,7 @@ def run(args) -> int:
     from usd_autorig.io.describe import describe_head
     from usd_autorig.io.load import load
 
-    info = describe_head(load(args.input))
+    info = describe_head(load(args.input, strict=args.strict, max_triangles=args.max_triangles))
     if args.json:
         sys.stdout.write(json.dumps(info, indent=2, sort_keys=True) + "\n")
     else:

@@ -8,6 +8,8 @@ import logging
 import sys
 from pathlib import Path
 
+from usd_autorig.cli.inputs import add_input_arguments
+
 NAME = "landmarks"
 HELP = "find the 37 paper landmarks and MediaPipe's 478 points on a head (JSON, overlay PNG, USD)"
 
@@ -27,6 +29,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--overlay-pixels", type=int, default=1024, help="side of the overlay image (default 1024)")
     parser.add_argument("--no-seconds", action="store_true",
                         help="leave timings out of the JSON (byte-identical output for identical input)")
+    add_input_arguments(parser)
     parser.add_argument("--gl", choices=("egl", "osmesa"), default=None, help="OpenGL platform (default: EGL if present)")
 
 
@@ -36,9 +39,11 @@ def run(args) -> int:
     from usd_autorig.landmarks.export import landmarks_json, overlay_image
     from usd_autorig.usd.landmarks import author_landmarks
     from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.io.confine import check_outputs
     from usd_autorig.io.load import load
 
     outputs = [p for p in (args.json, args.overlay, args.usd) if p is not None]
+    check_outputs(outputs, [args.input])
     for p in outputs:
         check_writable(p)
     if args.usd is not None and args.usd.suffix.lower() not in (".usda", ".usdc", ".usd", ".usdz"):
@@ -48,7 +53,8 @@ def run(args) -> int:
     if args.pixels < 128 or args.iterations < 1:
         raise InputError("--pixels must be at least 128 and --iterations at least 1", args.input)
 
-    head = load(args.input)
+    head = load(args.input, strict=args.strict, max_triangles=args.max_triangles)
+    check_outputs(outputs, head.files)
     lm = detect_landmarks(
         head, refine=not args.no_refine, iterations=args.iterations, search=not args.no_search,
         pixels=args.pixels, platform=args.gl,

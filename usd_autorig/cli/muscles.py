@@ -7,6 +7,8 @@ import logging
 import time
 from pathlib import Path
 
+from usd_autorig.cli.inputs import add_input_arguments
+
 NAME = "muscles"
 HELP = "landmarks, muscles, skull and sphincters of a head, written as Autorig prims on a USD asset"
 
@@ -16,6 +18,7 @@ log = logging.getLogger(__name__)
 def add_arguments(parser) -> None:
     parser.add_argument("input", help="head file (OBJ, PLY, glTF/GLB, USD)")
     parser.add_argument("-o", "--output", required=True, help="output .usda, .usdc, .usd or .usdz")
+    add_input_arguments(parser)
     parser.add_argument("--overlay", help="also draw the muscles and skull outline on a render into this PNG")
     parser.add_argument("--predictor", help="a trained predictor (.npz from `usdautorig train`), 'default' (the packaged "
                         "one, also used when this is omitted and it is installed) or 'none' (place muscles from "
@@ -67,11 +70,15 @@ def run(args) -> int:
 
     from usd_autorig.io.atomic import check_writable
 
+    from usd_autorig.io.confine import check_outputs
+
+    check_outputs([args.output, args.overlay], [args.input])
     check_writable(args.output)
     if args.overlay:
         check_writable(args.overlay)
     t0 = time.perf_counter()
-    head = load(args.input)
+    head = load(args.input, strict=args.strict, max_triangles=args.max_triangles)
+    check_outputs([args.output, args.overlay], head.files)
     if args.predictor == "none":
         predictor = None
     elif args.predictor:

@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import sys
 
+from usd_autorig.cli.inputs import add_input_arguments
+
 NAME = "rig"
 HELP = "rig a head end to end (landmarks, muscles, expressions) and bake UsdSkel blendshapes and glTF morph targets"
 
@@ -37,6 +39,7 @@ def add_arguments(parser) -> None:
                         help="do not add the dark mouth bag behind the lips of a head without a mouth interior")
     parser.add_argument("--json", action="store_true",
                         help="print the report as JSON on stdout (on failure: ok, error, exit_code, stage)")
+    add_input_arguments(parser)
 
 
 def run(args) -> int:
@@ -44,7 +47,7 @@ def run(args) -> int:
 
     result = rig(args.input, args.output, gltf=args.gltf, preview=args.preview, hero=args.hero, report=args.report,
                  shapes=args.shapes, predictor=args.predictor, preload=True, profile=args.profile, jaw=args.jaw,
-                 mouth_bag=not args.no_mouth_bag)
+                 mouth_bag=not args.no_mouth_bag, strict=args.strict, max_triangles=args.max_triangles)
     if args.json:
         sys.stdout.write(json.dumps(result.report, indent=2, sort_keys=True) + "\n")
     else:

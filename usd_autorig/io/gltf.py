@@ -8,27 +8,40 @@ transform, texture coordinates, vertex colours and base-colour texture; +Y up, m
 
 from __future__ import annotations
 
+import json
+import os
+import urllib.parse
 from pathlib import Path
 
 import numpy as np
 
-from usd_autorig.errors import InputError
-from usd_autorig.io.source import RawMesh
+from usd_autorig.errors import InputError, excerpt
+from usd_autorig.io.confine import Confinement, check_count
+from usd_autorig.io.source import RawMesh, ReadContext
 
 __all__ = ["read"]
 
 
-def read(path: Path, textures: bool, warnings: list[str]):
+#: bytes per component of each accessor componentType, and components per accessor type
+_COMPONENT = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+
+
+def read(path: Path, ctx: ReadContext):
     import trimesh
 
+    warnings = ctx.warnings
+    size = ctx.limits.check_size(path)
+    data = path.read_bytes()
     if path.suffix.lower() == ".glb":
-        data = path.read_bytes()
         if len(data) < 12 or data[:4] != b"glTF":
             raise InputError("is not a GLB file (bad magic)", path)
         declared = int.from_bytes(data[8:12], "little")
         if declared != len(data):
             raise InputError(f"the GLB is truncated or padded: header says {declared} bytes, file has {len(data)}", path)
-    scene = trimesh.load(str(path), force="scene", process=False, maintain_order=True)
+    _check_sizes(path, data, size, ctx)
+    resolver = _ConfinedResolver(str(path), ctx.confine)
+    scene = trimesh.load(str(path), force="scene", process=False, maintain_order=True, resolver=resolver)
     raw = []
     for node in sorted(scene.graph.nodes_geometry):
         transform, geom_name = scene.graph[node]
@@ -47,7 +60,7 @@ def read(path: Path, textures: bool, warnings: list[str]):
             mat = getattr(visual, "material", None)
             material = getattr(mat, "name", None)
             image = getattr(mat, "baseColorTexture", None) or getattr(mat, "image", None)
-            if image is not None and textures:
+            if image is not None and ctx.textures:
                 texture = np.asarray(image.convert("RGB"), dtype=np.uint8).copy()
                 texture_path = "<embedded>"
         elif getattr(visual, "kind", None) == "vertex":
@@ -59,7 +72,94 @@ def read(path: Path, textures: bool, warnings: list[str]):
                             transform=np.asarray(transform, dtype=np.float64), uv=uv, uv_indices=uv_idx,
                             normals=normals, colors=colors, texture=texture, texture_path=texture_path,
                             material=material))
+    for name in resolver.failed:
+        warnings.append(f"the file '{name}' it names cannot be read; loaded without it")
     if not raw:
         raise InputError("the file holds no triangle mesh", path)
     # glTF is +Y up, metres (glTF 2.0 specification, "Coordinate System and Units")
     return raw, 1.0, "Y"
+
+
+def _json_of(path: Path, data: bytes) -> tuple[dict, int]:
+    """The glTF JSON and the byte length of the GLB's binary chunk (0 for a .gltf)."""
+    if path.suffix.lower() != ".glb":
+        return json.loads(data), 0
+    json_len = int.from_bytes(data[12:16], "little")
+    if data[16:20] != b"JSON" or 20 + json_len > len(data):
+        raise InputError("the GLB's first chunk is not a JSON chunk that fits the file", path)
+    doc = json.loads(data[20 : 20 + json_len])
+    rest = data[20 + json_len + ((-json_len) % 4):]
+    bin_len = int.from_bytes(rest[:4], "little") if len(rest) >= 8 and rest[4:8] == b"BIN\0" else 0
+    return doc, min(bin_len, max(len(rest) - 8, 0))
+
+
+def _check_sizes(path: Path, data: bytes, size: int, ctx: ReadContext) -> None:
+    """Check every accessor against its buffer view, every view against its buffer and every
+    buffer against the bytes that hold it, and the triangles against the limit, before trimesh
+    allocates anything."""
+    try:
+        doc, bin_len = _json_of(path, data)
+        if not isinstance(doc, dict):
+            raise InputError("the glTF JSON is not an object", path)
+        buffers = []
+        for i, buffer in enumerate(doc.get("buffers", [])):
+            uri = buffer.get("uri")
+            if uri is None:
+                available = bin_len
+            elif uri.startswith("data:"):
+                available = len(uri) * 3 // 4
+            else:
+                target = ctx.confine.allow(urllib.parse.unquote(uri), what=f"buffer {i}")
+                available = target.stat().st_size if target is not None and target.is_file() else 0
+            length = int(buffer["byteLength"])
+            check_count(length, 1, available, f"bytes in buffer {i}", path)
+            buffers.append(length)
+        views = []
+        for i, view in enumerate(doc.get("bufferViews", [])):
+            start, length = int(view.get("byteOffset", 0)), int(view["byteLength"])
+            if start < 0 or start + length > buffers[int(view["buffer"])]:
+                raise InputError(f"buffer view {i} ({length} bytes at {start}) overruns its buffer", path)
+            views.append(length)
+        counts = []
+        for i, accessor in enumerate(doc.get("accessors", [])):
+            count = int(accessor["count"])
+            item = _COMPONENT[int(accessor["componentType"])] * _WIDTH[accessor["type"]]
+            if "bufferView" in accessor:
+                room = views[int(accessor["bufferView"])] - int(accessor.get("byteOffset", 0))
+            else:  # all zeros (or sparse): as many as the limit allows
+                room = 3 * ctx.limits.max_triangles * 16
+            check_count(count, item, room, f"items in accessor {i}", path)
+            counts.append(count)
+        triangles = 0
+        for mesh in doc.get("meshes", []):
+            for prim in mesh.get("primitives", []):
+                key = prim["indices"] if "indices" in prim else prim["attributes"]["POSITION"]
+                triangles += counts[int(key)] // 3
+        ctx.limits.check_triangles(triangles, path)
+    except InputError:
+        raise
+    except (ValueError, KeyError, IndexError, TypeError, AttributeError) as error:
+        raise InputError(f"malformed glTF ({type(error).__name__}: {excerpt(str(error))})", path) from None
+
+
+class _ConfinedResolver:
+    """trimesh's resolver for the files a glTF names: only those inside its folder are read."""
+
+    def __init__(self, source: str, confine: Confinement):
+        self.parent = os.path.dirname(os.path.abspath(source))
+        self.confine = confine
+        self.failed: list[str] = []
+
+    def get(self, name: str) -> bytes:
+        target = self.confine.allow(urllib.parse.unquote(name), base=self.parent, what="file")
+        if target is None:
+            raise ValueError(f"{name} lies outside the input's folder")
+        try:
+            return target.read_bytes()
+        except OSError:
+            if name not in self.failed:
+                self.failed.append(name)
+            raise
+
+    def namespaced(self, namespace: str) -> _ConfinedResolver:
+        return _ConfinedResolver(os.path.join(self.parent, namespace, "_"), self.confine)

@@ -20,19 +20,19 @@ from pathlib import Path
 
 import numpy as np
 
-from usd_autorig.errors import InputError
+from usd_autorig.errors import InputError, excerpt
 from usd_autorig.head import Head, SourceMesh
 from usd_autorig.io import gltf, obj, ply, usd
-from usd_autorig.io.source import RawMesh
+from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES, Confinement, Limits
+from usd_autorig.io.source import RawMesh, ReadContext
 
 __all__ = ["load", "READERS", "SUPPORTED_EXTENSIONS", "fan_triangulate"]
 
-Reader = Callable[[Path, bool, list], tuple[list[RawMesh], "float | None", "str | None"]]
+Reader = Callable[[Path, ReadContext], tuple[list[RawMesh], "float | None", "str | None"]]
 
 log = logging.getLogger(__name__)
 
-#: file extension (lower case) -> reader: ``read(path, textures, warnings) -> (meshes, meters_per_unit,
-#: up_axis)`` with ``meshes`` a list of :class:`~usd_autorig.io.source.RawMesh` (see the format modules)
+#: file extension (lower case) -> reader: ``read(path, ctx) -> (meshes, meters_per_unit, up_axis)`` with ``meshes`` a list of :class:`~usd_autorig.io.source.RawMesh` (see the format modules)
 READERS: dict[str, Reader] = {
     ".obj": obj.read,
     ".ply": ply.read,
@@ -51,7 +51,8 @@ SUPPORTED_EXTENSIONS = tuple(READERS)
 # ---------------------------------------------------------------------------
 
 
-def load(path: str | Path, *, textures: bool = True) -> Head:
+def load(path: str | Path, *, textures: bool = True, strict: bool = False,
+         max_triangles: int = DEFAULT_MAX_TRIANGLES) -> Head:
     """Load a head mesh file.
 
     Parameters
@@ -62,6 +63,12 @@ def load(path: str | Path, *, textures: bool = True) -> Head:
     textures : bool
         Read diffuse / base-colour textures (a missing or unreadable texture is
         a warning, never an error).
+    strict : bool
+        Refuse the file when it names a file outside its own folder (by default such a file
+        is skipped with a warning; see :mod:`usd_autorig.io.confine`).
+    max_triangles : int
+        The most triangles the head may have; larger files, and files declaring more, are
+        refused before anything is allocated.
 
     Returns
     -------
@@ -73,7 +80,8 @@ def load(path: str | Path, *, textures: bool = True) -> Head:
     InputError
         The file is missing, empty, of an unknown type, malformed, holds no
         mesh or no faces, has non-finite coordinates or faces that index
-        missing points.
+        missing points, exceeds the limits, or its points are degenerate (all coincident,
+        collinear, zero area) or an unwelded triangle soup.
     """
     path = Path(path)
     if not path.exists():
@@ -91,16 +99,22 @@ def load(path: str | Path, *, textures: bool = True) -> Head:
 
     start = time.perf_counter()
     warnings: list[str] = []
+    limits = Limits(max_triangles)
+    ctx = ReadContext(Confinement(path, strict=strict, warnings=warnings), limits, textures, warnings)
     reader = READERS[ext]
     try:
-        raw_meshes, meters_per_unit, up_axis = reader(path, textures, warnings)
+        raw_meshes, meters_per_unit, up_axis = reader(path, ctx)
+        head = _assemble(path, ext[1:], raw_meshes, meters_per_unit, up_axis, warnings, ctx)
     except InputError:
         raise
-    except (MemoryError, KeyboardInterrupt):
+    except MemoryError:
+        raise InputError(f"out of memory while reading (the limit is {max_triangles} triangles; "
+                         "lower --max-triangles or free memory)", path) from None
+    except KeyboardInterrupt:
         raise
     except Exception as error:  # any parser failure is a malformed file
-        raise InputError(f"cannot be read as {ext[1:].upper()}: {type(error).__name__}: {error}", path) from error
-    head = _assemble(path, ext[1:], raw_meshes, meters_per_unit, up_axis, warnings)
+        raise InputError(f"cannot be read as {ext[1:].upper()}: {type(error).__name__}: {excerpt(str(error))}",
+                         path) from error
     for w in head.warnings:
         log.warning("warning: %s: %s", path, w)
     log.debug("loaded %s: %d meshes, %d vertices, %d triangles in %.2f s",
@@ -148,7 +162,7 @@ def fan_triangulate(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray
     return indices[corners], polygon
 
 
-def _assemble(path, fmt, raw_meshes, meters_per_unit, up_axis, warnings) -> Head:
+def _assemble(path, fmt, raw_meshes, meters_per_unit, up_axis, warnings, ctx: ReadContext) -> Head:
     if not raw_meshes:
         raise InputError("the file holds no mesh", path)
     meshes: list[SourceMesh] = []
@@ -217,11 +231,33 @@ def _assemble(path, fmt, raw_meshes, meters_per_unit, up_axis, warnings) -> Head
             all_uv.append(np.full((len(tri), 3, 2), np.nan))
         v_off += len(points)
         f_off += len(tri)
+    vertices, faces = np.concatenate(all_vertices), np.concatenate(all_faces).astype(np.int64)
+    ctx.limits.check_triangles(len(faces), path)
+    _check_shape(vertices, faces, path)
     # a left-handed USD mesh or a mirroring transform flips the winding
     return Head(
         path=str(path), format=fmt, meshes=tuple(meshes),
-        vertices=np.concatenate(all_vertices), faces=np.concatenate(all_faces).astype(np.int64),
+        vertices=vertices, faces=faces,
         face_mesh=np.concatenate(all_face_mesh), face_polygon=np.concatenate(all_polygon),
         corner_uv=np.concatenate(all_uv) if any_uv else None,
         meters_per_unit=meters_per_unit, up_axis=up_axis, warnings=tuple(warnings),
+        files=tuple(str(p) for p in ctx.confine.read),
     )
+
+
+def _check_shape(vertices: np.ndarray, faces: np.ndarray, path: Path) -> None:
+    """Refuse a head no stage can work on: its used points all coincident or on one line, every
+    triangle of zero area, or an unwelded triangle soup (no point shared by two triangles)."""
+    used = vertices[np.unique(faces)]
+    centred = used - used.mean(axis=0)
+    spread = np.linalg.svd(centred[:: max(1, len(centred) // 200_000)], compute_uv=False)
+    if spread[0] == 0:
+        raise InputError("all the points coincide (a degenerate mesh)", path)
+    if spread[1] <= 1e-9 * spread[0]:
+        raise InputError("all the points lie on one line (a degenerate mesh)", path)
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    if not np.any(np.linalg.norm(np.cross(b - a, c - a), axis=1) > 1e-12 * spread[0] ** 2):
+        raise InputError("every triangle has zero area (a degenerate mesh)", path)
+    if len(faces) > 1 and np.bincount(faces.ravel()).max() <= 1:
+        raise InputError("is an unwelded triangle soup (no two triangles share a point); "
+                         "weld its vertices first", path)

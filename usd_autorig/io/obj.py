@@ -14,20 +14,24 @@ from pathlib import Path
 import numpy as np
 
 from usd_autorig.errors import InputError
-from usd_autorig.io.source import RawMesh, read_image
+from usd_autorig.io.source import RawMesh, ReadContext, read_image
 
 __all__ = ["read"]
 
 
-def read(path: Path, textures: bool, warnings: list[str]):
+def read(path: Path, ctx: ReadContext):
     """One SourceMesh for the whole OBJ file: its single vertex pool, in order.
 
     OBJ's objects and groups share one vertex list; keeping it whole keeps
     every point's index, which is what blendshapes are written against.
     """
+    warnings = ctx.warnings
+    ctx.limits.check_size(path)
     data = path.read_bytes()
     if b"\0" in data[:4096]:
         raise InputError("is not a text OBJ file (binary data)", path)
+    # each face line is at least one triangle: count them before any list is built
+    ctx.limits.check_triangles(data.count(b"\nf ") + data.startswith(b"f "), path)
     text = data.decode("utf-8", errors="replace")
     lines = text.splitlines()
     if "usemtl" in text:
@@ -81,7 +85,7 @@ def read(path: Path, textures: bool, warnings: list[str]):
 
     texture = texture_path = mat_name = None
     if mtllibs:
-        texture, texture_path, mat_name = _obj_texture(path, mtllibs, face_materials, textures, warnings)
+        texture, texture_path, mat_name = _obj_texture(path, mtllibs, face_materials, ctx)
     return [RawMesh(path.stem, points, counts, v_idx, uv=uv, uv_indices=uv_idx,
                      normals=_obj_point_normals(columns[2], normals_pool, v_idx, n_v),
                      texture=texture, texture_path=texture_path, material=mat_name)], None, None
@@ -140,14 +144,19 @@ def _obj_point_normals(n_idx, pool, v_idx, n_v):
     return pool[per_point]
 
 
-def _obj_texture(path: Path, mtllibs, face_materials, textures: bool, warnings):
-    """The diffuse texture of the most used material that has one."""
+def _obj_texture(path: Path, mtllibs, face_materials, ctx: ReadContext):
+    """The diffuse texture of the most used material that has one (libraries and textures
+    inside the OBJ's folder only)."""
+    warnings = ctx.warnings
     maps: dict[str, str] = {}
     for lib in mtllibs:
-        lib_path = (path.parent / lib)
+        lib_path = ctx.confine.allow(lib, what="material library")
+        if lib_path is None:
+            continue
         if not lib_path.is_file():
             warnings.append(f"material library {lib} not found")
             continue
+        ctx.limits.check_size(lib_path)
         current = None
         for line in lib_path.read_text(errors="replace").splitlines():
             line = line.strip()
@@ -161,8 +170,10 @@ def _obj_texture(path: Path, mtllibs, face_materials, textures: bool, warnings):
         return None, None, (face_materials[0] if face_materials else None)
     names, counts = np.unique(np.array(used, dtype=object), return_counts=True)
     name = str(names[np.argmax(counts)])
-    tex_path = path.parent / maps[name]
-    if not textures:
+    tex_path = ctx.confine.allow(maps[name], what=f"texture of material '{name}'")
+    if tex_path is None:
+        return None, None, name
+    if not ctx.textures:
         return None, str(tex_path), name
     if not tex_path.is_file():
         warnings.append(f"texture {tex_path} of material '{name}' is missing; loaded without it")

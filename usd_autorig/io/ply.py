@@ -13,12 +13,22 @@ from pathlib import Path
 import numpy as np
 
 from usd_autorig.errors import InputError
-from usd_autorig.io.source import RawMesh
+from usd_autorig.io.confine import check_count
+from usd_autorig.io.source import RawMesh, ReadContext
 
 __all__ = ["read"]
 
 
-def read(path: Path, textures: bool, warnings: list[str]):
+_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
+          "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+#: the longest header read (a real one is a few hundred bytes)
+_MAX_HEADER = 1 << 16
+
+
+def read(path: Path, ctx: ReadContext):
+    size = ctx.limits.check_size(path)
+    _check_header(path, size, ctx)
     ply = _read_plyfile(path)
     names = [e.name for e in ply.elements]
     if "vertex" not in names:
@@ -58,6 +68,43 @@ def read(path: Path, textures: bool, warnings: list[str]):
             break
     return [RawMesh(path.stem, points, counts, indices, uv=uv, uv_indices=uv_idx,
                      normals=normals, colors=colors)], None, None
+
+
+def _check_header(path: Path, size: int, ctx: ReadContext) -> None:
+    """Check the header's element counts against the body's bytes (and faces against the triangle
+    limit) before plyfile allocates anything."""
+    with open(path, "rb") as handle:
+        head = handle.read(_MAX_HEADER)
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        raise InputError("is not a PLY file (no 'ply' ... 'end_header' header)", path)
+    body = size - (head.find(b"\n", end) + 1 if head.find(b"\n", end) >= 0 else end + 10)
+    binary = True
+    elements: list[list] = []  # [name, count, fewest bytes per item]
+    for line in head[:end].decode("ascii", errors="replace").splitlines():
+        words = line.split()
+        if not words:
+            continue
+        try:
+            if words[0] == "format":
+                binary = words[1] != "ascii"
+            elif words[0] == "element":
+                elements.append([words[1], int(words[2]), 0])
+            elif words[0] == "property" and elements:
+                if words[1] == "list":
+                    # a count, then (for faces) at least three indices
+                    least = _SIZES[words[2]] + (3 * _SIZES[words[3]] if elements[-1][0] == "face" else 0)
+                else:
+                    least = _SIZES[words[1]]
+                elements[-1][2] += least if binary else 2  # ASCII: a digit and a separator at least
+        except (IndexError, KeyError, ValueError):
+            raise InputError(f"malformed PLY header line '{line[:60]}'", path) from None
+    need = 0
+    for name, count, least in elements:
+        check_count(count, max(least, 1), body - need, f"{name} elements", path)
+        need += count * least
+        if name == "face":
+            ctx.limits.check_triangles(count, path)
 
 
 def _read_plyfile(path: Path):

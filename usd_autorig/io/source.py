@@ -2,17 +2,43 @@
 source.py
 ---------
 
-What a format reader hands to :func:`usd_autorig.io.load.load`: one :class:`RawMesh` per source
-mesh, before the checks every format shares, and the texture image reader the readers use.
+What a format reader gets from :func:`usd_autorig.io.load.load` (:class:`ReadContext`: options,
+the confinement of the input, its limits, the warning list) and hands back (one :class:`RawMesh`
+per source mesh, before the checks every format shares), and the texture image reader.
 """
 
 from __future__ import annotations
 
 import io
+from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["RawMesh", "read_image"]
+from usd_autorig.io.confine import Confinement, Limits
+
+__all__ = ["RawMesh", "ReadContext", "read_image"]
+
+
+@dataclass(slots=True)
+class ReadContext:
+    """What a reader works under.
+
+    Attributes
+    ----------
+    confine : Confinement
+        The files the input may make us read (every other file a reader opens goes through it).
+    limits : Limits
+        Size and triangle limits.
+    textures : bool
+        Read textures.
+    warnings : list of str
+        Problems that do not stop the load; the reader appends to it.
+    """
+
+    confine: Confinement
+    limits: Limits = field(default_factory=Limits)
+    textures: bool = True
+    warnings: list[str] = field(default_factory=list)
 
 
 class RawMesh:

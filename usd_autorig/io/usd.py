@@ -13,26 +13,82 @@ from pathlib import Path
 
 import numpy as np
 
-from usd_autorig.errors import InputError
-from usd_autorig.io.source import RawMesh, read_image
+from usd_autorig.errors import InputError, excerpt
+from usd_autorig.io.confine import Confinement
+from usd_autorig.io.source import RawMesh, ReadContext, read_image
 
-__all__ = ["read"]
+__all__ = ["open_confined", "read"]
 
 
-def read(path: Path, textures: bool, warnings: list[str]):
-    from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade
+def open_confined(path: Path, confine: Confinement):
+    """Open the input's stage composed only of what lies inside its folder.
 
+    The root layer is opened alone; every asset path it names (sublayers, references, payloads,
+    asset-valued attributes and metadata) is checked with ``confine`` and, when it leads outside,
+    removed from the layer in memory (the file is never written) before the layers it names are
+    opened and checked the same way, and only then is the stage composed.
+
+    Parameters
+    ----------
+    path : Path
+        The USD file.
+    confine : Confinement
+
+    Returns
+    -------
+    stage : pxr.Usd.Stage
+    layers : list of pxr.Sdf.Layer
+        Every layer opened; keep them while the stage (or a stage referencing the input) is in
+        use, so that USD composes these checked layers and does not read the files again.
+    """
+    from pxr import Sdf, Usd, UsdUtils
+
+    try:
+        root = Sdf.Layer.FindOrOpen(str(path))
+    except Exception as error:  # noqa: BLE001 - USD's parse errors carry no type of their own
+        raise InputError(f"cannot be opened as USD: {excerpt(str(error))}", path) from None
+    if root is None:
+        raise InputError("cannot be opened as USD", path)
+    layers, todo, seen = [root], [root], {root.identifier}
+    while todo:
+        layer = todo.pop()
+
+        def check(asset_path: str, layer=layer) -> str:
+            if not asset_path:
+                return asset_path
+            absolute = layer.ComputeAbsolutePath(asset_path)
+            outer = absolute.split("[", 1)[0]  # a file inside a package: the package itself
+            if not outer or confine.allow(outer, what="asset path") is None:
+                return ""
+            return asset_path
+
+        UsdUtils.ModifyAssetPaths(layer, check)
+        for dep in layer.GetCompositionAssetDependencies():
+            absolute = layer.ComputeAbsolutePath(dep)
+            if absolute in seen:
+                continue
+            seen.add(absolute)
+            try:
+                sub = Sdf.Layer.FindOrOpen(absolute)
+            except Exception:  # noqa: BLE001 - an unreadable layer composes as missing
+                sub = None
+            if sub is not None:
+                layers.append(sub)
+                todo.append(sub)
+    return Usd.Stage.Open(root, load=Usd.Stage.LoadAll), layers
+
+
+def read(path: Path, ctx: ReadContext):
+    from pxr import Ar, Usd, UsdGeom, UsdShade
+
+    warnings, textures = ctx.warnings, ctx.textures
+    ctx.limits.check_size(path)
     if path.suffix.lower() in (".usd", ".usdc", ".usdz"):
-        head = path.read_bytes()[:8]
+        with open(path, "rb") as handle:
+            head = handle.read(8)
         if path.suffix.lower() == ".usdz" and head[:2] != b"PK":
             raise InputError("is not a USDZ package (not a zip archive)", path)
-    try:
-        layer = Sdf.Layer.FindOrOpen(str(path))
-    except Exception as error:
-        raise InputError(f"cannot be opened as USD: {error}".replace("\n", " "), path) from None
-    if layer is None:
-        raise InputError("cannot be opened as USD", path)
-    stage = Usd.Stage.Open(layer, load=Usd.Stage.LoadAll)
+    stage, _layers = open_confined(path, ctx.confine)
     root = stage.GetDefaultPrim()
     if not root or not root.IsValid():
         root = stage.GetPseudoRoot()
@@ -49,6 +105,8 @@ def read(path: Path, textures: bool, warnings: list[str]):
         mesh = UsdGeom.Mesh(prim)
         points = mesh.GetPointsAttr().Get()
         counts = mesh.GetFaceVertexCountsAttr().Get()
+        if counts is not None:
+            ctx.limits.check_triangles(len(counts), path)
         indices = mesh.GetFaceVertexIndicesAttr().Get()
         if points is None or counts is None or indices is None or len(points) == 0:
             continue

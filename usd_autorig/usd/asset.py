@@ -33,6 +33,8 @@ from numpy.typing import NDArray
 from usd_autorig import __version__
 from usd_autorig.usd import schema
 from usd_autorig.io.atomic import check_writable, staged_many
+from usd_autorig.io.confine import Confinement, check_outputs
+from usd_autorig.io.usd import open_confined
 from usd_autorig.errors import OutputError
 from usd_autorig.head import Head
 
@@ -74,6 +76,8 @@ class Asset:
     sidecars : dict
         Files written next to the output (textures of non-USD inputs):
         file name relative to the output's folder -> bytes.
+    source_stage, source_layers
+        For a USD input: its stage composed only of what lies inside its folder, and its layers.
     meters_per_unit_known : bool
         Whether the input said its units.
     """
@@ -87,6 +91,10 @@ class Asset:
     skin_index: int
     sidecars: dict = field(default_factory=dict)
     meters_per_unit_known: bool = True
+    #: a USD input's stage composed of the checked layers only (:func:`usd_autorig.io.usd.open_confined`),
+    #: and those layers, held so that the output's reference composes them and not the files again
+    source_stage: object = None
+    source_layers: list = field(default_factory=list)
 
     @property
     def skin_path(self):
@@ -155,7 +163,7 @@ def create_asset(head: Head, output_path: str | Path, *, name: str | None = None
     asset = Asset(stage=stage, head=head, root_path=root_path, geom_path=geom_path, rig_path=rig_path,
                   mesh_paths=(), skin_index=_skin_index(head), meters_per_unit_known=known)
     if head.format in ("usd", "usda", "usdc", "usdz"):
-        asset.mesh_paths = _reference_usd_source(stage, head, geom_path)
+        asset.mesh_paths = _reference_usd_source(asset, head, geom_path)
     else:
         asset.mesh_paths = _convert_meshes(asset, output_path)
     UsdGeom.Scope.Define(stage, rig_path)
@@ -167,10 +175,13 @@ def create_asset(head: Head, output_path: str | Path, *, name: str | None = None
 # ---------------------------------------------------------------------------
 
 
-def _reference_usd_source(stage, head: Head, geom_path) -> tuple:
+def _reference_usd_source(asset: Asset, head: Head, geom_path) -> tuple:
     from pxr import Kind, Sdf, Usd, UsdGeom
 
-    source = Usd.Stage.Open(head.path, load=Usd.Stage.LoadAll)
+    stage = asset.stage
+    # the same confined layers the loader read (what lies outside the input's folder removed)
+    source, asset.source_layers = open_confined(Path(head.path), Confinement(head.path))
+    asset.source_stage = source
     default = source.GetDefaultPrim()
     geom = UsdGeom.Xform.Define(stage, geom_path).GetPrim()
     # the source's root is usually a component itself: inside ours it is a part
@@ -544,6 +555,8 @@ def save_asset(asset: Asset, output_path: str | Path, *, extra: dict | None = No
                 made_dirs.append(sub)
             finals.append(folder / rel)
             payloads.append(data)
+    # no output (texture sidecars included) replaces a file the input read, or another output
+    check_outputs(finals + [Path(p) for p in (extra or {})] + [Path(p) for p in (late or {})], asset.head.files)
     try:
         _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra, late)
     except BaseException:
@@ -576,9 +589,17 @@ def _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra, 
                 for rel, data in asset.sidecars.items():
                     (work / rel).parent.mkdir(parents=True, exist_ok=True)
                     (work / rel).write_bytes(data)
-                # the source is referenced by an absolute path; keep it so the packager finds it
                 out2 = Sdf.Layer.CreateAnonymous(".usda")
                 out2.TransferContent(layer)
+                if asset.source_stage is not None:
+                    # a USD input goes in flattened from its checked layers: the package holds what
+                    # the rig composes, never a file the input names outside its folder
+                    source = os.path.abspath(asset.head.path)
+                    flat = f"source/{Path(source).stem}.usdc"
+                    (work / "source").mkdir()
+                    if not asset.source_stage.Flatten().Export(str(work / flat)):
+                        raise OutputError("the flattened source could not be written", output_path)
+                    UsdUtils.ModifyAssetPaths(out2, lambda p: str(work / flat) if p == source else p)
                 _relative_asset_paths(out2, work)
                 inner = work / (output_path.stem + ".usdc")
                 if not out2.Export(str(inner)):

@@ -1,0 +1,251 @@
+"""
+confine.py
+----------
+
+What an input file may make us read, and how much: the one rule every reader applies.
+
+* **Confinement.** A file may name other files (an OBJ's ``mtllib`` and ``map_Kd``, a glTF's
+  buffer and image URIs, a USD layer's sublayers, references, payloads and asset paths). Only
+  those inside the input's own folder are read: each name is resolved (``..`` collapsed,
+  symlinks followed) and the result must lie under the input's resolved folder. Anything else
+  is skipped with a warning naming it, or refused (:class:`~usd_autorig.errors.InputError`)
+  in strict mode. Every file allowed is recorded (:attr:`Confinement.read`), so outputs can be
+  checked against all of them (:func:`check_outputs`).
+* **Limits.** Declared counts are checked against the bytes that could hold them before
+  anything is allocated (:func:`check_count`), the triangle count against ``max_triangles``
+  (:data:`DEFAULT_MAX_TRIANGLES`, raised with ``--max-triangles``) and the file size against
+  what that many triangles could take (:attr:`Limits.max_bytes`).
+* **Outputs never touch inputs.** :func:`check_outputs` compares output paths (resolved, and by
+  device and inode, so hard links and symlinks count) with every input file and with each other.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from usd_autorig.errors import InputError, OutputError
+
+__all__ = [
+    "DEFAULT_MAX_TRIANGLES",
+    "Confinement",
+    "Limits",
+    "check_count",
+    "check_memory",
+    "check_outputs",
+    "same_file",
+]
+
+log = logging.getLogger(__name__)
+
+#: triangles a head may have unless the user raises it (``--max-triangles``)
+DEFAULT_MAX_TRIANGLES = 5_000_000
+
+#: bytes of input file allowed per triangle of the limit (a text OBJ takes about 60 per triangle)
+_BYTES_PER_TRIANGLE = 200
+
+
+@dataclass(frozen=True, slots=True)
+class Limits:
+    """Resource limits of one load.
+
+    Attributes
+    ----------
+    max_triangles : int
+        The most triangles a head may have (after fan triangulation).
+    """
+
+    max_triangles: int = DEFAULT_MAX_TRIANGLES
+
+    @property
+    def max_bytes(self) -> int:
+        """The largest input file (bytes) read: what ``max_triangles`` could plausibly take."""
+        return max(64 << 20, self.max_triangles * _BYTES_PER_TRIANGLE)
+
+    def check_triangles(self, n: int, path: str | Path) -> None:
+        """Refuse ``n`` triangles beyond the limit, naming the limit and the flag that raises it."""
+        if n > self.max_triangles:
+            raise InputError(f"{n} triangles exceed the limit of {self.max_triangles} "
+                             "(raise it with --max-triangles)", path)
+
+    def check_size(self, path: str | Path) -> int:
+        """The file's size in bytes; refused above :attr:`max_bytes` (sparse files included)."""
+        size = os.stat(path).st_size
+        if size > self.max_bytes:
+            raise InputError(f"the file is {size} bytes, more than the {self.max_bytes} allowed for "
+                             f"{self.max_triangles} triangles (raise it with --max-triangles)", path)
+        return size
+
+
+def check_count(count: int, item_bytes: float, available: int, what: str, path: str | Path) -> int:
+    """Check a declared count against the bytes that must hold it, before allocating.
+
+    Parameters
+    ----------
+    count : int
+        The count the file declares (e.g. a PLY element count, a glTF accessor count).
+    item_bytes : float
+        The fewest bytes one item takes in the file (> 0).
+    available : int
+        Bytes of the file (or buffer) left to hold the items.
+    what : str
+        The items, for the message (``"vertices"``).
+    path : str or Path
+        The file, for the message.
+
+    Returns
+    -------
+    int
+        ``count``.
+    """
+    if count < 0:
+        raise InputError(f"declares a negative number of {what} ({count})", path)
+    if count * item_bytes > available:
+        raise InputError(f"declares {count} {what}, more than its {available} bytes can hold", path)
+    return count
+
+
+#: bytes the later stages take per vertex of the head, and per vertex and shape (measured: the
+#: expression solve's factor, the deltas and the baked arrays of a 50k-vertex head)
+_BYTES_PER_VERTEX = 6_000
+_BYTES_PER_VERTEX_SHAPE = 120
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to this process (``MemAvailable``, capped by an address-space
+    limit), or None when unknown."""
+    import resource
+
+    avail = None
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY:
+        avail = soft if avail is None else min(avail, soft)
+    return avail
+
+
+def check_memory(head, n_shapes: int) -> None:
+    """Refuse a head whose rig would need more memory than is available, before the heavy stages.
+
+    The estimate is ``n_vertices * (6000 + 120 * n_shapes)`` bytes, an upper bound of what the
+    solve and the bake hold; it is compared with :func:`available_memory`.
+    """
+    need = head.n_vertices * (_BYTES_PER_VERTEX + _BYTES_PER_VERTEX_SHAPE * n_shapes)
+    avail = available_memory()
+    if avail is not None and need > avail:
+        raise InputError(f"rigging {head.n_vertices} points with {n_shapes} shapes needs about {need >> 20} MB, "
+                         f"more than the {avail >> 20} MB available (use a lighter head or fewer --shapes)",
+                         head.path)
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """Whether two paths are one file: equal resolved paths, or the same device and inode."""
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        sa, sb = a.stat(), b.stat()
+    except OSError:
+        return False
+    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+
+
+def check_outputs(outputs: Iterable[str | Path | None], inputs: Iterable[str | Path] = ()) -> None:
+    """Refuse outputs that would replace an input or each other (exit 4), before any work.
+
+    Parameters
+    ----------
+    outputs : iterable of str, Path or None
+        Output paths (``None`` entries ignored).
+    inputs : iterable of str or Path
+        The input and every file it made us read.
+
+    Raises
+    ------
+    OutputError
+        An output is an input (same resolved path, a symlink to it or a hard link of it), or two
+        outputs are one file.
+    """
+    outs = [Path(p).absolute() for p in outputs if p is not None]
+    ins = [Path(p).absolute() for p in inputs]
+    for out in outs:
+        for src in ins:
+            if same_file(out, src):
+                what = "the input" if src == ins[0] else f"a file the input reads ({src})"
+                raise OutputError(f"the output would overwrite {what}", out)
+    for i, a in enumerate(outs):
+        for b in outs[i + 1:]:
+            if same_file(a, b):
+                raise OutputError(f"two outputs are one file ({b})", a)
+
+
+class Confinement:
+    """The files one input may make us read: those inside its own folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        The input file.
+    strict : bool
+        Refuse (:class:`InputError`) a name that leads outside instead of skipping it.
+    warnings : list of str, optional
+        Where skip warnings are appended (a new list when omitted).
+    """
+
+    def __init__(self, path: str | Path, *, strict: bool = False, warnings: list[str] | None = None):
+        self.input = Path(path).absolute()
+        self.root = self.input.parent.resolve()
+        self.strict = strict
+        self.warnings = [] if warnings is None else warnings
+        #: every file allowed, the input first (resolved)
+        self.read: list[Path] = [self.input.resolve()]
+
+    def inside(self, path: str | Path) -> bool:
+        """Whether ``path`` (absolute), resolved with its symlinks, lies inside the input's folder."""
+        return Path(path).resolve().is_relative_to(self.root)
+
+    def allow(self, name: str, *, base: str | Path | None = None, what: str = "file") -> Path | None:
+        """The file ``name`` as the input names it, if it may be read.
+
+        Parameters
+        ----------
+        name : str
+            The name as written in the file (relative to ``base``, or absolute).
+        base : str or Path, optional
+            The folder relative names start from (default: the input's folder).
+        what : str
+            What the name is for the message (``"material library"``, ``"texture"``).
+
+        Returns
+        -------
+        Path or None
+            The resolved path, recorded in :attr:`read`; None (with a warning) when the name
+            leads outside the input's folder.
+        """
+        base = self.input.parent if base is None else Path(base)
+        target = Path(name) if os.path.isabs(name) else base / name
+        resolved = target.resolve()
+        if resolved.is_relative_to(self.root):
+            if resolved not in self.read:
+                self.read.append(resolved)
+            return resolved
+        self.refuse(name, what)
+        return None
+
+    def refuse(self, name: str, what: str) -> None:
+        """Skip ``name`` with a warning, or raise in strict mode."""
+        shown = name if len(name) <= 120 else name[:117] + "..."
+        message = f"{what} '{shown}' lies outside the input's folder"
+        if self.strict:
+            raise InputError(f"{message} (refused: --strict)", self.input)
+        warning = f"{message}; skipped"
+        if warning not in self.warnings:
+            self.warnings.append(warning)
