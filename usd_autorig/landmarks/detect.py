@@ -17,6 +17,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import hashlib
+import importlib.abc
 import io
 import logging
 import os
@@ -280,11 +281,47 @@ class Detector:
         return Detection(points, face_score, blend, transform, (int(w), int(h)))
 
 
-def import_mediapipe():
-    """Import MediaPipe with its tasks API (the face landmarker) and return the package."""
-    import mediapipe
-    import mediapipe.tasks.python.vision  # noqa: F401 - the face landmarker
+#: where HTTPS is pointed while MediaPipe runs: the loopback's discard port (nothing listens)
+NO_NETWORK_PROXY = "http://127.0.0.1:9"
 
+
+class _NoAudioDevices(importlib.abc.MetaPathFinder):
+    """Declines ``sounddevice`` while MediaPipe's package imports its (unused) audio recorder:
+    importing it runs ``ctypes.util.find_library("portaudio")``, which spawns ldconfig, gcc and ld."""
+
+    def find_spec(self, name, path, target=None):
+        if name == "sounddevice":
+            raise ImportError("sounddevice is not imported by usd_autorig (no audio is recorded)")
+        return None
+
+
+def block_usage_logging() -> None:
+    """Keep MediaPipe's native usage logging off the network.
+
+    MediaPipe's C library posts usage logs to ``play.googleapis.com`` from a thread of its own
+    and offers no switch to turn that off (no option of ``BaseOptions``, no environment
+    variable). Its HTTP client honours the standard proxy variables, so HTTPS is pointed at
+    :data:`NO_NETWORK_PROXY` and ``NO_PROXY`` is cleared: the log is never resolved nor sent
+    (``tests/hostile/test_network.py`` traces the sockets). This sets those variables for the
+    whole process; the tool itself never uses the network.
+    """
+    for name in ("https_proxy", "HTTPS_PROXY", "all_proxy", "ALL_PROXY"):
+        os.environ[name] = NO_NETWORK_PROXY
+    for name in ("no_proxy", "NO_PROXY"):
+        os.environ.pop(name, None)
+
+
+def import_mediapipe():
+    """Import MediaPipe with its tasks API (the face landmarker) and return the package, with its
+    usage logging blocked (:func:`block_usage_logging`) and without its audio device library."""
+    block_usage_logging()
+    blocker = _NoAudioDevices()
+    sys.meta_path.insert(0, blocker)
+    try:
+        import mediapipe
+        import mediapipe.tasks.python.vision  # noqa: F401 - the face landmarker
+    finally:
+        sys.meta_path.remove(blocker)
     return mediapipe
 
 

@@ -55,6 +55,9 @@ FACE_SCORE = 0.5
 #: BlazeFace score a squared-up frontal view of a real face reaches (real heads score 0.9+);
 #: weaker candidates are kept only if the whole search finds nothing better
 FRONTAL_SCORE = 0.8
+#: the least frontal score the best weak candidate needs to be taken as a face at all (a torus's
+#: face-like pattern passes the 3D test at 0.38; exit 3 rather than a rig of a doughnut)
+MIN_FACE_SCORE = 0.5
 #: side of search renders, pixels (BlazeFace itself looks at 128 x 128)
 SEARCH_PIXELS = 192
 #: outline points are cast this fraction of the outer-eye distance inside the silhouette
@@ -484,11 +487,15 @@ def find_face(
         result = confirm(best[1], best[2], best[0], levels[-1])
         if result is not None:
             return result
+    weak_scores = [w[0] for w in weak]
+    weak = [w for w in weak if w[0] >= MIN_FACE_SCORE]
     if weak:
         _, found, shot = max(weak, key=lambda w: w[0])
         log.debug("no strong frontal face; using the best weak one (score %.2f)", shot.detection.score)
         return Found(found.view, found.detection, found.method, tried), shot
     extra = f"; {rejected} face-like patterns were not face-shaped in 3D" if rejected else ""
+    if weak_scores:
+        extra += f"; the best frontal candidate scored {max(weak_scores):.2f}, below {MIN_FACE_SCORE}"
     raise NoFaceError(f"no face found (best face score {best[0]:.2f} over {tried} views{extra})", head.path)
 
 

@@ -21,7 +21,7 @@ direction: :meth:`View.rays` gives the rays, :meth:`View.project` the inverse.
 
 from __future__ import annotations
 
-import ctypes.util
+import ctypes
 import logging
 import os
 import threading
@@ -50,6 +50,27 @@ _FLAT_COLORS = 0.03
 _BACKGROUND = (0.12, 0.12, 0.12, 1.0)
 
 
+def _loadable(*sonames: str) -> bool:
+    """Whether one of these shared libraries loads (``dlopen`` searches the linker cache itself;
+    ``ctypes.util.find_library`` would spawn ldconfig, gcc and ld to find it)."""
+    for name in sonames:
+        try:
+            ctypes.CDLL(name)
+            return True
+        except OSError:
+            continue
+    return False
+
+
+def _no_shader_cache() -> None:
+    """No shader cache written under the user's home: Mesa's and NVIDIA's disk caches are off
+    unless the user names a cache folder (``MESA_SHADER_CACHE_DIR``, ``__GL_SHADER_DISK_CACHE_PATH``)."""
+    if "MESA_SHADER_CACHE_DIR" not in os.environ:
+        os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
+    if "__GL_SHADER_DISK_CACHE_PATH" not in os.environ:
+        os.environ.setdefault("__GL_SHADER_DISK_CACHE", "0")
+
+
 def gl_platform(platform: str | None = None) -> str:
     """Choose the OpenGL platform for pyrender, once per process.
 
@@ -72,10 +93,11 @@ def gl_platform(platform: str | None = None) -> str:
         if _PLATFORM is None:
             chosen = platform or os.environ.get("PYOPENGL_PLATFORM")
             if not chosen:
-                chosen = "egl" if ctypes.util.find_library("EGL") else "osmesa"
-            if chosen == "osmesa" and not ctypes.util.find_library("OSMesa"):
+                chosen = "egl" if _loadable("libEGL.so.1", "libEGL.so") else "osmesa"
+            if chosen == "osmesa" and not _loadable("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"):
                 raise StageError("OSMesa rendering asked for, but libOSMesa is not installed (apt-get install libosmesa6)")
             os.environ["PYOPENGL_PLATFORM"] = chosen
+            _no_shader_cache()
             _PLATFORM = chosen
         elif platform is not None and platform != _PLATFORM:
             raise StageError(f"OpenGL already runs on {_PLATFORM}; cannot switch to {platform} in this process")
