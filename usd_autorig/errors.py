@@ -64,6 +64,7 @@ class AutorigError(Exception):
     stage: str | None = None
 
     def __init__(self, message: str, path: str | Path | None = None):
+        message = excerpt(message, 300)  # one line; a file's bad content is never echoed at length
         self.message = message
         self.path = None if path is None else str(path)
         super().__init__(f"{self.path}: {message}" if self.path else message)

@@ -39,7 +39,7 @@ def read(path: Path, ctx: ReadContext):
         declared = int.from_bytes(data[8:12], "little")
         if declared != len(data):
             raise InputError(f"the GLB is truncated or padded: header says {declared} bytes, file has {len(data)}", path)
-    _check_sizes(path, data, size, ctx)
+    has_images = _check_sizes(path, data, size, ctx)
     resolver = _ConfinedResolver(str(path), ctx.confine)
     scene = trimesh.load(str(path), force="scene", process=False, maintain_order=True, resolver=resolver)
     raw = []
@@ -74,6 +74,9 @@ def read(path: Path, ctx: ReadContext):
                             material=material))
     for name in resolver.failed:
         warnings.append(f"the file '{name}' it names cannot be read; loaded without it")
+    if ctx.textures and has_images and not any(r.texture is not None for r in raw):
+        warnings.append("its base-colour texture cannot be read (missing, refused or not an image); "
+                        "loaded without it")
     if not raw:
         raise InputError("the file holds no triangle mesh", path)
     # glTF is +Y up, metres (glTF 2.0 specification, "Coordinate System and Units")
@@ -93,10 +96,11 @@ def _json_of(path: Path, data: bytes) -> tuple[dict, int]:
     return doc, min(bin_len, max(len(rest) - 8, 0))
 
 
-def _check_sizes(path: Path, data: bytes, size: int, ctx: ReadContext) -> None:
+def _check_sizes(path: Path, data: bytes, size: int, ctx: ReadContext) -> bool:
     """Check every accessor against its buffer view, every view against its buffer and every
     buffer against the bytes that hold it, and the triangles against the limit, before trimesh
-    allocates anything."""
+    allocates anything; every file a URI names goes through the confinement. Returns whether
+    the file has images."""
     try:
         doc, bin_len = _json_of(path, data)
         if not isinstance(doc, dict):
@@ -130,12 +134,17 @@ def _check_sizes(path: Path, data: bytes, size: int, ctx: ReadContext) -> None:
                 room = 3 * ctx.limits.max_triangles * 16
             check_count(count, item, room, f"items in accessor {i}", path)
             counts.append(count)
+        for i, image in enumerate(doc.get("images", [])):
+            uri = image.get("uri")
+            if uri is not None and not uri.startswith("data:"):
+                ctx.confine.allow(urllib.parse.unquote(uri), what=f"image {i}")
         triangles = 0
         for mesh in doc.get("meshes", []):
             for prim in mesh.get("primitives", []):
                 key = prim["indices"] if "indices" in prim else prim["attributes"]["POSITION"]
                 triangles += counts[int(key)] // 3
         ctx.limits.check_triangles(triangles, path)
+        return bool(doc.get("images"))
     except InputError:
         raise
     except (ValueError, KeyError, IndexError, TypeError, AttributeError) as error:
@@ -160,6 +169,8 @@ class _ConfinedResolver:
             if name not in self.failed:
                 self.failed.append(name)
             raise
+
+    __getitem__ = get
 
     def namespaced(self, namespace: str) -> _ConfinedResolver:
         return _ConfinedResolver(os.path.join(self.parent, namespace, "_"), self.confine)

@@ -46,7 +46,7 @@ def open_confined(path: Path, confine: Confinement):
     try:
         root = Sdf.Layer.FindOrOpen(str(path))
     except Exception as error:  # noqa: BLE001 - USD's parse errors carry no type of their own
-        raise InputError(f"cannot be opened as USD: {excerpt(str(error))}", path) from None
+        raise InputError(f"cannot be opened as USD: {_message(error)}", path) from None
     if root is None:
         raise InputError("cannot be opened as USD", path)
     layers, todo, seen = [root], [root], {root.identifier}
@@ -76,6 +76,14 @@ def open_confined(path: Path, confine: Confinement):
                 layers.append(sub)
                 todo.append(sub)
     return Usd.Stage.Open(root, load=Usd.Stage.LoadAll), layers
+
+
+def _message(error: Exception) -> str:
+    """USD's error text, short; its message may quote bytes of the file that do not decode."""
+    try:
+        return excerpt(str(error))
+    except UnicodeDecodeError:
+        return "the parser rejects its content"
 
 
 def read(path: Path, ctx: ReadContext):
