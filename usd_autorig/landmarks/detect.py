@@ -311,10 +311,23 @@ def block_usage_logging() -> None:
         os.environ.pop(name, None)
 
 
+def cache_folder() -> Path:
+    """The one folder the tool's dependencies may cache in: ``$USD_AUTORIG_CACHE``, else
+    ``$XDG_CACHE_HOME/usd_autorig``, else ``~/.cache/usd_autorig``. Only matplotlib's font list
+    lives there (MediaPipe's drawing helpers import pyplot); the renderer keeps no shader cache."""
+    if os.environ.get("USD_AUTORIG_CACHE"):
+        return Path(os.environ["USD_AUTORIG_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "usd_autorig"
+
+
 def import_mediapipe():
     """Import MediaPipe with its tasks API (the face landmarker) and return the package, with its
-    usage logging blocked (:func:`block_usage_logging`) and without its audio device library."""
+    usage logging blocked (:func:`block_usage_logging`), without its audio device library, and
+    matplotlib (which its drawing helpers import) caching under :func:`cache_folder`."""
     block_usage_logging()
+    if "matplotlib" not in sys.modules and "MPLCONFIGDIR" not in os.environ:
+        os.environ["MPLCONFIGDIR"] = str(cache_folder() / "matplotlib")
     blocker = _NoAudioDevices()
     sys.meta_path.insert(0, blocker)
     try:
