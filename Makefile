@@ -8,7 +8,12 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 SAMPLE := samples/meshmonk_face/face.ply
 
-.PHONY: demo test setup consumers clean
+# make fuzz   fuzz each reader (obj, ply, gltf, usd) for FUZZ_SECONDS seconds in turn (corpus in
+#             fuzz/corpus/<format>, crashes in fuzz/crashes/); needs the fuzz extra (atheris)
+FUZZ_SECONDS ?= 60
+FUZZ_FORMATS := obj ply gltf usd
+
+.PHONY: demo test setup consumers clean fuzz
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +37,16 @@ demo: setup
 test: setup consumers
 	PYTHONPATH=$(CURDIR) $(VENV)/bin/lint-imports
 	bash .ci/pytest.sh $(PY)
+
+fuzz: $(PY)
+	$(PY) -m pip install --quiet ".[fuzz]"
+	mkdir -p fuzz/crashes
+	set -e; for f in $(FUZZ_FORMATS); do \
+		echo "fuzz: $$f for $(FUZZ_SECONDS) s"; \
+		PYTHONPATH=$(CURDIR):$(CURDIR)/fuzz nice -n 10 $(PY) fuzz/fuzz_$$f.py fuzz/corpus/$$f \
+			-max_total_time=$(FUZZ_SECONDS) -timeout=30 -rss_limit_mb=3000 \
+			-artifact_prefix=fuzz/crashes/$$f- -print_final_stats=1; \
+	done
 
 clean:
 	rm -rf $(VENV) out build *.egg-info

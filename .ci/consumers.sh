@@ -7,6 +7,7 @@
 #   - Blender as a Python module (PyPI bpy)   -> .tools/bpy-venv (needs numpy<2, so its own venv)
 #   - usd-core with the ARKit compliance checker (UsdUtils.ComplianceChecker, gone from the
 #     usd-core the package uses)              -> .tools/usdcheck-venv (test-only)
+#   - strace (Debian)                         -> traces reads and sockets in tests/hostile
 set -euo pipefail
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 TOOLS="$REPO/.tools"
@@ -24,6 +25,9 @@ if [ ! -f /usr/include/tiny_gltf.h ] || [ ! -f /usr/include/nlohmann/json.hpp ];
     fi
 fi
 command -v g++ >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y g++ || { apt-get update && apt-get install -y g++; }; }
+
+# --- strace (tests/hostile trace what a run opens and connects) -------------
+command -v strace >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y strace || { apt-get update && apt-get install -y strace; }; }
 
 # --- glTF-Validator -----------------------------------------------------------
 VALIDATOR_VERSION="2.0.0-dev.3.10"
