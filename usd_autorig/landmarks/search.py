@@ -55,9 +55,10 @@ FACE_SCORE = 0.5
 #: BlazeFace score a squared-up frontal view of a real face reaches (real heads score 0.9+);
 #: weaker candidates are kept only if the whole search finds nothing better
 FRONTAL_SCORE = 0.8
-#: the least frontal score the best weak candidate needs to be taken as a face at all (a torus's
-#: face-like pattern passes the 3D test at 0.38; exit 3 rather than a rig of a doughnut)
-MIN_FACE_SCORE = 0.5
+#: the least frontal score the best weak candidate needs to be taken as a face at all: face-like
+#: patterns on a torus pass the 3D test at 0.38 to 0.53 (tests/hostile); exit 3 rather than a rig
+#: of a doughnut
+MIN_FACE_SCORE = 0.65
 #: side of search renders, pixels (BlazeFace itself looks at 128 x 128)
 SEARCH_PIXELS = 192
 #: outline points are cast this fraction of the outer-eye distance inside the silhouette
