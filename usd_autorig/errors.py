@@ -12,6 +12,11 @@ import re
 from pathlib import Path
 
 __all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_FAILURE",
+    "EXIT_NO_FACE",
+    "EXIT_OK",
+    "EXIT_OUTPUT",
     "AutorigError",
     "InputError",
     "NoFaceError",
@@ -19,11 +24,6 @@ __all__ = [
     "StageError",
     "UsageError",
     "ValidationError",
-    "EXIT_OK",
-    "EXIT_FAILURE",
-    "EXIT_BAD_INPUT",
-    "EXIT_NO_FACE",
-    "EXIT_OUTPUT",
     "excerpt",
     "failure_record",
 ]

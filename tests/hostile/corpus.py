@@ -317,7 +317,6 @@ def _c_output_symlink(r):
 
 
 def _c_gltf_accessor_50m(r):
-    points, tris = _grid(1)
     return ["info", str(_gltf(r, count=50_000_000))]
 
 

@@ -14,7 +14,6 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
 from corpus import CANARY, CASES, ROOT
 
 STRACE = shutil.which("strace")
@@ -45,7 +44,7 @@ def _run(argv: list[str], trace: Path | None) -> subprocess.CompletedProcess:
     if trace is not None:
         cmd = [STRACE, "-f", "-qq", "-e", "trace=open,openat,openat2,creat", "-o", str(trace), *cmd]
     env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
-    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900, check=False)
 
 
 def _opened(trace: Path) -> list[str]:

@@ -13,7 +13,6 @@ import subprocess
 import sys
 
 import pytest
-
 from corpus import ROOT, SAMPLE
 
 STRACE = shutil.which("strace")
@@ -41,7 +40,7 @@ def test_detection_opens_no_network_socket_and_spawns_no_compiler(strace, tmp_pa
     result = subprocess.run(
         [strace, "-f", "-qq", "-e", "trace=network,execve", "-o", str(trace), sys.executable, "-c", code,
          "landmarks", str(SAMPLE), "--json", str(tmp_path / "l.json")],
-        capture_output=True, text=True, env=env, timeout=600)
+        capture_output=True, text=True, env=env, timeout=600, check=False)
     assert result.returncode == 0, result.stderr[-2000:]
     text = trace.read_text(errors="replace")
     remote = []

@@ -41,11 +41,11 @@ _CHILD = textwrap.dedent("""
         return real_unlink(p, *args, **kw)
 
     atomic.os.replace, atomic.os.unlink = replace, unlink
-    finals = [folder / n for n in %r]
+    finals = [folder / n for n in NAMES]
     with atomic.staged_many(finals) as temps:
         for t in temps:
             t.write_bytes(b"new")
-    """ % (NAMES,))
+    """).replace("NAMES", repr(NAMES))
 
 
 def _state(folder: Path) -> set[bytes]:
@@ -64,7 +64,7 @@ def test_killed_commit_ends_all_old_or_all_new(tmp_path, step):
         (folder / n).write_bytes(b"old")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     result = subprocess.run([sys.executable, "-c", _CHILD, str(folder), str(step)], env=env,
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=120, check=False)
     assert result.returncode == -signal.SIGKILL, result.stderr
     if step == 1:
         assert _state(folder) == {b"old"}  # killed before the journal existed
@@ -77,7 +77,7 @@ def test_killed_commit_ends_all_old_or_all_new(tmp_path, step):
 
 
 def test_stale_temporary_files_of_a_dead_run_are_removed_live_ones_kept(tmp_path):
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True, check=True)
     pid = int(dead.stdout)
     stale = tmp_path / f".rig.usdautorig-{pid}-0a1b2c3d.tmp.usda"
     stale.write_bytes(b"x" * 1000)
@@ -94,8 +94,8 @@ def test_two_outputs_on_one_file_are_refused_before_writing(tmp_path):
     target = tmp_path / "a.json"
     target.write_text("keep")
     os.symlink(target, tmp_path / "b.json")
-    with pytest.raises(OutputError, match="two outputs are one file"):
-        with staged_many([target, tmp_path / "b.json"]) as temps:
-            for t in temps:
-                t.write_text("new")
+    with pytest.raises(OutputError, match="two outputs are one file"), \
+            staged_many([target, tmp_path / "b.json"]) as temps:
+        for t in temps:
+            t.write_text("new")
     assert target.read_text() == "keep"

@@ -26,7 +26,7 @@ from usd_autorig.io import gltf, obj, ply, usd
 from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES, Confinement, Limits
 from usd_autorig.io.source import RawMesh, ReadContext
 
-__all__ = ["load", "READERS", "SUPPORTED_EXTENSIONS", "fan_triangulate"]
+__all__ = ["READERS", "SUPPORTED_EXTENSIONS", "fan_triangulate", "load"]
 
 Reader = Callable[[Path, ReadContext], tuple[list[RawMesh], "float | None", "str | None"]]
 

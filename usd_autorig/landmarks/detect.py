@@ -292,7 +292,6 @@ class _NoAudioDevices(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path, target=None):
         if name == "sounddevice":
             raise ImportError("sounddevice is not imported by usd_autorig (no audio is recorded)")
-        return None
 
 
 def block_usage_logging() -> None:
