@@ -108,8 +108,11 @@ def check_count(count: int, item_bytes: float, available: int, what: str, path: 
     return count
 
 
-#: bytes the later stages take per vertex of the head, and per vertex and shape (measured: the
-#: expression solve's factor, the deltas and the baked arrays of a 50k-vertex head)
+#: memory the stages after the load take whatever the head: measured 380-390 MB of peak RSS over the
+#: imports on three heads of 7k-11k points with 84 shapes (sample, Lee Perry-Smith, ICT seed 0)
+_BYTES_FIXED = 512 << 20
+#: and per point of the head, and per point and shape: an allowance, not a measurement (the three
+#: heads above do not separate it from the fixed part)
 _BYTES_PER_VERTEX = 6_000
 _BYTES_PER_VERTEX_SHAPE = 120
 
@@ -136,10 +139,10 @@ def available_memory() -> int | None:
 def check_memory(head, n_shapes: int) -> None:
     """Refuse a head whose rig would need more memory than is available, before the heavy stages.
 
-    The estimate is ``n_vertices * (6000 + 120 * n_shapes)`` bytes, an upper bound of what the
-    solve and the bake hold; it is compared with :func:`available_memory`.
+    The estimate is ``512 MB + n_vertices * (6000 + 120 * n_shapes)`` bytes (see the constants);
+    it is compared with :func:`available_memory`.
     """
-    need = head.n_vertices * (_BYTES_PER_VERTEX + _BYTES_PER_VERTEX_SHAPE * n_shapes)
+    need = _BYTES_FIXED + head.n_vertices * (_BYTES_PER_VERTEX + _BYTES_PER_VERTEX_SHAPE * n_shapes)
     avail = available_memory()
     if avail is not None and need > avail:
         raise InputError(f"rigging {head.n_vertices} points with {n_shapes} shapes needs about {need >> 20} MB, "

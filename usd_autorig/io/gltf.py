@@ -41,7 +41,13 @@ def read(path: Path, ctx: ReadContext):
             raise InputError(f"the GLB is truncated or padded: header says {declared} bytes, file has {len(data)}", path)
     has_images = _check_sizes(path, data, size, ctx)
     resolver = _ConfinedResolver(str(path), ctx.confine)
-    scene = trimesh.load(str(path), force="scene", process=False, maintain_order=True, resolver=resolver)
+    try:
+        scene = trimesh.load(str(path), force="scene", process=False, maintain_order=True, resolver=resolver)
+    except (ValueError, IndexError, KeyError, TypeError, AttributeError, OverflowError, UnicodeDecodeError,
+            AssertionError) as error:
+        # trimesh's verdict (its parser asserts on some inconsistencies) on a document that passed the size checks but does not parse
+        detail = excerpt(str(error)) or "rejected by the parser"
+        raise InputError(f"malformed glTF ({type(error).__name__}: {detail})", path) from None
     raw = []
     for node in sorted(scene.graph.nodes_geometry):
         transform, geom_name = scene.graph[node]

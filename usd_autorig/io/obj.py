@@ -127,6 +127,8 @@ def _face_columns(tokens: list[str], path: Path) -> list[np.ndarray | None]:
         return out
     except ValueError as error:
         raise InputError(f"malformed face line ({error})", path) from None
+    except OverflowError:
+        raise InputError("a face index is too large", path) from None
 
 
 def _obj_point_normals(n_idx, pool, v_idx, n_v):

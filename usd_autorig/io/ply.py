@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from usd_autorig.errors import InputError
+from usd_autorig.errors import InputError, excerpt
 from usd_autorig.io.confine import check_count
 from usd_autorig.io.source import RawMesh, ReadContext
 
@@ -29,7 +29,14 @@ _MAX_HEADER = 1 << 16
 def read(path: Path, ctx: ReadContext):
     size = ctx.limits.check_size(path)
     _check_header(path, size, ctx)
-    ply = _read_plyfile(path)
+    try:
+        ply = _read_plyfile(path)
+    except InputError:
+        raise
+    except (ValueError, OverflowError, IndexError, EOFError, TypeError, KeyError, UnicodeDecodeError) as error:
+        # plyfile's verdict on a malformed header or body (a value out of its type's range, a short
+        # body, a bad list length): the file's fault, said in one line
+        raise InputError(f"malformed PLY ({type(error).__name__}: {excerpt(str(error))})", path) from None
     names = [e.name for e in ply.elements]
     if "vertex" not in names:
         raise InputError("the file holds no mesh (no vertex element)", path)

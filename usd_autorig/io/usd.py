@@ -111,16 +111,17 @@ def read(path: Path, ctx: ReadContext):
         if imageable.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
             continue
         mesh = UsdGeom.Mesh(prim)
-        points = mesh.GetPointsAttr().Get()
-        counts = mesh.GetFaceVertexCountsAttr().Get()
-        if counts is not None:
-            ctx.limits.check_triangles(len(counts), path)
-        indices = mesh.GetFaceVertexIndicesAttr().Get()
-        if points is None or counts is None or indices is None or len(points) == 0:
+        attrs = (mesh.GetPointsAttr(), mesh.GetFaceVertexCountsAttr(), mesh.GetFaceVertexIndicesAttr())
+        if any(a.Get() is None for a in attrs):
             continue
-        points = np.asarray(points, dtype=np.float64)
-        counts = np.asarray(counts, dtype=np.int64)
-        indices = np.asarray(indices, dtype=np.int64)
+        points, counts, indices = (_array(a.Get(), t, w) for a, t, w in zip(attrs, (np.float64, np.int64, np.int64),
+                                                                              (3, 0, 0)))
+        if points is None or counts is None or indices is None:
+            raise InputError(f"mesh {prim.GetPath()}: points, faceVertexCounts and faceVertexIndices must be "
+                             "arrays of numbers", path)
+        ctx.limits.check_triangles(len(counts), path)
+        if len(points) == 0:
+            continue
         if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
             indices = _reverse_polygons(counts, indices)
         transform = np.asarray(xform_cache.GetLocalToWorldTransform(prim), dtype=np.float64).T
@@ -129,9 +130,9 @@ def read(path: Path, ctx: ReadContext):
         normals = None
         n_attr = mesh.GetNormalsAttr()
         if n_attr.HasAuthoredValue() and mesh.GetNormalsInterpolation() in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
-            n = n_attr.Get()
+            n = _array(n_attr.Get(), np.float64, 3)
             if n is not None and len(n) == len(points):
-                normals = np.asarray(n, dtype=np.float64)
+                normals = n
         texture = texture_path = material = None
         bound, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
         if bound:
@@ -147,6 +148,20 @@ def read(path: Path, ctx: ReadContext):
     if stage.GetRootLayer().customLayerData.get("usdAutorig:unitsKnown") is False:
         meters = None  # written by us from an input that did not say its units
     return raw, meters, up
+
+
+def _array(value, dtype, width: int) -> np.ndarray | None:
+    """A USD array value as a numpy array of ``dtype``, shape ``(n,)`` (``width`` 0) or ``(n, width)``;
+    None when it is not one (e.g. the ``UnregisteredValue`` of an attribute of an unknown type)."""
+    if value is None:
+        return None
+    try:
+        out = np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    if (width == 0 and out.ndim != 1) or (width and (out.ndim != 2 or out.shape[1] != width)):
+        return None if out.size else out.reshape((0,) + ((width,) if width else ()))
+    return out
 
 
 def _reverse_polygons(counts, indices):
@@ -165,13 +180,12 @@ def _usd_st(prim, counts, indices, warnings):
     pv = next((api.GetPrimvar(n) for n in ("st", "st0", "UVMap", "uv") if api.HasPrimvar(n)), None)
     if pv is None:
         return None, None
-    values = pv.Get()
-    if values is None or len(values) == 0:
+    uv = _array(pv.Get(), np.float64, 2)
+    if uv is None or len(uv) == 0:
         return None, None
-    uv = np.asarray(values, dtype=np.float64)
     interp = pv.GetInterpolation()
-    pv_idx = pv.GetIndices() if pv.IsIndexed() else None
-    pv_idx = None if pv_idx is None or len(pv_idx) == 0 else np.asarray(pv_idx, dtype=np.int64)
+    pv_idx = _array(pv.GetIndices(), np.int64, 0) if pv.IsIndexed() else None
+    pv_idx = None if pv_idx is None or len(pv_idx) == 0 else pv_idx
     if interp == UsdGeom.Tokens.faceVarying:
         idx = pv_idx if pv_idx is not None else np.arange(len(indices), dtype=np.int64)
         if len(idx) != len(indices):
@@ -192,10 +206,9 @@ def _usd_display_color(prim, n_points):
     pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
     if not pv or not pv.HasAuthoredValue():
         return None
-    values = pv.ComputeFlattened()
+    values = _array(pv.ComputeFlattened(), np.float32, 3)
     if values is None or len(values) == 0:
         return None
-    values = np.asarray(values, dtype=np.float32)
     interp = pv.GetInterpolation()
     if interp == UsdGeom.Tokens.constant or len(values) == 1:
         return np.repeat(values[:1], n_points, axis=0)
