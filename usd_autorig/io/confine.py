@@ -234,9 +234,17 @@ class Confinement:
             leads outside the input's folder.
         """
         base = self.input.parent if base is None else Path(base)
-        target = Path(name) if os.path.isabs(name) else base / name
-        resolved = target.resolve()
-        if resolved.is_relative_to(self.root):
+        try:
+            target = Path(name) if os.path.isabs(name) else base / name
+            resolved = target.resolve()
+            inside = resolved.is_relative_to(self.root)
+            if inside:
+                resolved.exists()  # raises for a name too long (a missing file is the reader's to report)
+        except (OSError, ValueError):  # a name too long, a NUL byte, a symlink loop
+            shown = name if len(name) <= 60 else name[:57] + "..."
+            self.warnings.append(f"{what} '{shown}' cannot be resolved; skipped")
+            return None
+        if inside:
             if resolved not in self.read:
                 self.read.append(resolved)
             return resolved

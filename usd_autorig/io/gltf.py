@@ -44,7 +44,7 @@ def read(path: Path, ctx: ReadContext):
     try:
         scene = trimesh.load(str(path), force="scene", process=False, maintain_order=True, resolver=resolver)
     except (ValueError, IndexError, KeyError, TypeError, AttributeError, OverflowError, UnicodeDecodeError,
-            AssertionError) as error:
+            AssertionError, OSError, NotImplementedError) as error:
         # trimesh's verdict (its parser asserts on some inconsistencies) on a document that passed the size checks but does not parse
         detail = excerpt(str(error)) or "rejected by the parser"
         raise InputError(f"malformed glTF ({type(error).__name__}: {detail})", path) from None

@@ -193,6 +193,10 @@ def _usd_st(prim, counts, indices, warnings):
             return None, None
     elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
         per_point = pv_idx if pv_idx is not None else np.arange(len(uv), dtype=np.int64)
+        if len(indices) and (indices.min() < 0 or indices.max() >= len(per_point)):
+            warnings.append(f"{prim.GetPath()}: per-point st has {len(per_point)} values, fewer than the points "
+                            "the faces use; ignored")
+            return None, None
         idx = per_point[indices]
     else:
         warnings.append(f"{prim.GetPath()}: st interpolation '{interp}' is not supported; ignored")
