@@ -9,7 +9,13 @@ import pytest
 
 from usd_autorig.errors import InputError, OutputError
 from usd_autorig.io import confine
-from usd_autorig.io.confine import Confinement, Limits, check_count, check_memory, check_outputs
+from usd_autorig.io.confine import (
+    Confinement,
+    Limits,
+    check_count,
+    check_memory,
+    check_outputs,
+)
 
 
 def test_names_inside_pass_and_are_recorded_outside_ones_are_skipped_or_refused(tmp_path):
