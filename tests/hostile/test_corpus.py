@@ -100,3 +100,17 @@ def test_hostile_case(case, tmp_path):
 
 def test_every_exit_code_of_the_issue_is_covered():
     assert {c.exit for c in CASES} == {0, 2, 3, 4}
+
+
+def test_out_of_memory_is_exit_2_naming_the_limit(tmp_path, monkeypatch, capsys):
+    from usd_autorig.cli import main
+    from usd_autorig.io import load as load_module
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(load_module, "load", exhausted)
+    (tmp_path / "h.obj").write_text("v 0 0 0\n")
+    assert main(["info", str(tmp_path / "h.obj")]) == 2
+    err = capsys.readouterr().err
+    assert "out of memory" in err and "--max-triangles" in err
