@@ -83,3 +83,18 @@ def test_gltf_version_1_and_a_malformed_data_uri_and_trimesh_assertions(tmp_path
               "bufferViews": [{"buffer": 0, "byteLength": 4}],
               "accessors": [{"bufferVie": 0, "componentType": 5123, "count": 2, "type": "SCALAR"}]}
     _refused(_gltf(tmp_path, broken), "malformed glTF|no triangle mesh")
+
+
+def test_gltf_positions_that_are_not_3d(tmp_path):
+    import base64
+    import struct
+
+    blob = struct.pack("<8f", 0, 0, 1, 0, 1, 1, 0, 1) + struct.pack("<6H", 0, 1, 2, 0, 2, 3)
+    doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+           "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+           "buffers": [{"byteLength": len(blob),
+                        "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
+           "bufferViews": [{"buffer": 0, "byteLength": 32}, {"buffer": 0, "byteOffset": 32, "byteLength": 12}],
+           "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC2"},
+                         {"bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR"}]}
+    _refused(_gltf(tmp_path, doc), "not 3D positions|malformed glTF")

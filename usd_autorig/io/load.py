@@ -171,7 +171,9 @@ def _assemble(path, fmt, raw_meshes, meters_per_unit, up_axis, warnings, ctx: Re
     v_off = f_off = 0
     for i, raw in enumerate(raw_meshes):
         where = f"mesh '{raw.name}'"
-        points = np.ascontiguousarray(raw.points, dtype=np.float64).reshape(-1, 3)
+        points = np.ascontiguousarray(raw.points, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise InputError(f"{where} has points of shape {points.shape}, not 3D positions", path)
         counts = np.ascontiguousarray(raw.counts, dtype=np.int32).reshape(-1)
         indices = np.ascontiguousarray(raw.indices, dtype=np.int32).reshape(-1)
         if len(points) == 0:
