@@ -98,3 +98,11 @@ def test_gltf_positions_that_are_not_3d(tmp_path):
            "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC2"},
                          {"bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR"}]}
     _refused(_gltf(tmp_path, doc), "not 3D positions|malformed glTF")
+
+
+def test_gltf_accessor_without_a_buffer_view_used_as_indices(tmp_path):
+    doc = {"scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesb": 0}],
+           "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 0}]}],
+           "buffers": [{"byteLength": 4, "uri": "data:application/octet-stream;base64,AAAAAA=="}],
+           "accessors": [{"componentType": 5126, "count": 6, "type": "SCALAR"}]}
+    _refused(_gltf(tmp_path, doc), "malformed glTF|no triangle mesh|coincide")

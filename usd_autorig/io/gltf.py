@@ -44,8 +44,9 @@ def read(path: Path, ctx: ReadContext):
     try:
         scene = trimesh.load(str(path), force="scene", process=False, maintain_order=True, resolver=resolver)
     except (ValueError, IndexError, KeyError, TypeError, AttributeError, OverflowError, UnicodeDecodeError,
-            AssertionError, OSError, NotImplementedError) as error:
-        # trimesh's verdict (its parser asserts on some inconsistencies) on a document that passed the size checks but does not parse
+            AssertionError, OSError, NotImplementedError, NameError) as error:
+        # trimesh's verdict on a document that passed the size checks but does not parse (its
+        # parser asserts on some inconsistencies, and trips over others)
         detail = excerpt(str(error)) or "rejected by the parser"
         raise InputError(f"malformed glTF ({type(error).__name__}: {detail})", path) from None
     raw = []
