@@ -100,9 +100,18 @@ def test_gltf_positions_that_are_not_3d(tmp_path):
     _refused(_gltf(tmp_path, doc), "not 3D positions|malformed glTF")
 
 
-def test_gltf_accessor_without_a_buffer_view_used_as_indices(tmp_path):
-    doc = {"scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesb": 0}],
-           "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 0}]}],
-           "buffers": [{"byteLength": 4, "uri": "data:application/octet-stream;base64,AAAAAA=="}],
-           "accessors": [{"componentType": 5126, "count": 6, "type": "SCALAR"}]}
-    _refused(_gltf(tmp_path, doc), "malformed glTF|no triangle mesh|coincide")
+def test_gltf_that_trips_trimesh(tmp_path):
+    """The fuzzer's input as found (accessor and view keys misspelt): trimesh raises UnboundLocalError."""
+    (tmp_path / "g.gltf").write_text(_TRIPS_TRIMESH)
+    _refused(tmp_path / "g.gltf", "malformed glTF")
+
+
+_TRIPS_TRIMESH = (
+    '{"ascene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesb": 0, "translation": [0, 0, 1]}]'
+    ', "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 0}]}], "buffers": '
+    '[{"byteLength": 60, "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwCAA'
+    'AAAAAAAAACAPwAAgD/NzEw+AAAAAAAAgD/NzMw9AAABAAIAAAACAAMA"}], "bufferViess": [{"buffer": 0, '
+    '"byteOffset": 0, "byteLength": 48}, {"buffer": 0, "byteOfjset": 48, "byteLength": 12}], "a'
+    'ccessors": [{"bufferVidw": 0, "componentType": 5126, "counmponentType": 5123,"count": 6, "'
+    'type": "SCALAR"}]}'
+)
