@@ -8,9 +8,15 @@ returns for it, so a failure deep in a stage surfaces as one clear message.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 __all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_FAILURE",
+    "EXIT_NO_FACE",
+    "EXIT_OK",
+    "EXIT_OUTPUT",
     "AutorigError",
     "InputError",
     "NoFaceError",
@@ -18,11 +24,7 @@ __all__ = [
     "StageError",
     "UsageError",
     "ValidationError",
-    "EXIT_OK",
-    "EXIT_FAILURE",
-    "EXIT_BAD_INPUT",
-    "EXIT_NO_FACE",
-    "EXIT_OUTPUT",
+    "excerpt",
     "failure_record",
 ]
 
@@ -32,6 +34,18 @@ EXIT_FAILURE = 1  # a stage or a validation failed
 EXIT_BAD_INPUT = 2  # unreadable, malformed or unusable input (also argparse usage errors)
 EXIT_NO_FACE = 3  # the input loads but no face was found on it
 EXIT_OUTPUT = 4  # an output path cannot be written
+
+
+#: the location prefix of USD's C++ errors ("Error in 'pxrInternal_..::Fn' at line 12 in file x.cpp : ")
+_CPP_WHERE = re.compile(r"(Error in )?'?pxrInternal\S*'? at line \d+ in file \S+ : |\bpxrInternal_\w+::")
+
+
+def excerpt(text: str, limit: int = 160) -> str:
+    """``text`` as a short single line for an error message: C++ locations dropped, whitespace
+    collapsed, at most ``limit`` characters (a file's bad content is never echoed at length)."""
+    line = " ".join(_CPP_WHERE.sub("", str(text)).split())
+    line = "".join(c if c.isprintable() else "?" for c in line)
+    return line if len(line) <= limit else line[: limit - 3] + "..."
 
 
 class AutorigError(Exception):
@@ -50,6 +64,7 @@ class AutorigError(Exception):
     stage: str | None = None
 
     def __init__(self, message: str, path: str | Path | None = None):
+        message = excerpt(message, 300)  # one line; a file's bad content is never echoed at length
         self.message = message
         self.path = None if path is None else str(path)
         super().__init__(f"{self.path}: {message}" if self.path else message)
