@@ -68,9 +68,28 @@ class UsageError(AutorigError):
 
 
 class NoFaceError(AutorigError):
-    """The head loads, but the face detector found no face on any view."""
+    """The head loads, but the face detector found no face on any view.
+
+    Parameters
+    ----------
+    message, path
+        As :class:`AutorigError`.
+    score : float
+        The best face score of the views tried.
+    views : int
+        How many views were tried.
+    best_view : object, optional
+        The view that scored best (a :class:`usd_autorig.render.offscreen.View`).
+    """
 
     exit_code = EXIT_NO_FACE
+
+    def __init__(self, message: str, path: str | Path | None = None, *, score: float = 0.0, views: int = 0,
+                 best_view: object = None):
+        super().__init__(message, path)
+        self.score = float(score)
+        self.views = int(views)
+        self.best_view = best_view
 
 
 class OutputError(AutorigError):

@@ -17,7 +17,7 @@ import json
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -125,6 +125,7 @@ def rig(
     profile: str = "full",
     jaw: str = "blendshape",
     mouth_bag: bool = True,
+    units: str | float | None = None,
 ) -> RigResult:
     """Rig a head file and bake it to USD (and optionally glTF).
 
@@ -163,6 +164,10 @@ def rig(
         One of :data:`JAW_MODES`.
     mouth_bag : bool
         Add a dark mouth bag behind the lips when the head has no mouth interior.
+    units : str or float, optional
+        The input's unit when the file does not say (``m``, ``cm``, ``mm``, ``in``, ``ft``, ``dm`` or metres
+        per unit); default: guessed from the face (:mod:`usd_autorig.io.units`). Both outputs use the one
+        decision.
 
     Returns
     -------
@@ -176,6 +181,7 @@ def rig(
         there unless the report path itself is the problem.
     """
     from usd_autorig.expressions.shape_names import UnknownNameError, parse_shapes
+    from usd_autorig.io.units import parse_units
 
     input_path = Path(input_path)
     output = Path(output).absolute()
@@ -195,7 +201,8 @@ def rig(
             selection = parse_shapes(shapes)
         except UnknownNameError as error:
             raise UsageError(f"--shapes: {error}") from None
-        options = _Options(profile=profile, jaw=jaw, mouth_bag=bool(mouth_bag))
+        parse_units(units)  # a bad unit is refused before any work
+        options = _Options(profile=profile, jaw=jaw, mouth_bag=bool(mouth_bag), units=units)
         return _run(input_path, output, gltf, preview, hero, report, selection, predictor, progress, trap, options,
                     preload_modules=enabled(preload))
     except BaseException as error:
@@ -216,6 +223,7 @@ class _Options:
     profile: str
     jaw: str
     mouth_bag: bool
+    units: str | float | None = None
 
 
 def _write_failure_report(path, error: BaseException, input_path: Path, progress: _Progress, trap) -> None:
@@ -232,8 +240,9 @@ def _write_failure_report(path, error: BaseException, input_path: Path, progress
 
 def _run(input_path, output, gltf, preview, hero, report_path, selection, predictor_path, progress, trap, options, *,
          preload_modules: bool) -> RigResult:
-    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.landmarks.character import detect_character_landmarks, neck_weights
     from usd_autorig.io.load import load
+    from usd_autorig.io.units import decide_units
 
     if preload_modules:
         preload()
@@ -243,7 +252,9 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     progress.done()
 
     progress.start("landmarks")
-    landmarks = detect_landmarks(head)
+    character = detect_character_landmarks(head)
+    landmarks = character.landmarks
+    decided = decide_units(head, landmarks.frame().scale, options.units)
     progress.done()
 
     from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
@@ -282,6 +293,9 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     controls = controls_from_mediapipe(landmarks.dense)
     fields, sim = simulate_expressions(head.vertices, head.faces, layer.muscles, layer.skull, controls, recipes)
     shapes = {r.name: fields[r.name] for r in recipes}
+    if character.region is not None:  # a whole character: only the head moves, the neck blends to rest
+        blend = neck_weights(head, landmarks)[:, None]
+        shapes = {name: field * blend for name, field in shapes.items()}
     if not sim.lips_separate:
         log.warning("warning: %s: the lips are one fused surface: mouth shapes stretch them but cannot part them",
                     input_path)
@@ -300,7 +314,11 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
         head, textured = with_color_texture(head)
         if textured:
             log.info("UV atlas and base-colour texture baked from the vertex colours of %s", ", ".join(textured))
-    asset = create_asset(head, output)
+    asset = create_asset(head, output, meters_per_unit=decided.meters_per_unit)
+    layer_data = dict(asset.stage.GetRootLayer().customLayerData)
+    layer_data["usdAutorig:unitsSource"] = decided.source  # file, option or guess
+    layer_data["usdAutorig:unitsKnown"] = decided.source != "guess"  # a guess is read back as unknown
+    asset.stage.GetRootLayer().customLayerData = layer_data
     prims = author_rig_prims(asset, layer, landmarks)
     expr_paths = author_expressions(asset.stage, asset.rig_path.AppendChild("Expressions"), recipes)
     apply_rig_api(asset, landmarks=prims["landmarks"], muscles=prims["muscles"], skull=prims["skull"],
@@ -330,7 +348,8 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
             extra[str(rig_layer)] = sidecar
     glb = None
     if gltf is not None:
-        glb = bake_gltf(rig_head, baked, deltas=usd_bake.deltas.in_space(rig_head, "file"), clip=clip, skin=skin,
+        glb = bake_gltf(replace(rig_head, meters_per_unit=decided.meters_per_unit), baked,
+                        deltas=usd_bake.deltas.in_space(rig_head, "file"), clip=clip, skin=skin,
                         joint_clip=motion_clip, joints=joints.positions())
         extra[str(Path(gltf).absolute())] = glb.glb
     progress.done()
@@ -374,6 +393,10 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
         "head": {"meshes": len(head.meshes), "points": head.n_vertices, "triangles": head.n_faces,
                  "meters_per_unit": head.meters_per_unit, "up_axis": head.up_axis,
                  "textures_from_vertex_colors": list(textured)},
+        "units": decided.as_dict(),
+        "character": None if character.region is None else {
+            "head_found_by": character.region.how, "views": int(character.views),
+            "region_points": int(len(character.crop.vertices)), "region_triangles": int(len(character.crop.faces))},
         "detector": {"confidence": float(landmarks.score), "detector": landmarks.detector},
         "view": {"direction": np.asarray(landmarks.view_direction).tolist(), "up": np.asarray(landmarks.view_up).tolist(),
                  "method": landmarks.view_method, "views_tried": int(landmarks.views_tried)},

@@ -35,6 +35,9 @@ def add_arguments(parser) -> None:
                              "are baked on top of the skinned pose (default: %(default)s)")
     parser.add_argument("--no-mouth-bag", action="store_true",
                         help="do not add the dark mouth bag behind the lips of a head without a mouth interior")
+    parser.add_argument("--units", choices=["m", "dm", "cm", "mm", "in", "ft"],
+                        help="the input's unit when the file does not say (OBJ, PLY); default: guessed from the "
+                             "face, with a warning")
     parser.add_argument("--json", action="store_true",
                         help="print the report as JSON on stdout (on failure: ok, error, exit_code, stage)")
 
@@ -44,7 +47,7 @@ def run(args) -> int:
 
     result = rig(args.input, args.output, gltf=args.gltf, preview=args.preview, hero=args.hero, report=args.report,
                  shapes=args.shapes, predictor=args.predictor, preload=True, profile=args.profile, jaw=args.jaw,
-                 mouth_bag=not args.no_mouth_bag)
+                 mouth_bag=not args.no_mouth_bag, units=args.units)
     if args.json:
         sys.stdout.write(json.dumps(result.report, indent=2, sort_keys=True) + "\n")
     else:

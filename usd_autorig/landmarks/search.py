@@ -402,13 +402,15 @@ def _candidates(head: Head, level: str) -> list[tuple[NDArray, NDArray]]:
 
 
 def find_face(
-    scene: Scene, caster: Caster, search: bool = True, pixels: int = 512, seconds: dict | None = None
+    scene: Scene, caster: Caster, search: bool = True, pixels: int = 512, seconds: dict | None = None,
+    candidates: list[tuple[NDArray, NDArray]] | None = None,
 ) -> tuple[Found, Shot]:
     """Search views until one shows a face, then square it up (see the module docstring).
 
     Every candidate face is confirmed on its frontal view: it must be found
     again there and be face-shaped in 3D (:func:`plausible`); otherwise the
-    search goes on.
+    search goes on. ``candidates`` (direction, up) pairs, when given, are the
+    whole search (method ``given``), tried after the stored frame.
 
     Returns
     -------
@@ -459,11 +461,13 @@ def find_face(
         return found, shot
 
     levels = ("stored", "axes", "sphere") if search else ("stored",)
+    if candidates is not None:
+        levels = ("stored", "given")
     for level in levels:
-        if level != "stored" and not clustered:
+        if level not in ("stored", "given") and not clustered:
             boxes += _clusters(scene, caster)  # separate objects, each framed on its own
             clustered = True
-        for direction, up in _candidates(head, level):
+        for direction, up in (candidates if level == "given" else _candidates(head, level)):
             for box in boxes:
                 if box is None:
                     view = scene.view_around(direction, up, pixels=SEARCH_PIXELS)
@@ -489,7 +493,8 @@ def find_face(
         log.debug("no strong frontal face; using the best weak one (score %.2f)", shot.detection.score)
         return Found(found.view, found.detection, found.method, tried), shot
     extra = f"; {rejected} face-like patterns were not face-shaped in 3D" if rejected else ""
-    raise NoFaceError(f"no face found (best face score {best[0]:.2f} over {tried} views{extra})", head.path)
+    raise NoFaceError(f"no face found (best face score {best[0]:.2f} over {tried} views{extra})", head.path,
+                      score=best[0], views=tried, best_view=best[1])
 
 
 def _zoom_detect(

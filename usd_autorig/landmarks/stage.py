@@ -64,6 +64,7 @@ def detect_landmarks(
     pixels: int = 512,
     cavity: bool = True,
     platform: str | None = None,
+    candidates: list | None = None,
 ) -> Landmarks:
     """Find the 37 paper landmarks and MediaPipe's 478 points on a head.
 
@@ -92,6 +93,9 @@ def detect_landmarks(
         Cavity shading on untextured meshes (see :mod:`usd_autorig.render.offscreen`).
     platform : {"egl", "osmesa"}, optional
         OpenGL platform (see :func:`usd_autorig.render.offscreen.gl_platform`).
+    candidates : list of ((3,) float, (3,) float), optional
+        (direction, up) views that replace the search after the stored frame
+        (see :func:`usd_autorig.landmarks.search.find_face`).
 
     Returns
     -------
@@ -118,7 +122,8 @@ def detect_landmarks(
     seconds["scene"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    found, shot = views.find_face(scene, caster, search=search, pixels=pixels, seconds=seconds)
+    found, shot = views.find_face(scene, caster, search=search, pixels=pixels, seconds=seconds,
+                                  candidates=candidates)
     seconds["search"] = time.perf_counter() - t - sum(seconds.get(k, 0.0) for k in ("render", "detect", "cast"))
     first_points = shot.points37.copy()
     moves: list[float] = []

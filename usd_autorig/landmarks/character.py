@@ -1,0 +1,356 @@
+"""
+character.py
+------------
+
+Finding the head on a whole character (a body, with clothes, hair and props) and its landmarks.
+
+In a view of a whole body the face is a few dozen pixels wide, too small for the detector.
+On an elongated input (:func:`body_axes`: standing, or arms spread) the head is looked for first:
+
+1. where the file names it: a ``head`` joint (glTF node, USD skeleton joint;
+   :func:`usd_autorig.io.joints.head_joint`) gives the head's place and the body's up;
+2. else at each end of each long axis (the file's up end first): the top
+   :data:`HEAD_FRACTION` of the extent, split into separate groups of geometry
+   (a hand raised beside the head is its own group), largest first.
+
+Each region is cut out as a head of its own (:func:`usd_autorig.io.crop.crop`), so it
+fills the search renders at the detector's resolution, and searched on a ring of views
+around the body's axis: first its skin alone (its largest connected piece; hair cards,
+helmets or helper shells in front of a face hide it), then, when that shows a weak face or
+none, the whole region. The landmarks found are carried back to the whole character.
+When no region shows a face, the whole mesh is searched as any head is.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from usd_autorig.errors import NoFaceError
+from usd_autorig.head import Head, weld_map
+from usd_autorig.io.crop import Crop, crop
+from usd_autorig.io.joints import head_joint
+from usd_autorig.landmarks.result import Landmarks
+from usd_autorig.landmarks.search import FRONTAL_SCORE
+from usd_autorig.landmarks.stage import detect_landmarks
+
+__all__ = ["CharacterLandmarks", "HeadRegion", "NECK_BLEND", "body_axes", "detect_character_landmarks",
+           "head_regions", "neck_weights", "skin_only"]
+
+log = logging.getLogger(__name__)
+
+#: an input is searched as a character when its longest side is this many times its middle one
+#: and BODY_DEPTH times its smallest, or when its two longest sides are SPREAD_DEPTH times the smallest
+BODY_ELONGATION, BODY_DEPTH, SPREAD_DEPTH = 1.6, 2.5, 3.0
+#: the head region: this fraction of the body's extent from its top (adult head top to below the chin)
+HEAD_FRACTION = 0.16
+#: views of the ring around the body axis
+RING_VIEWS = 8
+#: the neck blend, in outer-eye distances below the chin: shapes in full above the first,
+#: at rest below the second (an adult's neck is about 1.1 of them long)
+NECK_BLEND = (0.3, 1.0)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class HeadRegion:
+    """A place on a character where a head may be.
+
+    Attributes
+    ----------
+    mask : (n,) bool
+        Over the character's vertices.
+    up : (3,) float64
+        Unit vector from the body toward the head (file space).
+    how : str
+        How it was found (``joint 'Head'``, ``top of +Y``, ...).
+    """
+
+    mask: NDArray[np.bool_]
+    up: NDArray[np.float64]
+    how: str
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CharacterLandmarks:
+    """Landmarks of a character and where its head was found.
+
+    Attributes
+    ----------
+    landmarks : Landmarks
+        On the whole input (anchors index its triangles).
+    region : HeadRegion or None
+        The head region searched; None when the input was searched as a head.
+    crop : Crop or None
+        The region as a head of its own (what was searched).
+    views : int
+        Views rendered in all, regions that showed no face included.
+    """
+
+    landmarks: Landmarks
+    region: HeadRegion | None
+    crop: Crop | None
+    views: int
+
+
+def body_axes(head: Head) -> list[NDArray[np.float64]]:
+    """Unit axes (file space) along which ``head`` is body-like, the file's up first; empty for a head.
+
+    Standing (arms down or in an A-pose): the longest extent is at least
+    :data:`BODY_ELONGATION` times the middle one and :data:`BODY_DEPTH` times
+    the smallest. Arms spread (T-pose): the two longest are within 25 % of
+    each other and at least :data:`SPREAD_DEPTH` times the smallest (both
+    are tried). Heads with a neck reach 1.5 and 1.5; face masks 1.2 and 1.8.
+    """
+    ext = np.ptp(head.vertices, axis=0)
+    order = np.argsort(-ext, kind="stable")
+    e0, e1, e2 = ext[order]
+    if e0 <= 0:
+        return []
+    if e0 >= BODY_ELONGATION * e1 and e0 >= BODY_DEPTH * e2:
+        axes = [int(order[0])]
+    elif e1 >= 0.75 * e0 and e0 >= SPREAD_DEPTH * e2:
+        axes = [int(order[0]), int(order[1])]
+    else:
+        return []
+    up = 2 if head.up_axis == "Z" else 1
+    axes.sort(key=lambda a: a != up)
+    return [np.eye(3)[a] for a in axes]
+
+
+def head_regions(head: Head) -> list[HeadRegion]:
+    """Candidate head regions of a character, most likely first (see the module docstring)."""
+    v = head.vertices
+    out: list[HeadRegion] = []
+    joint = head_joint(head)
+    axes = body_axes(head)
+    if joint is not None:
+        name, where = joint
+        # the body's up: from the mean of the points toward the joint, snapped to the long axis
+        up = where - v.mean(axis=0)
+        if axes:
+            a = max(axes, key=lambda ax: abs(float(np.dot(ax, up))))
+            up = a * np.sign(np.dot(a, up) or 1.0)
+        up = up / max(float(np.linalg.norm(up)), 1e-300)
+        top = float((v @ up).max())
+        above = top - float(where @ up)
+        if above > 0:
+            rel = v - where
+            h = rel @ up
+            lateral = np.linalg.norm(rel - np.outer(h, up), axis=1)
+            mask = (h >= -0.8 * above) & (lateral <= 1.5 * above)
+            out.append(HeadRegion(mask, up, f"joint '{name}'"))
+    for axis in axes:
+        for sign in (1.0, -1.0):
+            up = axis * sign
+            h = v @ up
+            top, extent = float(h.max()), float(np.ptp(h))
+            slab = h >= top - HEAD_FRACTION * extent
+            label = f"top of {'+' if sign > 0 else '-'}{'XYZ'[int(np.argmax(np.abs(axis)))]}"
+            groups = _groups(head, slab)
+            for k, mask in enumerate(groups):
+                out.append(HeadRegion(mask, up, label if len(groups) == 1 else f"{label}, group {k + 1}"))
+    return out
+
+
+def _groups(head: Head, mask: NDArray[np.bool_], most: int = 2) -> list[NDArray[np.bool_]]:
+    """Vertex masks of the separate groups of geometry within ``mask``, largest first.
+
+    Connected pieces (triangles wholly in the mask, welded by position) whose
+    boxes overlap are one group; groups under 30 % of the largest's box
+    diagonal are dropped.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    tri = head.faces[mask[head.faces].all(axis=1)]
+    if len(tri) == 0:
+        return []
+    weld = weld_map(head.vertices)
+    t = weld[tri]
+    n = head.n_vertices
+    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]]])
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    used = np.unique(t)
+    comp = np.unique(label[used], return_inverse=True)[1].reshape(-1)
+    count = int(comp.max()) + 1
+    pts = head.vertices[used]
+    lo = np.full((count, 3), np.inf)
+    hi = np.full((count, 3), -np.inf)
+    np.minimum.at(lo, comp, pts)
+    np.maximum.at(hi, comp, pts)
+    overlap = np.all((lo[:, None] <= hi[None]) & (lo[None] <= hi[:, None]), axis=2)
+    _, group = connected_components(coo_matrix(overlap), directed=False)
+    member_of_weld = np.full(n, -1, dtype=np.int64)
+    member_of_weld[used] = group[comp]
+    member = member_of_weld[weld]
+    sizes = []
+    for g in range(int(group.max()) + 1):
+        sel = group == g
+        sizes.append(float(np.linalg.norm(hi[sel].max(axis=0) - lo[sel].min(axis=0))))
+    order = np.argsort(-np.asarray(sizes), kind="stable")
+    keep = [g for g in order if sizes[g] >= 0.3 * sizes[order[0]]][:most]
+    return [(member == g) & mask for g in keep]
+
+
+def skin_only(region: Crop) -> Crop | None:
+    """The region's largest connected piece (see :func:`_pieces`), or None when it is the whole region.
+
+    Hair cards and helper shells in front of a face hide it from the detector;
+    eye sockets without eyeballs do not (heads without them are found as well).
+    """
+    labels = _pieces(region.head.vertices, region.head.faces)
+    if int(labels.max()) == 0:
+        return None
+    largest = int(np.argmax(np.bincount(labels)))
+    keep = np.zeros(region.head.n_vertices, dtype=bool)
+    keep[region.head.faces[labels == largest]] = True
+    inner = crop(region.head, keep)
+    return Crop(head=inner.head, vertices=region.vertices[inner.vertices], faces=region.faces[inner.faces])
+
+
+def _pieces(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.int64]:
+    """(t,) connected piece of each triangle.
+
+    Pieces share vertex indices; two pieces whose open borders mostly lie on
+    each other (a mesh split at its UV seams, a soup) are one, but a shell
+    that only touches the skin here and there (a fitted hair or clothes
+    helper) stays apart.
+    """
+    import trimesh
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    tri_piece = np.asarray(trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(faces)))
+    count = int(tri_piece.max()) + 1
+    if count < 2:
+        return tri_piece
+    piece = np.full(len(vertices), -1, dtype=np.int64)
+    piece[faces] = tri_piece[:, None]
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    uniq, uses = np.unique(edges, axis=0, return_counts=True)
+    border = np.unique(uniq[uses == 1])
+    weld = weld_map(vertices)
+    border_count = np.bincount(piece[border], minlength=count)
+    # border points of different pieces at one position
+    order = np.lexsort((piece[border], weld[border]))
+    w, p = weld[border][order], piece[border][order]
+    same = (w[1:] == w[:-1]) & (p[1:] != p[:-1])
+    a, b = p[:-1][same], p[1:][same]
+    pairs, shared = np.unique(np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1), axis=0, return_counts=True)
+    if len(pairs) == 0:
+        return tri_piece
+    join = shared >= 0.5 * np.minimum(border_count[pairs[:, 0]], border_count[pairs[:, 1]])
+    graph = coo_matrix((np.ones(int(join.sum())), (pairs[join, 0], pairs[join, 1])), shape=(count, count))
+    _, merged = connected_components(graph, directed=False)
+    return merged[tri_piece]
+
+
+def _ring(head: Head, up: NDArray[np.float64]) -> list[tuple[NDArray, NDArray]]:
+    """(direction, up) pairs around ``up``: the file's forward first, then every 45 degrees."""
+    forward = np.array([0.0, -1.0, 0.0]) if head.up_axis == "Z" else np.array([0.0, 0.0, 1.0])
+    f = forward - up * float(np.dot(forward, up))
+    if np.linalg.norm(f) < 1e-6:
+        f = np.eye(3)[int(np.argmin(np.abs(up)))]
+        f = f - up * float(np.dot(f, up))
+    f /= np.linalg.norm(f)
+    side = np.cross(up, f)
+    out = []
+    for k in range(RING_VIEWS):
+        a = 2.0 * np.pi * k / RING_VIEWS
+        out.append((np.cos(a) * f + np.sin(a) * side, up.copy()))
+    return out
+
+
+def _carry(marks: Landmarks, region: Crop, head: Head, method: str, views: int) -> Landmarks:
+    """Landmarks found on a region, anchored on the whole character's triangles."""
+    dense_face = np.where(marks.dense_face_index >= 0, region.faces[np.maximum(marks.dense_face_index, 0)], -1)
+    return replace(marks, path=head.path, face_index=region.faces[marks.face_index], dense_face_index=dense_face,
+                   view_method=method, views_tried=views)
+
+
+def detect_character_landmarks(head: Head, **options) -> CharacterLandmarks:
+    """Landmarks of a head or of a whole character (see the module docstring).
+
+    Parameters
+    ----------
+    head : Head
+    **options
+        Passed to :func:`usd_autorig.landmarks.stage.detect_landmarks`.
+
+    Returns
+    -------
+    CharacterLandmarks
+
+    Raises
+    ------
+    NoFaceError
+        No region and no view of the whole showed a face: the message gives
+        the best score and the views tried over every region and the whole.
+    """
+    regions = head_regions(head) if options.get("search", True) else []
+    if not regions:
+        marks = detect_landmarks(head, **options)
+        return CharacterLandmarks(marks, None, None, marks.views_tried)
+    views, best = 0, 0.0
+    tried: list[str] = []
+    start = time.perf_counter()
+    for region in regions:
+        try:
+            cut = crop(head, region.mask)
+        except ValueError:
+            continue
+        variants = [(cut, region.how)]
+        skin = skin_only(cut)
+        if skin is not None:  # the skin alone first: what lies around it more often hides the face than helps
+            variants.insert(0, (skin, region.how + ", skin only"))
+        found = []  # (marks, part, how) of this region; a weak face lets the next variant try
+        for part, how in variants:
+            try:
+                marks = detect_landmarks(part.head, candidates=_ring(head, region.up), **options)
+            except NoFaceError as error:
+                views += error.views
+                best = max(best, error.score)
+                tried.append(how)
+                log.debug("no face on the %s (score %.2f, %d views)", how, error.score, error.views)
+                continue
+            views += marks.views_tried
+            found.append((marks, part, how))
+            log.debug("face on the %s: score %.2f", how, marks.score)
+            if marks.score >= FRONTAL_SCORE:
+                break
+        if found:
+            marks, part, how = max(found, key=lambda f: f[0].score)
+            log.info("head found on the %s (score %.2f, %d views, %.1f s)", how, marks.score, views,
+                     time.perf_counter() - start)
+            return CharacterLandmarks(_carry(marks, part, head, f"character: {how}", views), region, part, views)
+    log.info("no face on %d head regions (%s); searching the whole mesh", len(tried), "; ".join(tried))
+    try:
+        marks = detect_landmarks(head, **options)
+    except NoFaceError as error:
+        views += error.views
+        best = max(best, error.score)
+        raise NoFaceError(f"no face found (best face score {best:.2f} over {views} views, the whole mesh and "
+                          f"{len(tried)} head regions: {'; '.join(tried)})", head.path, score=best, views=views,
+                          best_view=error.best_view) from None
+    views += marks.views_tried
+    return CharacterLandmarks(replace(marks, views_tried=views), None, None, views)
+
+
+def neck_weights(head: Head, landmarks: Landmarks) -> NDArray[np.float64]:
+    """(n,) float64 in [0, 1]: how much of a shape each vertex of a character keeps.
+
+    1 down to :data:`NECK_BLEND` [0] outer-eye distances below the chin
+    (MediaPipe point 152), 0 from [1] on, smooth in between, measured along
+    the face's up (file space): the body below the neck never moves.
+    """
+    frame = landmarks.frame()
+    height = (head.vertices - landmarks.dense[152]) @ frame.axes[1] / frame.scale
+    top, bottom = NECK_BLEND
+    t = np.clip((height + bottom) / (bottom - top), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
