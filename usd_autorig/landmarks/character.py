@@ -10,8 +10,10 @@ On an elongated input (:func:`body_axes`: standing, or arms spread) the head is 
 1. where the file names it: a ``head`` joint (glTF node, USD skeleton joint;
    :func:`usd_autorig.io.joints.head_joint`) gives the head's place and the body's up;
 2. else at each end of each long axis (the file's up end first): the top
-   :data:`HEAD_FRACTION` of the extent, split into separate groups of geometry
-   (a hand raised beside the head is its own group), largest first.
+   :data:`HEAD_FRACTION` of the extent, then windows as deep a little lower
+   (:data:`WINDOWS`: raised hands can be the top), each split into separate
+   compact groups of geometry (a hand beside the head is its own group, an arm
+   across the window is not compact), largest first.
 
 Each region is cut out as a head of its own (:func:`usd_autorig.io.crop.crop`), so it
 fills the search renders at the detector's resolution, and searched on a ring of views
@@ -46,8 +48,12 @@ log = logging.getLogger(__name__)
 #: an input is searched as a character when its longest side is this many times its middle one
 #: and BODY_DEPTH times its smallest, or when its two longest sides are SPREAD_DEPTH times the smallest
 BODY_ELONGATION, BODY_DEPTH, SPREAD_DEPTH = 1.6, 2.5, 3.0
-#: the head region: this fraction of the body's extent from its top (adult head top to below the chin)
+#: the head region: this fraction of the body's extent from its top (adult head top to below the chin),
+#: and the offsets below the top of the windows tried
 HEAD_FRACTION = 0.16
+WINDOWS = (0.0, 0.08, 0.16)
+#: a group of geometry may be a head when its box's middle side is this fraction of its longest
+COMPACT = 0.4
 #: views of the ring around the body axis
 RING_VIEWS = 8
 #: the neck blend, in outer-eye distances below the chin: shapes in full above the first,
@@ -148,20 +154,24 @@ def head_regions(head: Head) -> list[HeadRegion]:
             up = axis * sign
             h = v @ up
             top, extent = float(h.max()), float(np.ptp(h))
-            slab = h >= top - HEAD_FRACTION * extent
             label = f"top of {'+' if sign > 0 else '-'}{'XYZ'[int(np.argmax(np.abs(axis)))]}"
-            groups = _groups(head, slab)
-            for k, mask in enumerate(groups):
-                out.append(HeadRegion(mask, up, label if len(groups) == 1 else f"{label}, group {k + 1}"))
+            for step, offset in enumerate(WINDOWS):
+                # hands raised above the head push the top up: windows lower down
+                window = (h <= top - offset * extent) & (h >= top - (offset + HEAD_FRACTION) * extent)
+                groups = _groups(head, window)
+                for k, mask in enumerate(groups):
+                    how = label if step == 0 else f"{label}, {offset:.0%} down"
+                    out.append(HeadRegion(mask, up, how if len(groups) == 1 else f"{how}, group {k + 1}"))
     return out
 
 
-def _groups(head: Head, mask: NDArray[np.bool_], most: int = 2) -> list[NDArray[np.bool_]]:
-    """Vertex masks of the separate groups of geometry within ``mask``, largest first.
+def _groups(head: Head, mask: NDArray[np.bool_], most: int = 3) -> list[NDArray[np.bool_]]:
+    """Vertex masks of the separate, compact groups of geometry within ``mask``, largest first.
 
     Connected pieces (triangles wholly in the mask, welded by position) whose
-    boxes overlap are one group; groups under 30 % of the largest's box
-    diagonal are dropped.
+    boxes overlap are one group. A group may hold a head when its box is
+    compact (:data:`COMPACT`; an arm across the window is not) and not tiny
+    (a third of the largest compact group's box diagonal).
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -188,12 +198,16 @@ def _groups(head: Head, mask: NDArray[np.bool_], most: int = 2) -> list[NDArray[
     member_of_weld = np.full(n, -1, dtype=np.int64)
     member_of_weld[used] = group[comp]
     member = member_of_weld[weld]
-    sizes = []
+    sizes = {}
     for g in range(int(group.max()) + 1):
         sel = group == g
-        sizes.append(float(np.linalg.norm(hi[sel].max(axis=0) - lo[sel].min(axis=0))))
-    order = np.argsort(-np.asarray(sizes), kind="stable")
-    keep = [g for g in order if sizes[g] >= 0.3 * sizes[order[0]]][:most]
+        side = np.sort(hi[sel].max(axis=0) - lo[sel].min(axis=0))
+        if side[1] >= COMPACT * side[2]:
+            sizes[g] = float(np.linalg.norm(side))
+    if not sizes:
+        return []
+    order = sorted(sizes, key=lambda g: -sizes[g])
+    keep = [g for g in order if sizes[g] >= sizes[order[0]] / 3.0][:most]
     return [(member == g) & mask for g in keep]
 
 

@@ -8,12 +8,15 @@ pyrender draws without a display: EGL by default, OSMesa when asked
 (``platform="osmesa"`` or ``PYOPENGL_PLATFORM=osmesa``) or when no EGL library
 is installed. What is drawn depends on what the head carries, per mesh:
 
-* a texture: the texture under uniform light (unlit), as in Gao et al. 2010;
+* a texture with detail: the texture under uniform light (unlit), as in Gao et al. 2010;
+* a texture with little detail (measured: :func:`texture_contrast`): the
+  texture times the shading below, so the face's relief shows through;
 * vertex colours: the colours, unlit;
-* neither (or colours too uniform to show features, e.g. an all-grey
-  scan): grey Lambert shading from a light at the camera, darkened in
-  creases by a cavity term (the mesh's discrete mean curvature), which gives
-  a 2D detector eyes, lips and nostrils to see on a plain grey mesh.
+* neither (or a texture or colours too uniform to show features, e.g. a
+  uniform skin colour, a default 2 x 2 grey, an all-grey scan): grey Lambert
+  shading from a light at the camera, darkened in creases by a cavity term
+  (the mesh's discrete mean curvature), which gives a 2D detector eyes, lips
+  and nostrils to see on a plain grey mesh.
 
 Views are orthographic, so a pixel maps to a ray parallel to the view
 direction: :meth:`View.rays` gives the rays, :meth:`View.project` the inverse.
@@ -33,7 +36,7 @@ from numpy.typing import NDArray
 from usd_autorig.errors import StageError
 from usd_autorig.head import Head
 
-__all__ = ["Render", "Scene", "View", "gl_platform", "look_at", "render", "shading_mode"]
+__all__ = ["Render", "Scene", "View", "gl_platform", "look_at", "render", "shading_mode", "texture_contrast"]
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +49,12 @@ _ALBEDO = 0.78
 _AMBIENT = 0.25
 #: vertex colours whose luminance varies less than this (std) show nothing unlit: shade them
 _FLAT_COLORS = 0.03
+#: textures (luminance std where the mesh samples them) under the first show nothing: shaded as if
+#: untextured; under the second, too little unlit: drawn with shading on top (a photographed skin
+#: texture measures 0.066 on the Lee Perry-Smith scan; a uniform colour 0)
+_FLAT_TEXTURE, _WEAK_TEXTURE = 0.02, 0.045
+#: modes whose look depends on the view (rebuilt for every render)
+_LIT = ("shaded", "texture+shading")
 #: background colour: a neutral mid-dark grey the detector does not mistake for skin
 _BACKGROUND = (0.12, 0.12, 0.12, 1.0)
 
@@ -215,13 +224,47 @@ class Render:
     mask: NDArray[np.bool_]
 
 
+def texture_contrast(head: Head, mesh_index: int) -> float:
+    """Luminance standard deviation (0-1) of a mesh's texture where its triangles sample it.
+
+    Measured at every triangle corner and centre (nearest texel), so a texture
+    whose painted detail lies outside the mesh's UV islands counts as flat.
+    0 for a mesh without a texture or UVs.
+    """
+    m = head.meshes[mesh_index]
+    if m.texture is None or head.corner_uv is None:
+        return 0.0
+    ids = np.flatnonzero(head.face_mesh == mesh_index)
+    uv = head.corner_uv[ids]
+    uv = np.concatenate([uv, uv.mean(axis=1, keepdims=True)], axis=1).reshape(-1, 2)
+    uv = uv[np.isfinite(uv).all(axis=1)]
+    if len(uv) == 0:
+        return 0.0
+    image = np.asarray(m.texture)
+    h, w = image.shape[:2]
+    x = np.clip((np.mod(uv[:, 0], 1.0) * w).astype(np.int64), 0, w - 1)
+    y = np.clip(((1.0 - np.mod(uv[:, 1], 1.0)) * h).astype(np.int64), 0, h - 1)
+    texels = image[y, x, :3].astype(np.float64) / 255.0
+    return float(np.std(texels @ np.array([0.3, 0.59, 0.11])))
+
+
 def shading_mode(head: Head, mesh_index: int) -> str:
-    """How one mesh of ``head`` is drawn: ``"texture"``, ``"colors"`` or ``"shaded"``."""
+    """How one mesh of ``head`` is drawn: ``"texture"``, ``"texture+shading"``, ``"colors"`` or ``"shaded"``.
+
+    Chosen by measuring what the mesh carries (see the module docstring):
+    a texture whose sampled luminance varies less than :data:`_FLAT_TEXTURE`
+    (a uniform skin colour, a default grey) is not drawn at all; one under
+    :data:`_WEAK_TEXTURE` is drawn with shading on top.
+    """
     m = head.meshes[mesh_index]
     if m.texture is not None and head.corner_uv is not None:
         lo, hi = m.face_offset, m.face_offset + int(np.count_nonzero(head.face_mesh == mesh_index))
         if hi > lo and np.isfinite(head.corner_uv[lo:hi]).all():
-            return "texture"
+            contrast = texture_contrast(head, mesh_index)
+            if contrast >= _WEAK_TEXTURE:
+                return "texture"
+            if contrast >= _FLAT_TEXTURE:
+                return "texture+shading"
     if m.colors is not None and float(np.std(m.colors[:, :3] @ np.array([0.3, 0.59, 0.11]))) > _FLAT_COLORS:
         return "colors"
     return "shaded"
@@ -283,7 +326,7 @@ class Scene:
             self.parts.append((mode, ids))
         self._colors = head.colors()
         self._shade = None
-        if any(mode == "shaded" for mode, _ in self.parts):
+        if any(mode in ("shaded", "texture+shading") for mode, _ in self.parts):
             self._shade = _ALBEDO * (_cavity(verts, faces, self.vertex_normals) if self.cavity else np.ones(len(verts)))
         self._static = None  # pyrender meshes that do not depend on the view
 
@@ -298,27 +341,35 @@ class Scene:
         corners = head.faces[ids]
         positions = head.vertices[corners].reshape(-1, 3).astype(np.float32)
         material_args = dict(metallicFactor=0.0, roughnessFactor=1.0, doubleSided=True)
-        if mode == "texture":
+        if mode in ("texture", "texture+shading"):
             mesh_index = int(head.face_mesh[ids[0]])
             image = head.meshes[mesh_index].texture
             uv = head.corner_uv[ids].reshape(-1, 2).astype(np.float32)
             texture = pyrender.Texture(source=np.ascontiguousarray(image), source_channels="RGB")
             material = pyrender.MetallicRoughnessMaterial(baseColorTexture=texture, **material_args)
-            return pyrender.Primitive(positions=positions, texcoord_0=uv, material=material)
+            if mode == "texture":
+                return pyrender.Primitive(positions=positions, texcoord_0=uv, material=material)
+            # the texture modulated by the shading, through the vertex colours
+            rgba = np.ones((len(ids), 3, 4), dtype=np.float32)
+            rgba[..., :3] = self._shading(corners, ids, view)[..., None]
+            return pyrender.Primitive(positions=positions, texcoord_0=uv, color_0=rgba.reshape(-1, 4),
+                                      material=material)
         if mode == "colors":
             colors = self._colors[corners].reshape(-1, 4)
             material = pyrender.MetallicRoughnessMaterial(**material_args)
             return pyrender.Primitive(positions=positions, color_0=colors, material=material)
-        # shaded: Lambert from a light at the camera, times cavity; back faces dark
+        rgba = np.ones((len(ids), 3, 4), dtype=np.float32)
+        rgba[..., :3] = self._shading(corners, ids, view)[..., None]
+        material = pyrender.MetallicRoughnessMaterial(**material_args)
+        return pyrender.Primitive(positions=positions, color_0=rgba.reshape(-1, 4), material=material)
+
+    def _shading(self, corners: NDArray[np.int64], ids: NDArray[np.int64], view: View) -> NDArray[np.float64]:
+        """(t, 3) grey value at triangle corners: Lambert from a light at the camera, times cavity; back faces dark."""
         lambert = np.clip(self.vertex_normals[corners] @ view.direction, 0.0, 1.0)
         light = _AMBIENT + (1.0 - _AMBIENT) * lambert
         value = self._shade[corners] * light
-        back = (self.face_normals[ids] @ view.direction) < 0.0
-        value[back] = 0.08
-        rgba = np.ones((len(ids), 3, 4), dtype=np.float32)
-        rgba[..., :3] = value[..., None]
-        material = pyrender.MetallicRoughnessMaterial(**material_args)
-        return pyrender.Primitive(positions=positions, color_0=rgba.reshape(-1, 4), material=material)
+        value[(self.face_normals[ids] @ view.direction) < 0.0] = 0.08
+        return value
 
     def meshes(self, view: View) -> list:
         """pyrender meshes for one view (unlit parts are built once and kept)."""
@@ -326,9 +377,9 @@ class Scene:
 
         if self._static is None:
             self._static = [
-                pyrender.Mesh([self._primitive(mode, ids, view)]) for mode, ids in self.parts if mode != "shaded"
+                pyrender.Mesh([self._primitive(mode, ids, view)]) for mode, ids in self.parts if mode not in _LIT
             ]
-        shaded = [pyrender.Mesh([self._primitive(mode, ids, view)]) for mode, ids in self.parts if mode == "shaded"]
+        shaded = [pyrender.Mesh([self._primitive(mode, ids, view)]) for mode, ids in self.parts if mode in _LIT]
         return self._static + shaded
 
     def view_around(self, direction, up, center=None, half_size=None, pixels: int = 512) -> View:
