@@ -36,6 +36,7 @@ from usd_autorig.errors import NoFaceError
 from usd_autorig.head import Head, weld_map
 from usd_autorig.io.crop import Crop, crop
 from usd_autorig.io.joints import head_joint
+from usd_autorig.landmarks.refusal import what_was_seen
 from usd_autorig.landmarks.result import Landmarks
 from usd_autorig.landmarks.search import FRONTAL_SCORE
 from usd_autorig.landmarks.stage import detect_landmarks
@@ -309,7 +310,10 @@ def detect_character_landmarks(head: Head, **options) -> CharacterLandmarks:
     """
     regions = head_regions(head) if options.get("search", True) else []
     if not regions:
-        marks = detect_landmarks(head, **options)
+        try:
+            marks = detect_landmarks(head, **options)
+        except NoFaceError as error:
+            raise _refusal(head, error, error.message) from None
         return CharacterLandmarks(marks, None, None, marks.views_tried)
     views, best = 0, 0.0
     tried: list[str] = []
@@ -349,9 +353,9 @@ def detect_character_landmarks(head: Head, **options) -> CharacterLandmarks:
     except NoFaceError as error:
         views += error.views
         best = max(best, error.score)
-        raise NoFaceError(f"no face found (best face score {best:.2f} over {views} views, the whole mesh and "
-                          f"{len(tried)} head regions: {'; '.join(tried)})", head.path, score=best, views=views,
-                          best_view=error.best_view) from None
+        raise _refusal(head, NoFaceError("", head.path, score=best, views=views, best_view=error.best_view),
+                       f"no face found (best face score {best:.2f} over {views} views, the whole mesh and "
+                       f"{len(tried)} head regions: {'; '.join(tried)})") from None
     views += marks.views_tried
     return CharacterLandmarks(replace(marks, views_tried=views), None, None, views)
 
@@ -359,12 +363,32 @@ def detect_character_landmarks(head: Head, **options) -> CharacterLandmarks:
 def neck_weights(head: Head, landmarks: Landmarks) -> NDArray[np.float64]:
     """(n,) float64 in [0, 1]: how much of a shape each vertex of a character keeps.
 
-    1 down to :data:`NECK_BLEND` [0] outer-eye distances below the chin
-    (MediaPipe point 152), 0 from [1] on, smooth in between, measured along
-    the face's up (file space): the body below the neck never moves.
+    Along the face's up (file space): 1 down to :data:`NECK_BLEND` [0]
+    outer-eye distances below the chin (MediaPipe point 152), 0 from [1] on,
+    smooth in between. Of the connected pieces (:func:`_pieces`) only the
+    skin the face is on and the pieces wholly above the neck (eyes, teeth,
+    lashes, brows, hair cards) keep anything: a torso, arms or clothes that
+    reach below the neck stay at rest even where they come near the head.
     """
     frame = landmarks.frame()
     height = (head.vertices - landmarks.dense[152]) @ frame.axes[1] / frame.scale
     top, bottom = NECK_BLEND
     t = np.clip((height + bottom) / (bottom - top), 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
+    weights = t * t * (3.0 - 2.0 * t)
+    pieces = _pieces(head.vertices, head.faces)
+    count = int(pieces.max()) + 1
+    skin = int(np.bincount(pieces[landmarks.face_index], minlength=count).argmax())
+    lowest = np.full(count, np.inf)
+    np.minimum.at(lowest, pieces, height[head.faces].min(axis=1))
+    keep = (lowest > -bottom) | (np.arange(count) == skin)
+    vertex_keep = np.zeros(head.n_vertices, dtype=bool)
+    vertex_keep[head.faces[keep[pieces]]] = True
+    return np.where(vertex_keep, weights, 0.0)
+
+
+def _refusal(head: Head, error: NoFaceError, message: str) -> NoFaceError:
+    """The refusal, saying what the best view showed (:mod:`usd_autorig.landmarks.refusal`)."""
+    seen = what_was_seen(head, error.best_view)
+    if seen:
+        message = message.replace("no face found", f"no face found: {seen}", 1)
+    return NoFaceError(message, head.path, score=error.score, views=error.views, best_view=error.best_view)
