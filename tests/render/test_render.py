@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import usd_autorig  # noqa: F401
 from usd_autorig.head import Head, SourceMesh
-from usd_autorig.render.offscreen import Scene, View, gl_platform, look_at, render, shading_mode
+from usd_autorig.render.offscreen import Scene, View, gl_platform, look_at, render, shading_mode, texture_contrast
 
 
 def make_head(vertices, faces, colors=None, texture=None, corner_uv=None, path="shape.obj") -> Head:
@@ -188,3 +188,52 @@ def test_hero_sheet_sums_both_sides():
     assert sheet.shape == (64 + label, 3 * 64, 3)  # neutral, jawOpen, eyeBlink
     blink = sheet[:64, 2 * 64:3 * 64]
     assert np.abs(blink.astype(int) - cam.images([v + left + right])[0].astype(int)).max() <= 2
+
+
+def _textured_sphere(image):
+    import trimesh
+
+    m = trimesh.creation.uv_sphere(radius=1.0, count=[24, 24])
+    v = np.asarray(m.vertices)
+    uv = np.column_stack([np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi) + 0.5, v[:, 1] * 0.5 + 0.5])
+    f = np.asarray(m.faces)
+    return make_head(v, f, texture=image, corner_uv=uv[f])
+
+
+@pytest.mark.parametrize("image", [np.full((16, 16, 3), (224, 180, 160), np.uint8),  # a uniform skin colour
+                                   np.full((2, 2, 3), 128, np.uint8)],  # trimesh's default grey
+                         ids=["skin", "grey2x2"])
+def test_flat_textures_are_shaded_as_untextured(image):
+    head = _textured_sphere(image)
+    assert texture_contrast(head, 0) < 0.02
+    assert shading_mode(head, 0) == "shaded"
+    scene = Scene(head)
+    r = render(scene, scene.view_around((0, 0, 1), (0, 1, 0), pixels=128))
+    # shaded: the rim is darker than the centre, as on an untextured mesh (unlit, it would be one flat colour)
+    centre, rim = r.color[64, 64].astype(int).sum(), r.color[64, 10].astype(int).sum()
+    assert centre > rim + 60
+
+
+def test_weak_texture_is_drawn_with_shading_and_detailed_texture_unlit(rng):
+    base = np.full((64, 64, 3), 180.0)
+    weak = np.clip(base + rng.normal(0.0, 8.0, (64, 64, 1)), 0, 255).astype(np.uint8)
+    strong = np.clip(base + rng.normal(0.0, 40.0, (64, 64, 1)), 0, 255).astype(np.uint8)
+    head = _textured_sphere(weak)
+    assert 0.02 <= texture_contrast(head, 0) < 0.045
+    assert shading_mode(head, 0) == "texture+shading"
+    scene = Scene(head)
+    r = render(scene, scene.view_around((0, 0, 1), (0, 1, 0), pixels=128))
+    centre, rim = r.color[60:68, 60:68].astype(int).mean(), r.color[60:68, 8:14].astype(int).mean()
+    assert centre > rim + 20  # relief shows through the texture
+    assert shading_mode(_textured_sphere(strong), 0) == "texture"
+
+
+def test_texture_contrast_measures_only_where_the_mesh_samples():
+    # detail outside the mesh's UV island does not count
+    image = np.full((64, 64, 3), 150, np.uint8)
+    image[:, 32:] = np.indices((64, 32)).sum(axis=0)[..., None] % 2 * 255
+    v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], dtype=np.float64)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    uv = np.array([[0.05, 0.05], [0.45, 0.05], [0.45, 0.95], [0.05, 0.95]])
+    assert texture_contrast(make_head(v, f, texture=image, corner_uv=uv[f]), 0) < 1e-9
+    assert texture_contrast(make_head(v, f, texture=image, corner_uv=(uv + [0.5, 0])[f]), 0) > 0.3

@@ -52,7 +52,7 @@ BODY_ELONGATION, BODY_DEPTH, SPREAD_DEPTH = 1.6, 2.5, 3.0
 #: the head region: this fraction of the body's extent from its top (adult head top to below the chin),
 #: and the offsets below the top of the windows tried
 HEAD_FRACTION = 0.16
-WINDOWS = (0.0, 0.08, 0.16)
+WINDOWS = (0.0, 0.08, 0.16, 0.24)
 #: a group of geometry may be a head when its box's middle side is this fraction of its longest
 COMPACT = 0.4
 #: views of the ring around the body axis
@@ -106,26 +106,52 @@ class CharacterLandmarks:
 def body_axes(head: Head) -> list[NDArray[np.float64]]:
     """Unit axes (file space) along which ``head`` is body-like, the file's up first; empty for a head.
 
+    The axes are the principal axes of the surface (area-weighted, so a
+    densely meshed head on a coarse body does not dominate), snapped to the
+    file's axes within 10 degrees; extents are measured along them.
     Standing (arms down or in an A-pose): the longest extent is at least
     :data:`BODY_ELONGATION` times the middle one and :data:`BODY_DEPTH` times
     the smallest. Arms spread (T-pose): the two longest are within 25 % of
     each other and at least :data:`SPREAD_DEPTH` times the smallest (both
     are tried). Heads with a neck reach 1.5 and 1.5; face masks 1.2 and 1.8.
     """
-    ext = np.ptp(head.vertices, axis=0)
+    tri = head.vertices[head.faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    if not area.sum() > 0:
+        return []
+    centres = tri.mean(axis=1)
+    mean = (centres * area[:, None]).sum(axis=0) / area.sum()
+    rel = centres - mean
+    _, vectors = np.linalg.eigh((rel * area[:, None]).T @ rel)
+    axes = []
+    for k in range(3):
+        a = vectors[:, k]
+        a = a * np.sign(a[int(np.argmax(np.abs(a)))])
+        if np.abs(a).max() > np.cos(np.radians(10.0)):
+            a = np.eye(3)[int(np.argmax(np.abs(a)))]
+        axes.append(a)
+    ext = np.array([float(np.ptp(head.vertices @ a)) for a in axes])
     order = np.argsort(-ext, kind="stable")
     e0, e1, e2 = ext[order]
     if e0 <= 0:
         return []
     if e0 >= BODY_ELONGATION * e1 and e0 >= BODY_DEPTH * e2:
-        axes = [int(order[0])]
+        chosen = [axes[order[0]]]
     elif e1 >= 0.75 * e0 and e0 >= SPREAD_DEPTH * e2:
-        axes = [int(order[0]), int(order[1])]
+        chosen = [axes[order[0]], axes[order[1]]]
     else:
         return []
-    up = 2 if head.up_axis == "Z" else 1
-    axes.sort(key=lambda a: a != up)
-    return [np.eye(3)[a] for a in axes]
+    up = np.eye(3)[2 if head.up_axis == "Z" else 1]
+    chosen.sort(key=lambda a: -abs(float(np.dot(a, up))))
+    return chosen
+
+
+def _axis_name(axis: NDArray[np.float64]) -> str:
+    """``+Y``, ``-Z`` for file axes, else the components."""
+    k = int(np.argmax(np.abs(axis)))
+    if abs(abs(float(axis[k])) - 1.0) < 1e-12:
+        return f"{'+' if axis[k] > 0 else '-'}{'XYZ'[k]}"
+    return "(" + ", ".join(f"{c:.2f}" for c in axis) + ")"
 
 
 def head_regions(head: Head) -> list[HeadRegion]:
@@ -155,7 +181,7 @@ def head_regions(head: Head) -> list[HeadRegion]:
             up = axis * sign
             h = v @ up
             top, extent = float(h.max()), float(np.ptp(h))
-            label = f"top of {'+' if sign > 0 else '-'}{'XYZ'[int(np.argmax(np.abs(axis)))]}"
+            label = f"top of {_axis_name(up)}"
             for step, offset in enumerate(WINDOWS):
                 # hands raised above the head push the top up: windows lower down
                 window = (h <= top - offset * extent) & (h >= top - (offset + HEAD_FRACTION) * extent)
