@@ -108,6 +108,12 @@ def test_guess_from_the_eyes_picks_the_common_unit(scale, unit, caplog):
     assert any("guessed" in r.getMessage() for r in caplog.records)
 
 
+def test_guess_allows_for_the_detector_scatter():
+    head = replace(_grid_head(), meters_per_unit=None)
+    assert decide_units(head, 0.73, None).name == "dm"  # a MakeHuman head's detected corners: 7.3 cm in dm
+    assert decide_units(head, 13.0, None).name == "cm"
+
+
 def test_guess_outside_every_common_unit_gives_two_figures():
     head = replace(_grid_head(), meters_per_unit=None)
     units = decide_units(head, 1.9, None)  # a scan at about 5 cm per unit
