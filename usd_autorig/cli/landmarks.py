@@ -35,7 +35,7 @@ def run(args) -> int:
     from usd_autorig.errors import InputError
     from usd_autorig.landmarks.export import landmarks_json, overlay_image
     from usd_autorig.usd.landmarks import author_landmarks
-    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.landmarks.character import detect_character_landmarks
     from usd_autorig.io.load import load
 
     outputs = [p for p in (args.json, args.overlay, args.usd) if p is not None]
@@ -49,10 +49,10 @@ def run(args) -> int:
         raise InputError("--pixels must be at least 128 and --iterations at least 1", args.input)
 
     head = load(args.input)
-    lm = detect_landmarks(
+    lm = detect_character_landmarks(  # a head, or the head of a whole character
         head, refine=not args.no_refine, iterations=args.iterations, search=not args.no_search,
         pixels=args.pixels, platform=args.gl,
-    )
+    ).landmarks
     payload: dict[Path, bytes] = {}
     if args.json is not None:
         doc = landmarks_json(lm, head)
