@@ -211,3 +211,25 @@ def test_what_was_seen_on_a_head_cut_at_the_nose(ict, tmp_path):
     assert said.startswith("eyes and brows in view but no") and "mouth" in said and "chin" in said
     assert what_was_seen(full, Scene(full).view_around((0, 0, 1), (0, 1, 0), pixels=192)).startswith("every part")
     assert what_was_seen(part, None) == "nothing face-like in any view"
+
+
+def test_a_head_joint_frames_the_first_region(tmp_path):
+    import pygltflib
+
+    from meshes import write_glb
+
+    figure = _figure("up")  # hands above the head: the joint, not the top, says where it is
+    meshes = [(m.points, m.face_vertex_indices.reshape(-1, 3), np.eye(4)) for m in figure.meshes]
+    path = write_glb(tmp_path / "figure.glb", meshes)
+    doc = pygltflib.GLTF2().load(str(path))
+    doc.nodes.append(pygltflib.Node(name="J_Bip_C_Head", translation=[0.0, 6.3, 0.0]))
+    doc.scenes[0].nodes.append(len(doc.nodes) - 1)
+    doc.save(str(path))
+    head = load(path)
+    first = head_regions(head)[0]
+    assert first.how == "joint 'J_Bip_C_Head'"
+    np.testing.assert_allclose(first.up, [0, 1, 0])
+    ball = np.abs(head.vertices - [0, 7.0, 0]).max(axis=1) <= 1.0 + 1e-9
+    assert first.mask[ball].all()
+    # the hands, far above, are not in it
+    assert not first.mask[head.vertices[:, 1] > 9.0].any()

@@ -8,7 +8,8 @@ In a view of a whole body the face is a few dozen pixels wide, too small for the
 On an elongated input (:func:`body_axes`: standing, or arms spread) the head is looked for first:
 
 1. where the file names it: a ``head`` joint (glTF node, USD skeleton joint;
-   :func:`usd_autorig.io.joints.head_joint`) gives the head's place and the body's up;
+   :func:`usd_autorig.io.joints.head_joint`) gives the head's place and the body's up
+   (a region :data:`JOINT_HEAD` of the body's extent around it);
 2. else at each end of each long axis (the file's up end first): the top
    :data:`HEAD_FRACTION` of the extent, then windows as deep a little lower
    (:data:`WINDOWS`: raised hands can be the top), each split into separate
@@ -53,6 +54,9 @@ BODY_ELONGATION, BODY_DEPTH, SPREAD_DEPTH = 1.6, 2.5, 3.0
 #: and the offsets below the top of the windows tried
 HEAD_FRACTION = 0.16
 WINDOWS = (0.0, 0.08, 0.16, 0.24)
+#: around a head joint, the head's size as a fraction of the body's extent (an adult's head is an
+#: eighth of their height); the region spans half of it below the joint, one and a half above
+JOINT_HEAD = 0.12
 #: a group of geometry may be a head when its box's middle side is this fraction of its longest
 COMPACT = 0.4
 #: views of the ring around the body axis
@@ -158,8 +162,8 @@ def head_regions(head: Head) -> list[HeadRegion]:
     """Candidate head regions of a character, most likely first (see the module docstring)."""
     v = head.vertices
     out: list[HeadRegion] = []
-    joint = head_joint(head)
     axes = body_axes(head)
+    joint = head_joint(head) if axes else None  # a head-only asset's skeleton changes nothing
     if joint is not None:
         name, where = joint
         # the body's up: from the mean of the points toward the joint, snapped to the long axis
@@ -168,13 +172,13 @@ def head_regions(head: Head) -> list[HeadRegion]:
             a = max(axes, key=lambda ax: abs(float(np.dot(ax, up))))
             up = a * np.sign(np.dot(a, up) or 1.0)
         up = up / max(float(np.linalg.norm(up)), 1e-300)
-        top = float((v @ up).max())
-        above = top - float(where @ up)
-        if above > 0:
-            rel = v - where
-            h = rel @ up
-            lateral = np.linalg.norm(rel - np.outer(h, up), axis=1)
-            mask = (h >= -0.8 * above) & (lateral <= 1.5 * above)
+        # the head's size from the body's: hands raised above it must not stretch the region
+        size = JOINT_HEAD * float(np.ptp(v @ up))
+        rel = v - where
+        h = rel @ up
+        lateral = np.linalg.norm(rel - np.outer(h, up), axis=1)
+        mask = (h >= -0.5 * size) & (h <= 1.5 * size) & (lateral <= size)
+        if mask.any():
             out.append(HeadRegion(mask, up, f"joint '{name}'"))
     for axis in axes:
         for sign in (1.0, -1.0):
