@@ -110,44 +110,51 @@ class CharacterLandmarks:
 def body_axes(head: Head) -> list[NDArray[np.float64]]:
     """Unit axes (file space) along which ``head`` is body-like, the file's up first; empty for a head.
 
-    The axes are the principal axes of the surface (area-weighted, so a
-    densely meshed head on a coarse body does not dominate), snapped to the
-    file's axes within 10 degrees; extents are measured along them.
-    Standing (arms down or in an A-pose): the longest extent is at least
+    Two frames are tried, the file's axes first, then the principal axes of
+    the surface (area-weighted, so a densely meshed head on a coarse body does
+    not dominate; snapped to the file's axes within 10 degrees) for a body
+    turned in the file. In a frame, with extents measured along its axes:
+    standing (arms down or in an A-pose), the longest extent is at least
     :data:`BODY_ELONGATION` times the middle one and :data:`BODY_DEPTH` times
-    the smallest. Arms spread (T-pose): the two longest are within 25 % of
-    each other and at least :data:`SPREAD_DEPTH` times the smallest (both
-    are tried). Heads with a neck reach 1.5 and 1.5; face masks 1.2 and 1.8.
+    the smallest; arms spread (T-pose, or props beside the body), the two
+    longest are within 25 % of each other and at least :data:`SPREAD_DEPTH`
+    times the smallest (both are tried). Heads with a neck reach 1.5 and 1.5;
+    face masks 1.2 and 1.8.
     """
+    up = np.eye(3)[2 if head.up_axis == "Z" else 1]
+    for axes in (list(np.eye(3)), _principal_axes(head)):
+        ext = np.array([float(np.ptp(head.vertices @ a)) for a in axes])
+        order = np.argsort(-ext, kind="stable")
+        e0, e1, e2 = ext[order]
+        if e0 <= 0:
+            return []
+        if e0 >= BODY_ELONGATION * e1 and e0 >= BODY_DEPTH * e2:
+            chosen = [axes[order[0]]]
+        elif e1 >= 0.75 * e0 and e0 >= SPREAD_DEPTH * e2:
+            chosen = [axes[order[0]], axes[order[1]]]
+        else:
+            continue
+        chosen.sort(key=lambda a: -abs(float(np.dot(a, up))))
+        return chosen
+    return []
+
+
+def _principal_axes(head: Head) -> list[NDArray[np.float64]]:
+    """The surface's three principal axes (area-weighted triangle centres), snapped to file axes within 10 degrees."""
     tri = head.vertices[head.faces]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     if not area.sum() > 0:
-        return []
+        return list(np.eye(3))
     centres = tri.mean(axis=1)
-    mean = (centres * area[:, None]).sum(axis=0) / area.sum()
-    rel = centres - mean
+    rel = centres - (centres * area[:, None]).sum(axis=0) / area.sum()
     _, vectors = np.linalg.eigh((rel * area[:, None]).T @ rel)
     axes = []
     for k in range(3):
-        a = vectors[:, k]
-        a = a * np.sign(a[int(np.argmax(np.abs(a)))])
+        a = vectors[:, k] * np.sign(vectors[int(np.argmax(np.abs(vectors[:, k]))), k])
         if np.abs(a).max() > np.cos(np.radians(10.0)):
             a = np.eye(3)[int(np.argmax(np.abs(a)))]
         axes.append(a)
-    ext = np.array([float(np.ptp(head.vertices @ a)) for a in axes])
-    order = np.argsort(-ext, kind="stable")
-    e0, e1, e2 = ext[order]
-    if e0 <= 0:
-        return []
-    if e0 >= BODY_ELONGATION * e1 and e0 >= BODY_DEPTH * e2:
-        chosen = [axes[order[0]]]
-    elif e1 >= 0.75 * e0 and e0 >= SPREAD_DEPTH * e2:
-        chosen = [axes[order[0]], axes[order[1]]]
-    else:
-        return []
-    up = np.eye(3)[2 if head.up_axis == "Z" else 1]
-    chosen.sort(key=lambda a: -abs(float(np.dot(a, up))))
-    return chosen
+    return axes
 
 
 def _axis_name(axis: NDArray[np.float64]) -> str:
