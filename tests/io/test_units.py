@@ -111,7 +111,8 @@ def test_guess_from_the_eyes_picks_the_common_unit(scale, unit, caplog):
 def test_guess_allows_for_the_detector_scatter():
     head = replace(_grid_head(), meters_per_unit=None)
     assert decide_units(head, 0.73, None).name == "dm"  # a MakeHuman head's detected corners: 7.3 cm in dm
-    assert decide_units(head, 13.0, None).name == "cm"
+    assert decide_units(head, 12.0, None).name == "cm"
+    assert decide_units(head, 1.3, None).name is None  # 13 cm in dm: too wide a face, so no unit of ours
 
 
 def test_guess_outside_every_common_unit_gives_two_figures():

@@ -10,10 +10,10 @@ In order:
    :attr:`usd_autorig.head.Head.meters_per_unit`);
 2. ``option``: the user says so (``--units m|cm|mm|in|ft``, or a number of metres);
 3. ``guess``: from the detected face. An adult's outer-eye-corner distance is
-   8-11 cm (:data:`EYE_DISTANCE_M`), 9.5 cm typically: the common unit that
-   puts the detected distance within a factor :data:`SNAP` of 9.5 cm is taken
-   (the detector's corners scatter around the anatomical ones), else the
-   metres per unit that make it 9.5 cm, to two significant figures. The
+   8-11 cm (:data:`EYE_DISTANCE_M`): the common unit that puts the detected
+   distance in that range, widened by :data:`SCATTER` (the detector's corners
+   fall a little off the anatomical ones), is taken, else the metres per unit
+   that make it 9.5 cm, to two significant figures. The
    report says it was guessed and a warning is logged.
 
 An option that contradicts the file is ignored with a warning: a file's own units win. So are
@@ -38,8 +38,8 @@ log = logging.getLogger(__name__)
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
 #: an adult's outer-eye-corner distance: plausible range and typical value, metres
 EYE_DISTANCE_M = (0.08, 0.11, 0.095)
-#: a common unit is guessed when it puts the detected distance within this factor of the typical one
-SNAP = 1.5
+#: how far the detector's eye corners may fall from the anatomical ones (a factor)
+SCATTER = 1.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,9 +128,9 @@ def decide_units(head: Head, eye_distance: float | None, option: str | float | N
     if eye is None:
         log.warning("warning: %s: units unknown and no face to guess them from: 1 metre per unit", head.path)
         return Units(1.0, "guess", "m", None)
-    # the detector's eye corners scatter by some 15 % around the anatomical ones: a common unit
-    # within SNAP of the typical distance is taken (two never are: the nearest, cm and in, are 2.54 apart)
-    fits = [(abs(np.log(eye * v / typical)), n) for n, v in UNITS.items() if abs(np.log(eye * v / typical)) <= np.log(SNAP)]
+    # a common unit that puts the face in the adult range, widened by the detector's scatter, is taken
+    # (two never do: the nearest, cm and in, are 2.54 apart); the nearest to typical if ever
+    fits = [(abs(np.log(eye * v / typical)), n) for n, v in UNITS.items() if lo / SCATTER <= eye * v <= hi * SCATTER]
     if fits:
         name = min(fits)[1]
         mpu = UNITS[name]
