@@ -3,7 +3,8 @@
 Characters (made on the fly by ``tests/characters.py``, nothing stored): the MakeHuman base mesh
 as shipped (every helper), its body alone, with its eyes (eyeballs, lashes, teeth, tongue), with a
 flat skin texture, with a ball and a box beside it; the ICT-FaceKit identity-0 head on a simple
-body (capsules) arms down, arms spread, hands raised, and lying down in metres; and each head
+body (capsules) arms down, arms spread, hands raised, lying down in metres, and with a finely meshed
+body (86k triangles in all); and each head
 alone (the MakeHuman head cut as ``build_mh.py`` cuts it, the ICT head as stored). Each run is a
 fresh process, one after the other in this run. Per character: triangles, seconds (end to end,
 in the process), face score, views rendered, how the head was found, points below the neck that
@@ -85,11 +86,12 @@ def _cases(data: Path, tmp: Path, quick: bool) -> list[tuple[str, Path, np.ndarr
         out.append(("mh_as_shipped", base, np.flatnonzero(points[:, 1] < makehuman_neck(points)), "mh_head"))
     out.append(("ict_head", ict, np.zeros(0, np.int64), "ict_head"))
     points, polys = obj_polygons(ict)
-    poses = [("down", 1.0, None)] if quick else [("down", 1.0, None), ("t", 1.0, None), ("up", 1.0, None),
-                                                   ("down", 0.01, rotation("x", -90.0))]
-    for pose, scale, turn in poses:
-        name = f"ict_body_{pose}" + ("_lying_m" if turn is not None else "")
-        path, below = on_body(points, polys, tmp / f"{name}.obj", pose=pose, scale=scale, turn=turn, detail=48)
+    poses = [("down", 1.0, None, 48)] if quick else [
+        ("down", 1.0, None, 48), ("t", 1.0, None, 48), ("up", 1.0, None, 48),
+        ("down", 0.01, rotation("x", -90.0), 48), ("down", 1.0, None, 80)]
+    for pose, scale, turn, detail in poses:
+        name = f"ict_body_{pose}" + ("_lying_m" if turn is not None else "") + ("_dense" if detail > 48 else "")
+        path, below = on_body(points, polys, tmp / f"{name}.obj", pose=pose, scale=scale, turn=turn, detail=detail)
         out.append((name, path, below, "ict_head"))
     return out
 
