@@ -54,7 +54,7 @@ def _accessor(g, blob, index):
 
 
 def _glb_lowest_moved(path):
-    """The lowest height (+Y, the file's units) of any glb vertex a morph target moves, and the glb's size in metres."""
+    """The lowest height (+Y, metres) of any glb vertex a morph target moves, and the glb's size in metres."""
     import pygltflib
     import trimesh
 
@@ -90,7 +90,7 @@ def test_makehuman_body_rigs_whole_and_only_its_head_moves(shared_data, tmp_path
     lowest, glb_size = _glb_lowest_moved(glb)
     assert usd_size == pytest.approx(glb_size, rel=1e-6)
     assert 1.5 < usd_size < 2.5  # a 1.7 m tall adult in decimetres, read as such
-    assert lowest > makehuman_neck(read_obj_groups(base)[0])
+    assert lowest > makehuman_neck(read_obj_groups(base)[0]) * report["units"]["meters_per_unit"]  # glb: metres
 
 
 def test_faceless_long_object_exits_3_saying_the_score_and_views(tmp_path, capsys):
@@ -108,7 +108,10 @@ def test_faceless_long_object_exits_3_saying_the_score_and_views(tmp_path, capsy
     err = capsys.readouterr().err
     assert code == 3
     assert "no face found" in err and "best face score" in err and "views" in err and "head regions" in err
-    assert list(out.iterdir()) == []
+    # no rig written; the report, asked for, holds the failure
+    assert [p.name for p in out.iterdir()] == ["r.json"]
+    failure = json.loads((out / "r.json").read_text())
+    assert failure["ok"] is False and failure["exit_code"] == 3 and "best face score" in failure["error"]
 
 
 def test_bad_units_option_is_a_usage_error(tmp_path, capsys):
