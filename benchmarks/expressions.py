@@ -41,7 +41,7 @@ sys.path.insert(0, str(ROOT))
 
 import trimesh  # noqa: E402
 
-from usd_autorig.muscles.specs import ict_muscles  # noqa: E402
+from usd_autorig.training.templates import ict_muscles  # noqa: E402
 from usd_autorig.training.calibrate import _seeds, evaluate, ict_heads  # noqa: E402
 from usd_autorig.expressions.controls import controls_from_multipie68  # noqa: E402
 from usd_autorig.expressions.recipes import ARKIT_52, library  # noqa: E402

@@ -3,7 +3,7 @@
 usage: python benchmarks/skull.py [--ict 0:10] [--makehuman 0:10] [--json OUT.json]
 
 Landmarks: on ICT-FaceKit and MakeHuman heads the MediaPipe points come from the templates'
-fixed correspondence tables (usd_autorig.muscles.specs.template_mediapipe), so the figures measure the
+fixed correspondence tables (usd_autorig.training.templates.template_mediapipe), so the figures measure the
 skull fit itself, not the detector. Heads are generated with ../shared/tools.
 """
 
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
-from usd_autorig.muscles import specs as A
+from usd_autorig.training.templates import load_template, template_mediapipe
 from usd_autorig.training import dataset as D
 from usd_autorig.muscles import skull as S
 from usd_autorig.io.load import load
@@ -41,11 +41,11 @@ def main(argv=None) -> int:
     for source, seeds in (("ict", _range(a.ict)), ("makehuman", _range(a.makehuman))):
         if len(seeds) == 0:
             continue
-        template = A.load_template(source)
+        template = load_template(source)
         with tempfile.TemporaryDirectory() as work:
             for seed, obj in D._generate(source, shared, seeds, Path(work)):
                 head = load(obj)
-                dense = A.template_mediapipe(head.vertices, template)
+                dense = template_mediapipe(head.vertices, template)
                 t0 = time.perf_counter()
                 skull = S.fit_skull(head, dense)
                 t1 = time.perf_counter()

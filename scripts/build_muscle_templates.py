@@ -31,7 +31,10 @@ import numpy as np
 import trimesh
 
 import usd_autorig  # noqa: F401
-from usd_autorig.muscles import specs as A
+from usd_autorig.muscles.properties import _base, _DEFAULTS
+from usd_autorig.muscles.specs import EYE_MP, mirror_name, MOUTH_MP, MUSCLE_SPECS
+from usd_autorig.training.makehuman import read_base_vertex
+from usd_autorig.training.templates import _anchor_point, template_mediapipe
 from usd_autorig.training import dataset as D
 from usd_autorig.muscles import skull as S
 from usd_autorig.landmarks.stage import detect_landmarks
@@ -40,7 +43,7 @@ from usd_autorig.io.load import load
 log = logging.getLogger("build_muscle_templates")
 
 # MUSCLES.md s6.3: (omega deg, Rs/L, Rf/L, K/L) linear; (K/L, Lz/L, W mm, Lm/L) sheet
-PROPS = A._DEFAULTS
+PROPS = _DEFAULTS
 MIRROR = np.array([-1.0, 1.0, 1.0])
 
 
@@ -115,14 +118,14 @@ def build_ict(V, F, units_per_mm=0.1):
                "built by scripts/build_muscle_templates.py"],
            "muscles": [], "sphincters": {}}
     depth = {}
-    for spec in A.MUSCLE_SPECS:
+    for spec in MUSCLE_SPECS:
         depth[spec.name] = float(S.tissue_depths(Q[spec.mp_origin][None], Q, scale=units_per_mm)[0] / units_per_mm)
-    for spec in A.MUSCLE_SPECS:  # symmetric depths
+    for spec in MUSCLE_SPECS:  # symmetric depths
         if spec.side == "right":
-            m = 0.5 * (depth[spec.name] + depth[A.mirror_name(spec.name)])
-            depth[spec.name] = depth[A.mirror_name(spec.name)] = m
+            m = 0.5 * (depth[spec.name] + depth[mirror_name(spec.name)])
+            depth[spec.name] = depth[mirror_name(spec.name)] = m
     keys_by_name = {}
-    for spec in A.MUSCLE_SPECS:
+    for spec in MUSCLE_SPECS:
         ai, pi = _anchor(mesh, Q[spec.mp_insertion])
         ao, po = _anchor(mesh, Q[spec.mp_origin])
         patch = _patch(mesh, po, 8.0 * units_per_mm)
@@ -132,7 +135,7 @@ def build_ict(V, F, units_per_mm=0.1):
         O = po - depth[spec.name] * units_per_mm * n
         L = np.linalg.norm(pi - O)
         u = (pi - O) / L
-        pr = PROPS[A._base(spec.name)]
+        pr = PROPS[_base(spec.name)]
         rec = {"name": spec.name, "kind": spec.kind, "side": spec.side, "action_units": list(spec.action_units),
                "mp_origin": spec.mp_origin, "mp_insertion": spec.mp_insertion, "insertion": ai,
                "origin": dict(ao, depth_mm=round(depth[spec.name], 3), normal_patch=patch), "property_anchors": {}}
@@ -150,14 +153,14 @@ def build_ict(V, F, units_per_mm=0.1):
             keys = {"zone_end": pi + lz * L * d, "width_a": pi + 0.5 * w * units_per_mm * wdir,
                     "width_b": pi - 0.5 * w * units_per_mm * wdir, "margin": pi - lm * L * d}
         if spec.side == "left":
-            keys = {kk: p * MIRROR for kk, p in keys_by_name[A.mirror_name(spec.name)].items()}
+            keys = {kk: p * MIRROR for kk, p in keys_by_name[mirror_name(spec.name)].items()}
             if "width_a" in keys:
                 keys["width_a"], keys["width_b"] = keys["width_b"], keys["width_a"]
         keys_by_name[spec.name] = keys
         rec["contraction_limit"] = k
         rec["property_anchors"] = {kk: _anchor(mesh, p)[0] for kk, p in keys.items()}
         out["muscles"].append(rec)
-    for name, ids in (("orb_oris", A.MOUTH_MP), ("orb_oculi_R", A.EYE_MP["R"]), ("orb_oculi_L", A.EYE_MP["L"])):
+    for name, ids in (("orb_oris", MOUTH_MP), ("orb_oculi_R", EYE_MP["R"]), ("orb_oculi_L", EYE_MP["L"])):
         out["sphincters"][name] = {"mediapipe": list(ids), "points": [_anchor(mesh, Q[i])[0] for i in ids]}
     out["mediapipe478"] = [_anchor(mesh, Q[i])[0] for i in range(478)]
     out["up"] = {"mediapipe": [152, 10], "points": [_anchor(mesh, Q[152])[0], _anchor(mesh, Q[10])[0]]}
@@ -189,7 +192,7 @@ def build_makehuman(ict_template, V, F, Q, shared, units_per_mm=0.01):
     log.info("nricp_amberg %.1f s, landmark residual %.2f mm", time.perf_counter() - t0, residual / units_per_mm)
 
     def carry(anchor):
-        p = A._anchor_point(reg, anchor)
+        p = _anchor_point(reg, anchor)
         return _anchor(target, p)
 
     import copy
@@ -206,9 +209,9 @@ def build_makehuman(ict_template, V, F, Q, shared, units_per_mm=0.01):
     for rec in out["muscles"]:
         if rec["side"] != "right":
             continue
-        mate = by[A.mirror_name(rec["name"])]
+        mate = by[mirror_name(rec["name"])]
         for key in ("insertion", "origin"):
-            p = 0.5 * (A._anchor_point(VM, rec[key]) + A._anchor_point(VM, mate[key]) * MIRROR)
+            p = 0.5 * (_anchor_point(VM, rec[key]) + _anchor_point(VM, mate[key]) * MIRROR)
             for r, q in ((rec, p), (mate, p * MIRROR)):
                 a, on_skin = _anchor(target, q)
                 if key == "origin":
@@ -217,7 +220,7 @@ def build_makehuman(ict_template, V, F, Q, shared, units_per_mm=0.01):
         swap = {"width_a": "width_b", "width_b": "width_a"}  # the mirror swaps the two sides of a sheet zone
         for k, a in list(rec["property_anchors"].items()):
             partner = mate["property_anchors"][swap.get(k, k)]
-            p = 0.5 * (A._anchor_point(VM, a) + A._anchor_point(VM, partner) * MIRROR)
+            p = 0.5 * (_anchor_point(VM, a) + _anchor_point(VM, partner) * MIRROR)
             rec["property_anchors"][k] = _anchor(target, p)[0]
             mate["property_anchors"][swap.get(k, k)] = _anchor(target, p * MIRROR)[0]
     carried = symmetric(np.stack([carry(a)[1] for a in out["mediapipe478"]]))
@@ -226,7 +229,7 @@ def build_makehuman(ict_template, V, F, Q, shared, units_per_mm=0.01):
         sph["points"] = [_anchor(target, carried[i])[0] for i in sph["mediapipe"]]
     out["up"]["points"] = [_anchor(target, carried[i])[0] for i in out["up"]["mediapipe"]]
     out["units_per_mm"] = units_per_mm
-    base_vertex = A.makehuman_base_vertex(head.path)
+    base_vertex = read_base_vertex(head.path)
     if base_vertex is None or len(base_vertex) != len(VM):
         raise SystemExit(f"{head.path}: no head_vertex_to_base_vertex mapping beside the MakeHuman neutral")
     out["topology"] = {"name": "makehuman_hm08_head", "n_vertices": int(len(VM)), "n_faces": int(len(FM)),
@@ -243,12 +246,12 @@ def build_makehuman(ict_template, V, F, Q, shared, units_per_mm=0.01):
 
 def origin_depths(V, template) -> dict:
     """depth_mm of each muscle origin: the depth table at its MediaPipe anchor, averaged over the mirror pair."""
-    Q = A.template_mediapipe(V, template)
+    Q = template_mediapipe(V, template)
     scale = template["units_per_mm"]
-    depth = {spec.name: float(S.tissue_depths(Q[spec.mp_origin][None], Q, scale=scale)[0] / scale) for spec in A.MUSCLE_SPECS}
-    for spec in A.MUSCLE_SPECS:
+    depth = {spec.name: float(S.tissue_depths(Q[spec.mp_origin][None], Q, scale=scale)[0] / scale) for spec in MUSCLE_SPECS}
+    for spec in MUSCLE_SPECS:
         if spec.side == "right":
-            depth[spec.name] = depth[A.mirror_name(spec.name)] = 0.5 * (depth[spec.name] + depth[A.mirror_name(spec.name)])
+            depth[spec.name] = depth[mirror_name(spec.name)] = 0.5 * (depth[spec.name] + depth[mirror_name(spec.name)])
     return depth
 
 
@@ -270,7 +273,7 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--shared", default=None)
-    ap.add_argument("--out", default=str(Path(A.__file__).parent / "_data"))
+    ap.add_argument("--out", default=str(Path(usd_autorig.__file__).parent / "_data"))
     ap.add_argument("--depths-only", action="store_true", help="only re-derive origin depths from the current depth table")
     a = ap.parse_args(argv)
     shared = D.shared_root(a.shared)

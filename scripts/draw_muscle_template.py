@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
-from usd_autorig.muscles import specs as A
+from usd_autorig.training.makehuman import makehuman_muscles
+from usd_autorig.training.templates import ict_muscles, load_template, template_mediapipe
 from usd_autorig.training import dataset as D
 from usd_autorig.muscles import skull as S
 from usd_autorig.muscles.overlay import draw_muscles
@@ -40,9 +41,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     shared = D.shared_root(a.shared)
     v, f = _ict_neutral(shared)
-    dense = A.template_mediapipe(v, A.load_template("ict"))
+    dense = template_mediapipe(v, load_template("ict"))
     skull = S.fit_skull_mesh(v, f, dense)
-    img = draw_muscles(v, f, A.ict_muscles(v), skull, size=1200,
+    img = draw_muscles(v, f, ict_muscles(v), skull, size=1200,
                        title="usd_autorig muscle template on the ICT-FaceKit neutral: red linear (dot origin on skull, ring "
                              "insertion), blue sheet zones, green sphincters (dashed: influence), purple skull outline")
     img.save(a.output)
@@ -50,9 +51,9 @@ def main(argv=None) -> int:
         from usd_autorig.io.load import load
 
         head = load(shared / "data" / "heads" / "makehuman" / "samples_public" / "mh_head_seed0000_neutral.obj")
-        dense = A.template_mediapipe(head.vertices, A.load_template("makehuman"))
+        dense = template_mediapipe(head.vertices, load_template("makehuman"))
         skull = S.fit_skull(head, dense)
-        draw_muscles(head.vertices, head.faces, A.makehuman_muscles(head.vertices), skull, size=1200,
+        draw_muscles(head.vertices, head.faces, makehuman_muscles(head.vertices), skull, size=1200,
                      title="usd_autorig muscle template carried onto the MakeHuman neutral").save(a.makehuman)
     return 0
 

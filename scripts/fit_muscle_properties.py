@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
-from usd_autorig.muscles import specs as A
+from usd_autorig.muscles.properties import fit_properties, REGRESSED
 from usd_autorig.training import dataset as D
 from usd_autorig.io.load import load
 
@@ -50,7 +50,7 @@ def main(argv=None) -> int:
     ap.add_argument("datasets", nargs="*")
     ap.add_argument("--generate", nargs="*", default=[], help="SOURCE:A:B seed ranges to generate directly")
     ap.add_argument("--shared", default=None)
-    ap.add_argument("-o", "--output", default=str(Path(A.__file__).parent / "_data" / "muscle_properties.json"))
+    ap.add_argument("-o", "--output", default=str(Path(usd_autorig.__file__).parent / "_data" / "muscle_properties.json"))
     a = ap.parse_args(argv)
     lengths, props, used = [], {p: [] for p in D.PROPERTY_NAMES}, []
     for folder in a.datasets:
@@ -75,11 +75,11 @@ def main(argv=None) -> int:
         ap.error("give dataset folders or --generate ranges")
     L = np.concatenate(lengths)
     P = {p: np.concatenate(v) for p, v in props.items()}
-    table = A.fit_properties(L, P, source="fitted on " + "; ".join(used) + f"; {len(L)} rigs")
+    table = fit_properties(L, P, source="fitted on " + "; ".join(used) + f"; {len(L)} rigs")
     Path(a.output).write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
     for name, rec in table["muscles"].items():
         extra = f" angle {rec['influence_angle']:.1f}" if "influence_angle" in rec else ""
-        fits = " ".join(f"{p}={rec[p][0]:.2f}+{rec[p][1]:.3f}L(r2 {rec['r2'].get(p, float('nan')):.2f})" for p in A.REGRESSED[rec["kind"]])
+        fits = " ".join(f"{p}={rec[p][0]:.2f}+{rec[p][1]:.3f}L(r2 {rec['r2'].get(p, float('nan')):.2f})" for p in REGRESSED[rec["kind"]])
         print(f"{name:16s}{extra} {fits}")
     print(f"wrote {a.output} from {len(L)} rigs", file=sys.stderr)
     return 0

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import usd_autorig  # noqa: F401
-from usd_autorig.muscles import specs as A
+from usd_autorig.muscles.specs import MUSCLE_NAMES, SPHINCTER_NAMES
+from usd_autorig.training.templates import ict_muscles, load_template, template_mediapipe
 from usd_autorig.usd import schema
 from usd_autorig.cli import main
 
@@ -27,7 +28,7 @@ def test_muscles_command_writes_a_valid_rig(tmp_path, shared_data):
 
     src = shared_data / "heads" / "ict_facekit" / "samples_public" / "ict_id_seed0002.obj"
     head = load(src)
-    lm = _landmarks_json(tmp_path / "lm.json", A.template_mediapipe(head.vertices, A.load_template("ict")))
+    lm = _landmarks_json(tmp_path / "lm.json", template_mediapipe(head.vertices, load_template("ict")))
     out, png = tmp_path / "rig.usda", tmp_path / "rig.png"
     assert main(["-q", "muscles", str(src), "-o", str(out), "--overlay", str(png), "--landmarks", str(lm)]) == 0
     assert png.stat().st_size > 10000
@@ -38,7 +39,7 @@ def test_muscles_command_writes_a_valid_rig(tmp_path, shared_data):
     assert types.count(schema.LANDMARKS) == 2
     skin = next(p for p in stage.Traverse() if p.HasAPI(schema.RIG_API))
     muscles = read_muscles(skin)
-    assert [m.name for m in muscles] == list(A.MUSCLE_NAMES) + list(A.SPHINCTER_NAMES)
+    assert [m.name for m in muscles] == list(MUSCLE_NAMES) + list(SPHINCTER_NAMES)
     for p in stage.Traverse():
         if p.GetTypeName() in (schema.LINEAR_MUSCLE, schema.SHEET_MUSCLE, schema.SPHINCTER_MUSCLE):
             assert p.IsA(Usd.Typed) and p.GetAttribute("origin").GetTypeName() == "point3f"
@@ -95,10 +96,10 @@ def test_build_muscles_with_a_predictor_projects_its_endpoints(shared_data):
     from usd_autorig.muscles.layer import build_muscles
 
     head = load(shared_data / "heads" / "ict_facekit" / "samples_public" / "ict_id_seed0003.obj")
-    truth = A.ict_muscles(head.vertices)[:23]
+    truth = ict_muscles(head.vertices)[:23]
     ends = np.stack([[m.origin, m.insertion] for m in truth])
     ends[:, 1] += 0.05  # insertions 0.5 mm off the skin
-    layer = build_muscles(head, A.template_mediapipe(head.vertices, A.load_template("ict")), _KnownPredictor(ends))
+    layer = build_muscles(head, template_mediapipe(head.vertices, load_template("ict")), _KnownPredictor(ends))
     assert layer.placement == "predictor: _KnownPredictor(known)"
     skin = trimesh.Trimesh(head.vertices, head.faces, process=False)
     skull = trimesh.Trimesh(layer.skull.vertices, layer.skull.faces, process=False)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from usd_autorig.muscles import specs as A
+from usd_autorig.training.templates import ict_muscles, load_template, template_mediapipe
 from usd_autorig.muscles import skull as S
 from usd_autorig.errors import InputError
 from usd_autorig.muscles.model import Skull
@@ -78,7 +78,7 @@ def _ict_head(shared_data, seed, scale=1.0, rotation=None):
         if q[3] >= 0:
             tris.append(q[[0, 2, 3]])
     f = np.asarray(tris, dtype=np.int64)
-    dense = A.template_mediapipe(v, A.load_template("ict"))
+    dense = template_mediapipe(v, load_template("ict"))
     if rotation is not None:
         v = v @ rotation.T
         dense = dense @ rotation.T
@@ -128,7 +128,7 @@ def test_muscle_origins_on_skull_insertions_on_skin(shared_data):
     from usd_autorig.muscles.layer import build_muscles
 
     head = load(shared_data / "heads" / "ict_facekit" / "samples_public" / "ict_id_seed0001.obj")
-    dense = A.template_mediapipe(head.vertices, A.load_template("ict"))
+    dense = template_mediapipe(head.vertices, load_template("ict"))
     layer = build_muscles(head, dense)
     skull = trimesh.Trimesh(layer.skull.vertices, layer.skull.faces, process=False)
     skin = trimesh.Trimesh(head.vertices, head.faces, process=False)
@@ -141,7 +141,7 @@ def test_muscle_origins_on_skull_insertions_on_skin(shared_data):
         assert np.allclose(m.origin_barycentric @ layer.skull.vertices[layer.skull.faces[m.origin_face]], m.origin, atol=1e-6)
         assert np.allclose(m.insertion_barycentric @ head.vertices[head.faces[m.insertion_face]], m.insertion, atol=1e-6)
     # the MediaPipe-anchor placement lands near the template ground truth on ICT
-    truth = A.ict_muscles(head.vertices)[:23]
+    truth = ict_muscles(head.vertices)[:23]
     re = [(np.linalg.norm(m.origin - t.origin) + np.linalg.norm(m.insertion - t.insertion)) / 2 / t.length
           for m, t in zip(linear, truth)]
     assert np.mean(re) < 0.1

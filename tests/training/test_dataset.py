@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 import usd_autorig  # noqa: F401  (schema first)
-from usd_autorig.muscles import specs as A
+from usd_autorig.muscles.specs import MUSCLE_NAMES, MUSCLE_SPECS
+from usd_autorig.muscles.sphincters import orbicularis_oris
+from usd_autorig.training.makehuman import makehuman_muscles, read_base_vertex
+from usd_autorig.training.templates import ict_muscles
 from usd_autorig.training import dataset as D
 from usd_autorig.usd import schema
 from usd_autorig.usd.landmarks import author_landmark_set
@@ -14,17 +17,17 @@ from usd_autorig.usd.muscles import author_muscles, author_skull, read_muscles, 
 from usd_autorig.muscles.model import Muscle, Skull
 
 
-def _muscles(rng, names=A.MUSCLE_NAMES):
+def _muscles(rng, names=MUSCLE_NAMES):
     out = []
     for spec_name in names:
-        spec = next(s for s in A.MUSCLE_SPECS if s.name == spec_name)
+        spec = next(s for s in MUSCLE_SPECS if s.name == spec_name)
         o, i = rng.normal(size=3), rng.normal(size=3)
         kw = dict(influence_angle=30.0, start_radius=0.9, falloff_radius=1.4) if spec.kind == "linear" else \
             dict(zone_length=1.0, zone_width=0.5, zone_margin=0.2)
         out.append(Muscle(spec.name, spec.kind, spec.side, spec.action_units, o, i, insertion_face=3,
                           insertion_barycentric=np.array([0.2, 0.3, 0.5]), **kw))
     mouth = np.array([[-2.5, 0, 0], [2.5, 0, 0], [0, 1, 0], [0, -1, 0], [-1, 1, 0], [1, 1, 0], [-1, -1, 0], [1, -1, 0.0]])
-    out.append(A.orbicularis_oris(mouth, [0, 1, 0]))
+    out.append(orbicularis_oris(mouth, [0, 1, 0]))
     return out
 
 
@@ -110,9 +113,9 @@ def test_read_dataset_arrays(tmp_path, rng):
     d = D.read_dataset(tmp_path)
     assert d.landmarks.shape == (3, 37, 3)
     assert d.endpoints.shape == (3, 23, 2, 3)
-    assert d.muscle_names == A.MUSCLE_NAMES
+    assert d.muscle_names == MUSCLE_NAMES
     assert d.properties["falloff_radius"].shape == (3, 23)
-    lin = [i for i, n in enumerate(A.MUSCLE_NAMES) if A.MUSCLE_SPECS[i].kind == "linear"]
+    lin = [i for i, n in enumerate(MUSCLE_NAMES) if MUSCLE_SPECS[i].kind == "linear"]
     assert np.all(np.isfinite(d.properties["falloff_radius"][:, lin]))
     assert np.isnan(d.properties["falloff_radius"][:, 0]).all()  # frontalis is a sheet
     assert set(d.sphincters) == {"orb_oris"} and d.sphincters["orb_oris"].shape == (3, 2)
@@ -133,7 +136,7 @@ def test_bad_datasets_get_clear_errors(tmp_path, rng):
     missing.mkdir()
     for k in range(2):
         _write_rig(missing / f"h{k}.usda", _muscles(rng))
-    _write_rig(missing / "h2.usda", _muscles(rng, A.MUSCLE_NAMES[:-2]))
+    _write_rig(missing / "h2.usda", _muscles(rng, MUSCLE_NAMES[:-2]))
     with pytest.raises(D.DatasetError, match=r"h2.usda: missing muscles dli_L, mentalis"):
         D.read_dataset(missing)
 
@@ -191,7 +194,7 @@ def test_build_ict_dataset_writes_ground_truth(tmp_path, shared_data):
     subprocess.run([sys.executable, str(shared_data.parent / "tools" / "sample_ict.py"), str(tmp_path / "raw"), "6", "1"], check=True,
                    capture_output=True)
     head = load(tmp_path / "raw" / "ict_id_seed0006.obj")
-    truth = A.ict_muscles(head.vertices)[:23]
+    truth = ict_muscles(head.vertices)[:23]
     assert np.allclose(d.endpoints[1, :, 0], [m.origin for m in truth], atol=1e-4)
     assert np.allclose(d.endpoints[1, :, 1], [m.insertion for m in truth], atol=1e-4)
     # the second build reuses the landmark cache
@@ -215,7 +218,7 @@ def test_makehuman_dataset_uses_the_base_vertex_mapping(tmp_path, shared_data, m
 
     src = shared_data / "heads" / "makehuman" / "samples_public" / "mh_head_seed0000_neutral.obj"
     head = load(src)
-    base = A.makehuman_base_vertex(src)
+    base = read_base_vertex(src)
     perm = np.random.default_rng(3).permutation(len(head.vertices))
     inverse = np.argsort(perm)
 
@@ -231,7 +234,7 @@ def test_makehuman_dataset_uses_the_base_vertex_mapping(tmp_path, shared_data, m
     monkeypatch.setattr(D, "_generate", generate)
     D.build_dataset("makehuman", range(0, 1), tmp_path / "ds", shared=shared_data.parent, detect=_fake_detect([]))
     d = D.read_dataset(tmp_path / "ds", min_heads=1)
-    truth = A.makehuman_muscles(head.vertices)[:23]  # the shipped head order needs no mapping
+    truth = makehuman_muscles(head.vertices)[:23]  # the shipped head order needs no mapping
     # the dataset stores the skin mesh's local space: same as file space for these heads (identity transform)
     assert np.allclose(d.endpoints[0, :, 0], [m.origin for m in truth], atol=1e-5)
     assert np.allclose(d.endpoints[0, :, 1], [m.insertion for m in truth], atol=1e-5)

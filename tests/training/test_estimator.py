@@ -143,7 +143,7 @@ def test_own_kcca_matches_cca_zoo(rng):
     """Our assembly of kernel CCA has cca-zoo KCCA's canonical correlations."""
     from cca_zoo.nonparametric import KCCA
 
-    from usd_autorig.muscles.canonical import _kcca_canonical, _kernel_features
+    from usd_autorig.training.canonical import _kcca_canonical, _kernel_features
 
     zx, zy = rng.normal(size=(30, 6)), rng.normal(size=(30, 4))
     zy[:, 0] += zx[:, 0] ** 2
@@ -161,7 +161,7 @@ def test_own_kcca_matches_cca_zoo(rng):
 def test_preimage_matches_kernel_ridge(rng):
     from sklearn.kernel_ridge import KernelRidge
 
-    from usd_autorig.muscles.canonical import _kcca_preimages
+    from usd_autorig.training.canonical import _kcca_preimages
 
     v, z = rng.normal(size=(25, 5)), rng.normal(size=(25, 3))
     (pre,) = _kcca_preimages(v, z, (0.01,), 0.4)

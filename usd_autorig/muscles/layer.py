@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.muscles import specs as anatomy
+from usd_autorig.muscles.properties import muscle_properties
+from usd_autorig.muscles.specs import MUSCLE_NAMES, mediapipe_endpoints
+from usd_autorig.muscles.sphincters import sphincters_from_mediapipe
 from usd_autorig.errors import InputError
 from usd_autorig.muscles.model import Muscle, Skull
 from usd_autorig.muscles.skull import fit_skull_mesh, units_per_mm
@@ -90,11 +92,11 @@ def place_endpoints(dense478, gao37=None, predictor=None) -> tuple[NDArray[np.fl
     if predictor is not None:
         lm = gao37 if gao37 is not None else gao37_from_dense(dense478)
         pred = np.asarray(predictor.predict(np.asarray(lm, dtype=np.float64)[None]), dtype=np.float64)
-        pred = pred.reshape(-1, len(anatomy.MUSCLE_NAMES), 2, 3)[0]
+        pred = pred.reshape(-1, len(MUSCLE_NAMES), 2, 3)[0]
         method = getattr(predictor, "method", None)
         name = getattr(predictor, "name", None) or (f"{type(predictor).__name__}({method})" if method else type(predictor).__name__)
         return pred, f"predictor: {name}"
-    return anatomy.mediapipe_endpoints(dense478), "mediapipe anchors"
+    return mediapipe_endpoints(dense478), "mediapipe anchors"
 
 
 def _dense(landmarks) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
@@ -165,9 +167,9 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
 
     origins, s_face, s_bary = project_onto_skull(skull, ends[:, 0], -normals)
     endpoints = np.stack([origins, ins], axis=1)
-    muscles = anatomy.muscle_properties(endpoints, units_per_mm=scale, insertion_faces=face_ids[ins_face], insertion_barycentrics=ins_bary,
+    muscles = muscle_properties(endpoints, units_per_mm=scale, insertion_faces=face_ids[ins_face], insertion_barycentrics=ins_bary,
                                         origin_faces=s_face, origin_barycentrics=s_bary)
-    sph = anatomy.sphincters_from_mediapipe(dense)
+    sph = sphincters_from_mediapipe(dense)
     return MuscleLayer(muscles=tuple(muscles) + tuple(sph), skull=skull, placement=placement, units_per_mm=scale,
                        dense=dense, extra={"skin_origins": skin_o, "skin_mesh": skin, "landmarks": arrays})
 

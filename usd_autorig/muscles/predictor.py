@@ -11,7 +11,8 @@ needs only the arrays it saved (PCA bases, the CCA / kernel-CCA state, the
 Procrustes mean shape) and NumPy. The rig reads the shipped predictor through
 :func:`read_predictor`, so that it never imports scikit-learn and SciPy's
 statistics (half a second of imports, every run); the estimator uses the same
-reader and the same :func:`infer`.
+reader and the same :func:`infer`. The fitting of the canonical-correlation states is
+training code (:mod:`usd_autorig.training.canonical`); applying one (:func:`apply_model`) is here.
 """
 
 from __future__ import annotations
@@ -24,19 +25,46 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial.distance import cdist
 
 from usd_autorig.geometry.align import fit_similarity
-from usd_autorig.muscles.canonical import apply_model
 from usd_autorig.errors import InputError
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "METHODS", "FittedPredictor", "default_predictor_path", "infer",
-           "read_predictor"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "METHODS", "FittedPredictor", "apply_model", "default_predictor_path", "infer",
+           "rbf", "read_predictor"]
 
 #: identifier and version of the saved file layout
 FORMAT = "usd_autorig.MusclePredictor"
 FORMAT_VERSION = 1
 #: the predictor's methods (``"mean"`` is the template reference)
 METHODS = ("cca", "kcca", "mean")
+
+
+def rbf(a: NDArray[np.float64], b: NDArray[np.float64], gamma: float) -> NDArray[np.float64]:
+    """RBF kernel ``exp(-gamma |a_i - b_j|^2)``, shape (len(a), len(b))."""
+    return np.exp(-gamma * cdist(a, b, "sqeuclidean"))
+
+
+def _kernel_map(state: dict[str, NDArray[np.float64]], prefix: str, z: NDArray[np.float64]) -> NDArray[np.float64]:
+    k = rbf(z, state[prefix + "fit"], float(state[prefix + "gamma"]))
+    kc = k - state[prefix + "rows"][None, :] - k.mean(axis=1, keepdims=True) + float(state[prefix + "all"])
+    return kc @ state[prefix + "project"]
+
+
+def apply_model(state: dict[str, NDArray[np.float64]], zx: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Predicted output scores (m, ky) for input scores ``zx`` (m, kx)."""
+    kind = int(state["kind"])
+    if kind == 0:
+        return np.broadcast_to(state["y_mean"], (len(zx), len(state["y_mean"]))).copy()
+    if kind == 1:
+        v = ((zx - state["x_mean"]) @ state["x_weights"]) * state["slopes"]
+        return v @ state["back"] + state["zy_mean"]
+    if kind == 2:
+        f = _kernel_map(state, "kx_", zx)
+        v = ((f - state["x_mean"]) @ state["x_weights"]) * state["slopes"]
+        k = rbf(v, state["pre_fit"], float(state["pre_gamma"]))
+        return k @ state["pre_dual"] + state["zy_mean"]
+    raise ValueError(f"unknown model kind {kind}")
 
 
 def default_predictor_path() -> Path:

@@ -512,8 +512,8 @@ def evaluate(heads: list[CalibrationHead], recipes, settings=None, gains=None) -
 
 
 def ict_template(vertices, faces, landmarks68):
-    """The ICT muscle template (:func:`usd_autorig.muscles.specs.ict_muscles`) and Multi-PIE-68 face controls."""
-    from usd_autorig.muscles.specs import ict_muscles
+    """The ICT muscle template (:func:`usd_autorig.training.templates.ict_muscles`) and Multi-PIE-68 face controls."""
+    from usd_autorig.training.templates import ict_muscles
     from usd_autorig.expressions.controls import controls_from_multipie68
 
     return list(ict_muscles(vertices)), controls_from_multipie68(landmarks68)
@@ -622,7 +622,7 @@ def main(argv=None) -> int:
             "max_skin_travel": MAX_SKIN_TRAVEL, "refine_rounds": args.refine, "refine_heads": args.refine_heads,
             "held_out_median_relative_error": round(float(np.median(rel)), 4),
             "held_out_median_cosine": round(float(np.median(cos)), 4),
-            "muscles": args.muscles or "usd_autorig.muscles.specs.ict_muscles",
+            "muscles": args.muscles or "usd_autorig.training.templates.ict_muscles",
             "method": "bounded least squares over solved unit fields (normal equations), defect-corrected"}
     fitted = {r.name for r in recipes}
     others = [r for r in default_recipes() if r.category == "arkit" and r.name not in fitted]

@@ -368,19 +368,20 @@ def ground_truth_muscles(source: str, head) -> tuple:
         An ICT-FaceKit identity (head-skin topology), or a MakeHuman head; a MakeHuman head is
         matched to the template through the ``head_vertex_to_base_vertex`` mapping in the
         metadata beside its file when there is one
-        (:func:`usd_autorig.muscles.specs.makehuman_base_vertex`), so any vertex order or cut works.
+        (:func:`usd_autorig.training.makehuman.read_base_vertex`), so any vertex order or cut works.
 
     Returns
     -------
     tuple of Muscle
         In the head's file space.
     """
-    from usd_autorig.muscles.specs import ict_muscles, makehuman_base_vertex, makehuman_muscles
+    from usd_autorig.training.makehuman import makehuman_muscles, read_base_vertex
+    from usd_autorig.training.templates import ict_muscles
 
     if source == "ict":
         return ict_muscles(head.vertices)
     if source == "makehuman":
-        base_vertex = makehuman_base_vertex(head.path)
+        base_vertex = read_base_vertex(head.path)
         try:
             return makehuman_muscles(head.vertices, base_vertex=base_vertex, faces=head.faces)
         except ValueError as error:

@@ -19,7 +19,7 @@ Pipeline inside :class:`MusclePredictor`:
 3. **CCA** (``method="cca"``, Eqs. 3-5) or **kernel CCA** (``method="kcca"``,
    RBF kernels on both views) between the two score sets, regression in the
    canonical space, and reconstruction of the endpoint scores
-   (:mod:`usd_autorig.muscles.canonical`); ``method="mean"`` is the reference that
+   (:mod:`usd_autorig.training.canonical`); ``method="mean"`` is the reference that
    always predicts the mean aligned template.
 
 Choices and why:
@@ -67,18 +67,17 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from usd_autorig import __version__
 from usd_autorig.geometry.align import fit_similarity, generalized_procrustes
-from usd_autorig.muscles.canonical import (
+from usd_autorig.training.canonical import (
     _kcca_canonical,
     _kcca_preimages,
     _kernel_features,
-    apply_model,
     fit_cca,
     fit_kcca,
     fit_mean,
     median_gamma,
 )
 from usd_autorig.errors import InputError
-from usd_autorig.muscles.predictor import FORMAT, FORMAT_VERSION, METHODS, default_predictor_path, infer, read_predictor
+from usd_autorig.muscles.predictor import FORMAT, FORMAT_VERSION, METHODS, apply_model, default_predictor_path, infer, read_predictor
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "METHODS", "MusclePredictor", "default_predictor_path"]
 

@@ -47,7 +47,7 @@ def author_rig_prims(asset, layer, landmarks) -> dict:
     """
     from dataclasses import replace
 
-    from usd_autorig.muscles.specs import property_fits
+    from usd_autorig.muscles.properties import property_fits
     from usd_autorig.usd.landmarks import author_landmarks
     from usd_autorig.usd.muscles import author_muscles, author_skull
 
@@ -135,7 +135,7 @@ def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark
                            layer.dense, f2l, faces=local_faces(arrays.get("dense_faces")),
                            barycentrics=arrays.get("dense_barycentrics"), confidences=arrays.get("dense_confidences"),
                            detector=detector)]
-    from usd_autorig.muscles.specs import property_fits
+    from usd_autorig.muscles.properties import property_fits
 
     paths = author_muscles(stage, rig.AppendChild("Muscles"), local_muscles, f2l,
                            fits=property_fits(units_per_mm=layer.units_per_mm))

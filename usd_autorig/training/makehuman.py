@@ -1,14 +1,14 @@
 """
-base_mesh.py
+makehuman.py
 ------------
 
-Match MakeHuman heads to the hm08 base mesh, so that one muscle template
+MakeHuman ground truth: the muscle template matched to the hm08 base mesh, so that one template
 serves any head cut or vertex order.
 
-``build_mh.py`` writes, beside each head, the hm08 base-mesh vertex of every
-head vertex (``head_vertex_to_base_vertex``). The MakeHuman template records
-the same for its reference head (``topology.base_vertex``); with both, every
-anchor of the template is re-indexed onto the head.
+``build_mh.py`` writes, beside each head, the hm08 base-mesh vertex of every head vertex
+(``head_vertex_to_base_vertex``, :func:`read_base_vertex`). The MakeHuman template records the
+same for its reference head (``topology.base_vertex``); with both, every anchor of the template is
+re-indexed onto the head (:func:`remap_template`) and the muscles placed (:func:`makehuman_muscles`).
 """
 
 from __future__ import annotations
@@ -21,8 +21,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from usd_autorig.errors import InputError
+from usd_autorig.muscles.model import Muscle
+from usd_autorig.training.templates import load_template, template_muscles
 
-__all__ = ["read_base_vertex", "remap_template"]
+__all__ = ["read_base_vertex", "remap_template", "makehuman_template", "makehuman_muscles"]
 
 
 def read_base_vertex(path) -> NDArray[np.int64] | None:
@@ -68,7 +70,7 @@ def remap_template(template: dict, base_vertex, faces) -> dict:
     Parameters
     ----------
     template : dict
-        A muscle template (:func:`usd_autorig.muscles.specs.load_template`) with ``topology.base_vertex``.
+        A muscle template (:func:`usd_autorig.training.templates.load_template`) with ``topology.base_vertex``.
     base_vertex : (n,) int
         hm08 base-mesh vertex of each target head vertex.
     faces : (m, 3) int or None
@@ -147,3 +149,55 @@ def remap_template(template: dict, base_vertex, faces) -> dict:
                          f"(e.g. base vertex {int(ref[min(missing)])}): it is cut smaller than build_mh.py's head")
     out["topology"] = dict(out["topology"], n_vertices=len(head), base_vertex=head.tolist())
     return out
+
+
+def makehuman_template(base_vertex=None, faces=None) -> dict:
+    """The MakeHuman muscle template for a head of any hm08 vertex order or cut.
+
+    Parameters
+    ----------
+    base_vertex : (n,) int, optional
+        hm08 base-mesh vertex of each head vertex (``head_vertex_to_base_vertex``, see
+        :func:`read_base_vertex`; ``np.arange(n)`` for the full base mesh). Default: the
+        head cut written by ``build_mh.py``, in its vertex order.
+    faces : (m, 3) int, optional
+        The head's triangles, used to re-derive the anchor face indices.
+    """
+    template = load_template("makehuman")
+    if base_vertex is None:
+        return template
+    return remap_template(template, base_vertex, faces)
+
+
+def makehuman_muscles(vertices, *, base_vertex=None, faces=None, units_per_mm: float = 0.01) -> tuple[Muscle, ...]:
+    """Ground-truth muscles of a MakeHuman hm08 head (decimetres by default).
+
+    The template is anchored on hm08 base-mesh vertices: a head whose vertices come in another
+    order or another cut than ``build_mh.py``'s must give its ``head_vertex_to_base_vertex``
+    mapping (:func:`read_base_vertex` reads it from the metadata beside the mesh).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+        The head's vertices (any identity or expression), in file order.
+    base_vertex : (n,) int, optional
+        hm08 base vertex of each head vertex; without it the head must be ``build_mh.py``'s cut
+        (4558 vertices, in its order).
+    faces : (m, 3) int, optional
+        The head's triangles (fan triangulation of its polygons): with ``base_vertex``, the
+        insertion faces are found in them; without them those faces are -1.
+    units_per_mm : float
+        Mesh units per millimetre (0.01 for MakeHuman's decimetres).
+
+    Returns
+    -------
+    tuple of Muscle
+        :data:`usd_autorig.muscles.specs.MUSCLE_NAMES` then :data:`usd_autorig.muscles.specs.SPHINCTER_NAMES`.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    template = makehuman_template(base_vertex, faces)
+    n = template["topology"]["n_vertices"]
+    if v.ndim != 2 or v.shape != (n, 3):
+        hint = "" if base_vertex is not None else "; pass base_vertex (head_vertex_to_base_vertex) for another vertex order or cut"
+        raise ValueError(f"vertices must be ({n}, 3) for the MakeHuman template, got {v.shape}{hint}")
+    return template_muscles(v, template, units_per_mm=units_per_mm)

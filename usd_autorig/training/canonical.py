@@ -3,8 +3,9 @@ canonical.py
 ------------
 
 Canonical-correlation regression from one set of PCA scores to another:
-linear CCA, kernel CCA and the mean baseline, each as a pair of pure functions
-``fit_* -> dict of arrays`` and ``apply_model(state, Zx) -> Zy``.
+linear CCA, kernel CCA and the mean baseline, fitted here as pure functions
+``fit_* -> dict of arrays``; the inference of a fitted state,
+:func:`usd_autorig.muscles.predictor.apply_model`, sits with the rig's predictor.
 
 The fitted state is nothing but named ``float64`` arrays, so a model can be
 saved to ``.npz`` without pickle and a loaded model predicts bit for bit what
@@ -26,7 +27,7 @@ in these coordinates is kernel CCA with the same shrinkage (this is how
 cca-zoo's ``nonparametric.KCCA`` is built). We assemble it from those parts
 instead of calling ``KCCA`` because ``KCCA.fit`` also computes permutation
 feature importances, about 60 ms per fit, which would dominate a
-cross-validation of hundreds of fits; ``tests/test_predict.py`` checks that the
+cross-validation of hundreds of fits; ``tests/training/test_estimator.py`` checks that the
 canonical correlations equal ``KCCA``'s. The output side has no closed-form
 inverse in feature space, so the dual reconstruction is a pre-image learned
 on the training set: kernel ridge regression (sklearn ``KernelRidge``, RBF)
@@ -37,23 +38,18 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.distance import cdist, pdist
+from scipy.spatial.distance import pdist
+
+from usd_autorig.muscles.predictor import rbf
 
 __all__ = [
-    "apply_model",
     "fit_cca",
     "fit_kcca",
     "fit_mean",
     "median_gamma",
-    "rbf",
 ]
 
 Array = NDArray[np.float64]
-
-
-def rbf(a: Array, b: Array, gamma: float) -> Array:
-    """RBF kernel ``exp(-gamma |a_i - b_j|^2)``, shape (len(a), len(b))."""
-    return np.exp(-gamma * cdist(a, b, "sqeuclidean"))
 
 
 def median_gamma(z: Array) -> float:
@@ -140,12 +136,6 @@ def _kernel_features(z: Array, gamma: float) -> tuple[Array, dict[str, Array]]:
     return features, state
 
 
-def _kernel_map(state: dict[str, Array], prefix: str, z: Array) -> Array:
-    k = rbf(z, state[prefix + "fit"], float(state[prefix + "gamma"]))
-    kc = k - state[prefix + "rows"][None, :] - k.mean(axis=1, keepdims=True) + float(state[prefix + "all"])
-    return kc @ state[prefix + "project"]
-
-
 def fit_kcca(
     zx: Array, zy: Array, *, shrinkage: float, gamma_x: float, gamma_y: float,
     preimage_alpha: float, preimage_gamma_scale: float = 1.0,
@@ -215,19 +205,3 @@ def _kcca_preimages(v: Array, zy: Array, alphas, gamma: float | None = None) -> 
         out.append({"pre_fit": np.array(v, dtype=np.float64), "pre_gamma": np.array(float(gamma_v)),
                     "pre_dual": dual, "zy_mean": zy_mean})
     return out
-
-
-def apply_model(state: dict[str, Array], zx: Array) -> Array:
-    """Predicted output scores (m, ky) for input scores ``zx`` (m, kx)."""
-    kind = int(state["kind"])
-    if kind == 0:
-        return np.broadcast_to(state["y_mean"], (len(zx), len(state["y_mean"]))).copy()
-    if kind == 1:
-        v = ((zx - state["x_mean"]) @ state["x_weights"]) * state["slopes"]
-        return v @ state["back"] + state["zy_mean"]
-    if kind == 2:
-        f = _kernel_map(state, "kx_", zx)
-        v = ((f - state["x_mean"]) @ state["x_weights"]) * state["slopes"]
-        k = rbf(v, state["pre_fit"], float(state["pre_gamma"]))
-        return k @ state["pre_dual"] + state["zy_mean"]
-    raise ValueError(f"unknown model kind {kind}")
