@@ -36,7 +36,8 @@ from numpy.typing import NDArray
 from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
-from usd_autorig.expressions.controls import FaceControls, LipAnalysis, _smoothstep, rotate_about
+from usd_autorig.expressions.controls import FaceControls, rotate_about
+from usd_autorig.expressions.lips import LipAnalysis, smoothstep
 from usd_autorig.muscles.model import Muscle
 from usd_autorig.geometry.surface import vertex_normals
 
@@ -363,9 +364,9 @@ def pseudo_field(
         w = np.where(d < radius, np.cos(np.pi / 2 * d / radius), 0.0) ** 2
         side_sign = -1 if side == 0 else 1
         lateral = ((v - c.mouth_centre) @ c.left) * side_sign  # toward this cheek's side
-        w *= _smoothstep((lateral - 0.15 * c.mouth_width) / (0.5 * c.mouth_width))
+        w *= smoothstep((lateral - 0.15 * c.mouth_width) / (0.5 * c.mouth_width))
         # the lips and the corner fold stay out of it (their normals face each other)
-        w *= _smoothstep((np.linalg.norm(v - c.mouth_corners[side], axis=1) - 0.08 * c.face_size) / (0.15 * c.face_size))
+        w *= smoothstep((np.linalg.norm(v - c.mouth_corners[side], axis=1) - 0.08 * c.face_size) / (0.15 * c.face_size))
         idx = np.flatnonzero(w > 1e-4)
         return idx, w[idx], (0.08 * c.face_size * w[idx])[:, None] * normals[idx]
     lr = v - c.mouth_centre

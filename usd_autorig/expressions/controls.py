@@ -3,7 +3,9 @@ controls.py
 -----------
 
 Non-muscle face controls: jaw, eyelids, eyes and the pseudo-actuators, with
-their smooth skin weights, plus the lip and part analysis of a head.
+their smooth skin weights. Which side of the lips (and lids) each vertex is on is
+:mod:`usd_autorig.expressions.lips`; the head's rigid and follower parts are
+:mod:`usd_autorig.expressions.parts`.
 
 Everything here is in **file** space (the space of ``Head.vertices``) and
 is built from a handful of explicit face points (:class:`FaceControls`), so
@@ -16,13 +18,16 @@ it works from any landmark source: the project's landmark detector
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import csgraph, diags
-from scipy.spatial import cKDTree
 
+from usd_autorig.expressions.lips import LipAnalysis, analyse_lips, smoothstep
+from usd_autorig.expressions.parts import Parts, find_parts
+from usd_autorig.geometry.surface import edge_adjacency, laplacian_smooth
+
+#: re-exported: ``simulation/model.py`` imports the lip analysis and the parts from here
 __all__ = [
     "FaceControls",
     "move_with_jaw",
@@ -89,7 +94,6 @@ class FaceControls:
     lid_upper: NDArray[np.float64]
     lid_lower: NDArray[np.float64]
     cheeks: NDArray[np.float64]
-    extra: dict = field(default_factory=dict)
 
     @property
     def mouth_centre(self) -> NDArray[np.float64]:
@@ -342,101 +346,8 @@ def move_with_jaw(points: NDArray, controls: "FaceControls", recipe, weight=1.0,
     return rotate_about(p, c.jaw_pivot, c.left, angle) + shift
 
 
-def _smoothstep(t: NDArray) -> NDArray:
-    t = np.clip(t, 0.0, 1.0)
-    return t * t * (3 - 2 * t)
 
 
-def _smooth_on_mesh(values: NDArray, faces: NDArray, n: int, iterations: int) -> NDArray:
-    """Uniform-Laplacian smoothing of a per-vertex scalar over mesh edges."""
-    from scipy.sparse import coo_matrix
-
-    f = np.asarray(faces, np.int64)
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    a = coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n)).tocsr()
-    a.data[:] = 1.0
-    deg = np.asarray(a.sum(axis=1)).ravel()
-    avg = diags(1.0 / np.maximum(deg, 1)) @ a
-    out = np.asarray(values, float).copy()
-    for _ in range(iterations):
-        out = np.where(deg > 0, 0.5 * out + 0.5 * (avg @ out), out)
-    return out
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class LipAnalysis:
-    """Whether the lips (or lids) are separate surfaces, and which side each vertex is on.
-
-    Attributes
-    ----------
-    separate : bool
-        True when the upper and lower surfaces meet only at the corners
-        (the mesh can part them), False when they are fused.
-    lower : (n,) float64
-        Smoothed label in [0, 1]: 1 on the lower side, 0 on the upper.
-    geodesic_ratio : float
-        Mesh-path / straight distance between the two midpoints.
-    """
-
-    separate: bool
-    lower: NDArray[np.float64]
-    geodesic_ratio: float
-
-
-def analyse_lips(
-    vertices: NDArray, faces: NDArray, graph, upper: NDArray, lower: NDArray, width: float, radius: float,
-    up: NDArray | None = None,
-) -> LipAnalysis:
-    """Label the two sides of a mouth (or an eye) and tell whether they are separate.
-
-    Parameters
-    ----------
-    vertices, faces : (n, 3) float, (m, 3) int
-        The skin.
-    graph : sparse (n, n)
-        Edge-length graph of the skin.
-    upper, lower : (3,) float
-        Points on the upper and lower side (inner-lip / lid-margin midpoints).
-    width : float
-        Mouth (eye) width, file units.
-    radius : float
-        How far from the midpoints to label, file units.
-    up : (3,) float, optional
-        The face's up direction. With it the two sides are probed a little above
-        the upper and below the lower midpoint (6 % of ``width``): on a closed
-        mouth the detected inner-lip points nearly coincide and would otherwise
-        both land on the same lip.
-    """
-    v = np.asarray(vertices, float)
-    n = len(v)
-    used = np.unique(np.asarray(faces, np.int64))
-    tree = cKDTree(v[used])
-    probe_u, probe_l = np.asarray(upper, float), np.asarray(lower, float)
-    if up is not None:
-        step = 0.06 * width * np.asarray(up, float) / max(float(np.linalg.norm(up)), 1e-30)
-        probe_u, probe_l = probe_u + step, probe_l - step
-    iu, il = int(used[tree.query(probe_u)[1]]), int(used[tree.query(probe_l)[1]])
-    d = csgraph.dijkstra(graph, indices=[iu, il], limit=3 * radius)
-    straight = max(float(np.linalg.norm(v[iu] - v[il])), 1e-3 * width)
-    g = float(d[0, il])
-    geodesic_ratio = g / straight if np.isfinite(g) else np.inf
-    # separate: the surface path goes around a corner (closed lips: far longer than the gap), or
-    # it is clearly longer and the straight line crosses an opening (open eyes, parted lips)
-    gap = float(tree.query(0.5 * (v[iu] + v[il]))[0])
-    around = g > 3.0 * straight and g > 0.25 * width
-    opening = g > 1.5 * straight and gap > 0.25 * straight
-    separate = bool(iu != il and (not np.isfinite(g) or around or opening))
-    du, dl = d[0], d[1]
-    big = 3 * radius
-    du_c, dl_c = np.minimum(du, big), np.minimum(dl, big)
-    # continuous side label: the share of the path to the lower midpoint; sharp along a slit (one
-    # distance goes around the corner), gradual around the corners and across a fused mouth
-    ratio = du_c / np.maximum(du_c + dl_c, 1e-30)
-    label = _smoothstep((ratio - 0.15) / 0.7)
-    reach = np.isfinite(du) | np.isfinite(dl)
-    label[~reach] = 0.5
-    label = _smooth_on_mesh(label, faces, n, 4)
-    return LipAnalysis(separate, label, geodesic_ratio)
 
 
 def jaw_weights(
@@ -466,15 +377,15 @@ def jaw_weights(
     t_chin = ang(c.chin)
     r_mouth = float(np.linalg.norm(c.mouth_centre - c.jaw_pivot))
     band = 0.3 * c.face_size / r_mouth
-    w = _smoothstep((theta - t_mouth + 0.15 * band) / band)
-    w *= 1.0 - _smoothstep((theta - t_chin + np.radians(5)) / np.radians(85))
-    w *= _smoothstep((fwd + 0.1 * c.face_size) / (0.6 * c.face_size))
+    w = smoothstep((theta - t_mouth + 0.15 * band) / band)
+    w *= 1.0 - smoothstep((theta - t_chin + np.radians(5)) / np.radians(85))
+    w *= smoothstep((fwd + 0.1 * c.face_size) / (0.6 * c.face_size))
     if faces is not None and smoothing:
         # diffuse the weights over the surface so no triangle is sheared or folded by a steep blend
         f = np.asarray(faces, np.int64)
         edge = float(np.median(np.linalg.norm(v[f[:, 1]] - v[f[:, 0]], axis=1))) / c.face_size
         sweeps = int(np.clip(round(2.0 * (smoothing / max(edge, 1e-9)) ** 2), 1, 5000))
-        w = _smooth_on_mesh(w, f, len(v), sweeps)
+        w = laplacian_smooth(w, edge_adjacency(len(v), f), sweeps)
     if lips is not None and lips.separate:
         lr = v - c.mouth_centre
         x = lr @ c.left / (0.5 * c.mouth_width * 1.35)
@@ -507,130 +418,11 @@ def eyelid_weights(
     rl = np.sqrt((x / (1.3 * hw)) ** 2 + (np.maximum(yl - y, 0) / (0.6 * hw)) ** 2)
     gap = max(yu - yl, 0.1 * hw)
     wu = np.where(ru < 1, np.cos(np.pi / 2 * np.minimum(ru, 1)), 0.0) * (1 - lids.lower) * near
-    wu *= _smoothstep((y - yl) / gap + 0.5)
+    wu *= smoothstep((y - yl) / gap + 0.5)
     # the lid opening narrows to nothing at the corners: the lids turn less there, so a closing
     # lid meets the lower one along its whole length instead of folding over the corners
     taper = np.clip(1.0 - (x / hw) ** 2, 0.0, 1.0) ** 2
     wu *= taper
     wl = np.where(rl < 1, np.cos(np.pi / 2 * np.minimum(rl, 1)), 0.0) * lids.lower * near
-    wl *= _smoothstep((yu - y) / gap + 0.5) * taper
+    wl *= smoothstep((yu - y) / gap + 0.5) * taper
     return wu, wl
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class Parts:
-    """How the head's vertices split into skin and rigid parts.
-
-    Attributes
-    ----------
-    skin : (n,) bool
-        Vertices of the skin surface(s) the physical model solves on.
-    eyes : tuple of two (n,) bool
-        (right, left) eyeball vertices (empty when the head has none).
-    jaw_rigid : (n,) bool
-        Lower teeth / tongue vertices moving rigidly with the jaw.
-    follow : (n,) int64
-        For every other non-skin vertex, the skin vertex closest to it (-1 for skin and rigid parts).
-    descriptions : tuple of str
-        What was found, for the report.
-    follow_corners, follow_weights : (n, 3) int64, (n, 3) float64
-        For those vertices, the corners of the closest skin triangle and the
-        barycentric weights of the closest point on it: a follower moves with that
-        point, so neighbouring follower vertices move smoothly (rows of other
-        vertices are unused).
-    """
-
-    skin: NDArray[np.bool_]
-    eyes: tuple[NDArray[np.bool_], NDArray[np.bool_]]
-    jaw_rigid: NDArray[np.bool_]
-    follow: NDArray[np.int64]
-    descriptions: tuple[str, ...]
-    follow_corners: NDArray[np.int64]
-    follow_weights: NDArray[np.float64]
-
-
-def find_parts(vertices: NDArray, faces: NDArray, controls: FaceControls) -> Parts:
-    """Split a head into skin and parts (eyeballs, lower teeth/tongue, followers).
-
-    Connected components whose area is at least 10% of the largest are skin;
-    smaller ones near an eye centre and close to a sphere are eyeballs; small
-    ones around the mouth below the lip line move with the jaw; the rest
-    (lashes, tear lines, upper teeth...) follow the closest point of the skin.
-    """
-    from usd_autorig.geometry.surface import ClosestPoints
-
-    from scipy.sparse import coo_matrix
-
-    v = np.asarray(vertices, float)
-    f = np.asarray(faces, np.int64)
-    n = len(v)
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])
-    adj = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    ncomp, comp = csgraph.connected_components(adj, directed=False)
-    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
-    comp_area = np.bincount(comp[f[:, 0]], weights=area, minlength=ncomp)
-    used = np.zeros(n, bool)
-    used[f.ravel()] = True
-    skin_comp = comp_area >= 0.1 * comp_area.max()
-    skin = skin_comp[comp] & used
-    eyes = [np.zeros(n, bool), np.zeros(n, bool)]
-    jaw_rigid = np.zeros(n, bool)
-    desc = []
-    ew = controls.eye_width
-    t_mouth = None
-    for k in np.flatnonzero(~skin_comp):
-        members = np.flatnonzero((comp == k) & used)
-        if len(members) == 0:
-            continue
-        p = v[members]
-        cen = p.mean(axis=0)
-        rad = np.linalg.norm(p - cen, axis=1)
-        spherical = rad.mean() > 0.15 * ew and rad.std() < 0.15 * rad.mean()
-        de = np.linalg.norm(controls.eye_centres - cen, axis=1)
-        side = int(np.argmin(de))
-        if spherical and de[side] < 0.5 * ew:
-            eyes[side][members] = True
-            desc.append(f"eyeball ({'right' if side == 0 else 'left'}): {len(members)} vertices")
-            continue
-        dm = np.linalg.norm(cen - controls.mouth_centre)
-        if dm < 0.45 * controls.face_size:
-            rel = cen - controls.jaw_pivot
-            if t_mouth is None:
-                r0 = controls.mouth_centre - controls.jaw_pivot
-                t_mouth = np.arctan2(-(r0 @ controls.up), r0 @ controls.forward)
-            theta = np.arctan2(-(rel @ controls.up), rel @ controls.forward)
-            if theta > t_mouth:
-                jaw_rigid[members] = True
-                desc.append(f"lower mouth part (teeth/tongue): {len(members)} vertices, moves with the jaw")
-                continue
-    follow = np.full(n, -1, np.int64)
-    corners = np.zeros((n, 3), np.int64)
-    weights = np.zeros((n, 3))
-    rest = ~skin & ~eyes[0] & ~eyes[1] & ~jaw_rigid
-    skin_faces = f[skin[f].all(axis=1)]
-    if rest.any() and len(skin_faces):
-        idx = np.flatnonzero(rest)
-        closest, _dist, tri = ClosestPoints(v, skin_faces)(v[idx])
-        c3 = skin_faces[tri]
-        corners[idx] = c3
-        weights[idx] = _barycentric(closest, v[c3[:, 0]], v[c3[:, 1]], v[c3[:, 2]])
-        follow[idx] = c3[np.arange(len(idx)), np.argmax(weights[idx], axis=1)]
-        desc.append(f"{len(idx)} other part vertices follow the closest point of the skin")
-    return Parts(skin, (eyes[0], eyes[1]), jaw_rigid, follow, tuple(desc), corners, weights)
-
-
-def _barycentric(p: NDArray, a: NDArray, b: NDArray, c: NDArray) -> NDArray[np.float64]:
-    """(k, 3) barycentric weights of points ``p`` (k, 3) in triangles (a, b, c), each (k, 3); degenerate -> corner a."""
-    e0, e1, e2 = b - a, c - a, p - a
-    d00 = np.einsum("ij,ij->i", e0, e0)
-    d01 = np.einsum("ij,ij->i", e0, e1)
-    d11 = np.einsum("ij,ij->i", e1, e1)
-    d20 = np.einsum("ij,ij->i", e2, e0)
-    d21 = np.einsum("ij,ij->i", e2, e1)
-    den = d00 * d11 - d01 * d01
-    ok = np.abs(den) > 1e-30 * np.maximum(d00 * d11, 1e-300)
-    safe = np.where(ok, den, 1.0)
-    wb = np.where(ok, (d11 * d20 - d01 * d21) / safe, 0.0)
-    wc = np.where(ok, (d00 * d21 - d01 * d20) / safe, 0.0)
-    w = np.stack([1.0 - wb - wc, wb, wc], axis=1)
-    return np.clip(w, 0.0, 1.0) / np.clip(w, 0.0, 1.0).sum(axis=1, keepdims=True)

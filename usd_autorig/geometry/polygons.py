@@ -2,8 +2,9 @@
 polygons.py
 -----------
 
-Polygons as USD stores them (face vertex counts + flat corner indices): fan triangulation,
-area-weighted vertex normals over polygons, and ragged index gathers.
+Polygons as USD stores them (face vertex counts + flat corner indices): fan triangulation (the
+one rule that numbers the triangles of ``Head.faces`` and the skin anchors stored in USD),
+area-weighted vertex normals over polygons (triangles included), and ragged index gathers.
 """
 
 from __future__ import annotations
@@ -70,18 +71,23 @@ def vertex_normals(
     """
     points = np.asarray(points, dtype=np.float64)
     fvi = np.asarray(face_vertex_indices, dtype=np.int64)
-    corners, polygon = fan_triangles(face_vertex_counts, fvi)
+    counts = np.asarray(face_vertex_counts, dtype=np.int64)
+    corners, polygon = fan_triangles(counts, fvi)
     tri = fvi[corners]
     a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
-    cross = np.cross(b - a, c - a)
-    nf = len(face_vertex_counts)
+    cross = np.cross(b - a, c - a)  # length = twice the area
+    nf = len(counts)
     poly_n = np.stack([np.bincount(polygon, weights=cross[:, i], minlength=nf) for i in range(3)], axis=1)
-    per_corner = np.repeat(poly_n, np.asarray(face_vertex_counts, dtype=np.int64), axis=0)
-    n = np.stack([np.bincount(fvi, weights=per_corner[:, i], minlength=len(points)) for i in range(3)], axis=1)
-    length = np.linalg.norm(n, axis=1)
-    good = length > 1e-300
-    out = np.empty_like(n)
-    out[good] = n[good] / length[good, None]
+    # every corner gets its polygon's area vector, summed corner slot by corner slot (all first
+    # corners, then all second ones, ...): one fixed order of the sums
+    owner = np.repeat(np.arange(nf, dtype=np.int64), counts)
+    slot = np.arange(len(fvi), dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
+    order = np.lexsort((owner, slot))
+    per_corner = poly_n[owner[order]]
+    n = np.stack([np.bincount(fvi[order], weights=per_corner[:, i], minlength=len(points)) for i in range(3)], axis=1)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    out = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    good = length[:, 0] > 0
     if fallback is None:
         out[~good] = (0.0, 0.0, 1.0)
     else:

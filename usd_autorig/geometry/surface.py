@@ -2,19 +2,26 @@
 surface.py
 ----------
 
-Geometry of triangle surfaces that several stages share.
+Geometry of triangle surfaces that several stages share: vertex normals, barycentric
+coordinates, closest points and signed distances, the edge adjacency and uniform Laplacian
+smoothing of per-vertex values.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.sparse import coo_matrix, csr_matrix, diags
 
-__all__ = ["ClosestPoints", "closest_points", "vertex_normals"]
+from usd_autorig.geometry import polygons
+
+__all__ = ["ClosestPoints", "barycentric", "closest_points", "edge_adjacency", "laplacian_smooth", "neighbour_mean",
+           "vertex_normals"]
 
 
 def vertex_normals(vertices: NDArray, faces: NDArray) -> NDArray[np.float64]:
-    """Area-weighted unit vertex normals.
+    """Area-weighted unit vertex normals of triangles (:func:`usd_autorig.geometry.polygons.vertex_normals`
+    with every polygon a triangle).
 
     Parameters
     ----------
@@ -31,12 +38,88 @@ def vertex_normals(vertices: NDArray, faces: NDArray) -> NDArray[np.float64]:
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = twice the area
-    n = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(n, f[:, k], fn)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    return polygons.vertex_normals(v, np.full(len(f), 3, dtype=np.int64), f.ravel(), fallback=np.zeros_like(v))
+
+
+def barycentric(points: NDArray, triangles: NDArray, *, clip: bool = False) -> NDArray[np.float64]:
+    """Barycentric weights of points in triangles (trimesh's ``points_to_barycentric``, Cramer's rule).
+
+    Parameters
+    ----------
+    points : (k, 3) float
+        One point per triangle, same space.
+    triangles : (k, 3, 3) float
+        Corners a, b, c of each triangle.
+    clip : bool
+        Clip the weights to [0, 1] and renormalise them to sum 1 (a point off its triangle is
+        moved onto it).
+
+    Returns
+    -------
+    (k, 3) float64
+        Weights of (a, b, c); (1, 0, 0) for a degenerate triangle (no area).
+    """
+    import trimesh
+
+    t = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = trimesh.triangles.points_to_barycentric(t, p)
+    bad = ~np.isfinite(w).all(axis=1)
+    w[bad] = (1.0, 0.0, 0.0)
+    if clip:
+        w = np.clip(w, 0.0, 1.0)
+        w /= w.sum(axis=1, keepdims=True)
+    return w
+
+
+def edge_adjacency(n_points: int, faces: NDArray) -> csr_matrix:
+    """(n, n) symmetric 0/1 matrix of the triangles' edges (isolated points have empty rows)."""
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    a = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_points, n_points)).tocsr()
+    a.data[:] = 1.0
+    return a
+
+
+def neighbour_mean(adjacency: csr_matrix) -> csr_matrix:
+    """The neighbour-mean operator of an adjacency: rows scaled by 1 / degree (isolated rows zero)."""
+    deg = np.asarray(adjacency.sum(axis=1)).ravel()
+    deg[deg == 0] = 1.0
+    return (diags(1.0 / deg) @ adjacency).tocsr()
+
+
+def laplacian_smooth(values: NDArray, adjacency: csr_matrix, iterations: int, *, mask: NDArray | None = None,
+                     mean: csr_matrix | None = None) -> NDArray[np.float64]:
+    """Uniform Laplacian smoothing of per-vertex values: each iteration moves every value half way to
+    the mean of its neighbours.
+
+    Parameters
+    ----------
+    values : (n,) or (n, d) float
+    adjacency : (n, n) sparse
+        :func:`edge_adjacency` of the surface.
+    iterations : int
+    mask : (n,) bool, optional
+        Only these vertices move (all by default); vertices without neighbours never move.
+    mean : (n, n) sparse, optional
+        :func:`neighbour_mean` of ``adjacency`` when already built.
+
+    Returns
+    -------
+    float64 array shaped like ``values``
+    """
+    mean = neighbour_mean(adjacency) if mean is None else mean
+    fixed = np.asarray(adjacency.getnnz(axis=1) == 0)
+    if mask is not None:
+        fixed = fixed | ~np.asarray(mask, dtype=bool)
+    out = np.array(values, dtype=np.float64, copy=True)
+    for _ in range(iterations):
+        new = 0.5 * out + 0.5 * (mean @ out)
+        new[fixed] = out[fixed]
+        out = new
+    return out
 
 
 class ClosestPoints:
@@ -117,15 +200,7 @@ class ClosestPoints:
             self._across = np.asarray(tt[0] if isinstance(tt, tuple) else tt, dtype=np.int64)
         p = np.atleast_2d(np.asarray(points, dtype=np.float64))
         f = self.faces[face]
-        a, b, c = (self.vertices[f[:, k]] for k in range(3))
-        # barycentric coordinates of the closest point
-        v0, v1, v2 = b - a, c - a, closest - a
-        d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
-        d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
-        den = np.maximum(d00 * d11 - d01 * d01, 1e-300)
-        w1 = (d11 * d20 - d01 * d21) / den
-        w2 = (d00 * d21 - d01 * d20) / den
-        bary = np.stack([1.0 - w1 - w2, w1, w2], axis=1)
+        bary = barycentric(closest, self.vertices[f])  # of the closest point
         eps = 1e-6
         normal = self._face_n[face].copy()
         on_edge = (bary < eps).sum(axis=1) == 1

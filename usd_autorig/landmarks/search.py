@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from usd_autorig.landmarks.detect import Detection, detector
 from usd_autorig.errors import NoFaceError
 from usd_autorig.geometry.align import nearest_rotation
+from usd_autorig.geometry.surface import barycentric
 from usd_autorig.head import Head
 from usd_autorig.render.offscreen import Scene, View, look_at, render
 
@@ -133,12 +134,7 @@ class Caster:
 
     def barycentric(self, points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
         """(n, 3) barycentric weights of points on given triangles, clipped to the triangle."""
-        import trimesh
-
-        tri = self.head.vertices[self.head.faces[faces]]
-        with np.errstate(all="ignore"):
-            bary = trimesh.triangles.points_to_barycentric(tri, points)
-        bary = np.nan_to_num(np.clip(bary, 0.0, None), nan=1.0 / 3.0)
+        bary = np.clip(barycentric(points, self.head.vertices[self.head.faces[faces]]), 0.0, None)
         return bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
 
     def closest(self, points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:

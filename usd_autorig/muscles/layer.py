@@ -23,7 +23,7 @@ from usd_autorig.muscles.sphincters import sphincters_from_mediapipe
 from usd_autorig.errors import InputError
 from usd_autorig.muscles.model import Muscle, Skull
 from usd_autorig.muscles.skull import fit_skull_mesh, units_per_mm
-from usd_autorig.geometry.surface import closest_points, vertex_normals
+from usd_autorig.geometry.surface import barycentric, closest_points, vertex_normals
 
 __all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "place_endpoints", "anchor_on_skin", "gao37_from_dense"]
 
@@ -79,10 +79,8 @@ def anchor_on_skin(vertices, faces, points):
     keep = np.flatnonzero(trimesh.Trimesh(vertices, faces, process=False, validate=False).area_faces > 0)
     mesh = trimesh.Trimesh(vertices, faces[keep], process=False, validate=False)
     c, _d, t = closest_points(mesh.vertices, mesh.faces, points)
-    b = trimesh.triangles.points_to_barycentric(mesh.triangles[t], c)
+    b = barycentric(c, mesh.triangles[t], clip=True)
     t = keep[t]
-    b = np.clip(b, 0.0, 1.0)
-    b /= b.sum(axis=1, keepdims=True)
     tris = np.asarray(vertices, dtype=np.float64)[faces[t]]
     return np.einsum("ij,ijk->ik", b, tris), t.astype(np.int64), b
 

@@ -26,7 +26,15 @@ from scipy.interpolate import RBFInterpolator
 
 from usd_autorig.errors import InputError
 from usd_autorig.muscles.model import Skull
-from usd_autorig.geometry.surface import ClosestPoints, closest_points, vertex_normals
+from usd_autorig.geometry.surface import (
+    ClosestPoints,
+    barycentric,
+    closest_points,
+    edge_adjacency,
+    laplacian_smooth,
+    neighbour_mean,
+    vertex_normals,
+)
 
 __all__ = [
     "DEPTH_TABLE",
@@ -144,36 +152,6 @@ def units_per_mm(dense478: NDArray[np.float64]) -> float:
     return d / BIOCULAR_WIDTH_MM
 
 
-def _adjacency(n: int, faces: NDArray[np.int64]) -> sp.csr_matrix:
-    f = np.asarray(faces, dtype=np.int64)
-    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
-    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
-    a = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)).tocsr()
-    a.data[:] = 1.0
-    return a
-
-
-def _averaging(adjacency: sp.csr_matrix) -> sp.csr_matrix:
-    """The neighbour-mean operator of an adjacency (rows scaled by 1 / degree; isolated rows zero)."""
-    deg = np.asarray(adjacency.sum(axis=1)).ravel()
-    deg[deg == 0] = 1.0
-    return (sp.diags(1.0 / deg) @ adjacency).tocsr()
-
-
-def _smooth(values: NDArray[np.float64], adjacency: sp.csr_matrix, iterations: int, mask=None,
-            avg: sp.csr_matrix | None = None) -> NDArray[np.float64]:
-    """Uniform Laplacian smoothing of per-vertex values (half step per iteration); ``avg``: the
-    :func:`_averaging` of ``adjacency`` when already built."""
-    avg = _averaging(adjacency) if avg is None else avg
-    out = np.array(values, dtype=np.float64, copy=True)
-    for _ in range(iterations):
-        new = 0.5 * out + 0.5 * (avg @ out)
-        if mask is not None:
-            new[~mask] = out[~mask]
-        out = new
-    return out
-
-
 def face_frame(dense478: NDArray[np.float64]) -> NDArray[np.float64]:
     """4x4 file -> face-frame matrix (origin between the eyes, +x subject left, +y up, +z out of the face)."""
     p = np.asarray(dense478, dtype=np.float64)
@@ -264,7 +242,7 @@ def face_region(vertices, faces, dense478, *, margin: float = 0.05) -> NDArray[n
     # clean the outline: a few rounds of majority smoothing of the face mask over the mesh remove
     # ragged bits from noisy normals (scans) and pinholes; then cut the holes exactly
     face = (inside & depth_ok & front).astype(np.float64)
-    face = _smooth(face, _adjacency(len(v), faces), 4) > 0.5
+    face = laplacian_smooth(face, edge_adjacency(len(v), faces), 4) > 0.5
     return face & inside & ~orbit & ~nose & ~lips
 
 
@@ -364,7 +342,7 @@ def _largest_component(faces: NDArray[np.int64], keep: NDArray[np.bool_]) -> NDA
 
 def _offset_and_smooth(v, normals, depth, avg, used, iterations):
     """Offset skin points inward by depth, then Taubin-smooth (lambda 0.5, mu -0.53) over the region;
-    ``avg`` is the region's neighbour-mean operator (:func:`_averaging` of the adjacency among ``used``)."""
+    ``avg`` is the region's neighbour-mean operator (:func:`usd_autorig.geometry.surface.neighbour_mean` of the adjacency among ``used``)."""
     pts = (v - depth[:, None] * normals)[used]
     for _ in range(iterations):
         pts = pts + 0.5 * (avg @ pts - pts)
@@ -383,16 +361,16 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
     if keep.sum() < 50:
         raise InputError("<head>: the face region is too small to fit a skull (landmarks off the mesh?)")
     used = np.unique(f[keep])
-    adj = _adjacency(len(v), f)
+    adj = edge_adjacency(len(v), f)
     mask = np.zeros(len(v), dtype=bool)
     mask[used] = True
     depth = np.zeros(len(v))
     depth[used] = tissue_depths(v[used], p, scale=scale, sex=sex)
-    avg = _averaging(adj)
-    depth = _smooth(depth, adj, 10, mask, avg=avg)
+    avg = neighbour_mean(adj)
+    depth = laplacian_smooth(depth, adj, 10, mask=mask, mean=avg)
     normals = vertex_normals(v, f)
     # smooth the offset direction heavily: offsets along raw normals cross in concave folds
-    n_s = _smooth(normals, adj, smoothing, avg=avg)
+    n_s = laplacian_smooth(normals, adj, smoothing, mean=avg)
     n_s /= np.linalg.norm(n_s, axis=1, keepdims=True).clip(1e-12)
     import trimesh
 
@@ -402,7 +380,7 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
     remap_used = -np.ones(len(v), dtype=np.int64)
     remap_used[used] = np.arange(len(used))
     skin_query = ClosestPoints(v, f)
-    region_avg = _averaging(adj[used][:, used])  # the attempts below only change the depths
+    region_avg = neighbour_mean(adj[used][:, used])  # the attempts below only change the depths
     for _attempt in range(8):
         pts = _offset_and_smooth(v, n_s, depth, region_avg, used, smoothing)
         closest, dist, tri = skin_query(pts)
@@ -420,7 +398,7 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
         # not enough room under the skin here (open mouth/eye sockets): thin the tissue locally
         shrink = np.ones(len(v))
         shrink[used[bad]] = 0.6
-        shrink = _smooth(shrink, adj, 3, mask, avg=avg)
+        shrink = laplacian_smooth(shrink, adj, 3, mask=mask, mean=avg)
         depth = depth * shrink
     else:
         # still no room: cut those points out of the skull
@@ -593,5 +571,5 @@ def project_onto_skull(skull: Skull, points, directions=None):
         c, _d, t = closest_points(m.vertices, m.faces, pts[miss])
         out[miss] = c
         face[miss] = t
-    bary = trimesh.triangles.points_to_barycentric(m.triangles[face], out)
+    bary = barycentric(out, m.triangles[face])
     return out, face, bary
