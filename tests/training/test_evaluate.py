@@ -13,7 +13,6 @@ from scipy.spatial.transform import Rotation
 from usd_autorig.cli import main
 from usd_autorig.training.evaluate import (
     RESULT_KEYS,
-    TrainingSet,
     evaluate_predictor,
     leave_one_out,
     loo_sizes,
@@ -22,6 +21,7 @@ from usd_autorig.training.evaluate import (
     relative_errors,
     summarise,
 )
+from usd_autorig.training.dataset import Dataset
 from usd_autorig.training.estimator import MusclePredictor
 
 MUSCLES = tuple(f"muscle{i:02d}" for i in range(23))
@@ -50,8 +50,8 @@ def _dataset(n, seed=0):
 
 def _training_set(n, seed=0):
     lm, ends, dense = _dataset(n, seed)
-    return TrainingSet(landmarks=lm, endpoints=ends, muscle_names=MUSCLES,
-                       head_names=tuple(f"h{i}" for i in range(n)), dense_landmarks=dense)
+    return Dataset(landmarks=lm, endpoints=ends, muscle_names=MUSCLES,
+                   heads=tuple({"name": f"h{i}"} for i in range(n)), dense=dense)
 
 
 def test_relative_error_definition():
@@ -99,7 +99,7 @@ def test_heldout_and_reference():
     assert tuple(r) == RESULT_KEYS and r["mode"] == "heldout" and r["n_train"] == 20
     ref = reference_landmarks478(test, place=lambda d: d[:46].reshape(23, 2, 3))
     assert ref["method"] == "landmarks478" and ref["mean_re"] > 0
-    assert reference_landmarks478(TrainingSet(test.landmarks, test.endpoints, MUSCLES, test.head_names)) is None
+    assert reference_landmarks478(Dataset(test.landmarks, test.endpoints, MUSCLES, heads=test.heads)) is None
 
 
 def test_plot_is_written(tmp_path):
@@ -126,9 +126,8 @@ def fake_dataset_reader(monkeypatch):
         lm, ends, dense = _dataset(n, seed)
         return dataset.Dataset(
             landmarks=lm, landmark_names=tuple(f"lm{i}" for i in range(37)), endpoints=ends, muscle_names=MUSCLES,
-            properties={}, dense=dense, sphincters={},
-            heads=tuple({"name": f"h{i}", "source": "synthetic", "seed": seed + i} for i in range(n)),
-            path=str(path), extra={"meta": {"source": "synthetic"}})
+            dense=dense, heads=tuple({"name": f"h{i}", "source": "synthetic", "seed": seed + i} for i in range(n)),
+            path=str(path), meta={"source": "synthetic"})
 
     monkeypatch.setattr(dataset, "read_dataset", read_dataset)
     monkeypatch.setattr("usd_autorig.muscles.specs.mediapipe_endpoints", lambda d: np.asarray(d)[:46].reshape(23, 2, 3))

@@ -21,41 +21,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print a JSON summary instead of a line")
 
 
-def pool(datasets):
-    """One TrainingSet from several, checking that their muscles and landmarks agree."""
-    import numpy as np
-
-    from usd_autorig.errors import InputError
-    from usd_autorig.training.evaluate import TrainingSet
-
-    first = datasets[0]
-    for path, d in datasets[1:]:
-        if d.muscle_names != first[1].muscle_names:
-            raise InputError(f"its muscles differ from those of {first[0]}", path)
-        if d.landmarks.shape[1:] != first[1].landmarks.shape[1:]:
-            raise InputError(f"its landmark count differs from that of {first[0]}", path)
-    sets = [d for _, d in datasets]
-    dense = None
-    if all(d.dense_landmarks is not None for d in sets):
-        dense = np.concatenate([d.dense_landmarks for d in sets])
-    return TrainingSet(
-        landmarks=np.concatenate([d.landmarks for d in sets]),
-        endpoints=np.concatenate([d.endpoints for d in sets]),
-        muscle_names=first[1].muscle_names,
-        head_names=tuple(n for d in sets for n in d.head_names),
-        landmark_names=first[1].landmark_names,
-        dense_landmarks=dense,
-        description=dict(sets[0].description) if len(sets) == 1 else {
-            "source": "+".join(sorted({str(d.description.get("source", "")) for d in sets})),
-            "datasets": [d.description for d in sets], "n_heads": int(sum(len(d) for d in sets))},
-    )
-
-
 def run(args) -> int:
     import time
 
     from usd_autorig.io.atomic import check_writable
     from usd_autorig.errors import InputError
+    from usd_autorig.training.dataset import pool
     from usd_autorig.training.evaluate import load_training_set
     from usd_autorig.training.estimator import MIN_HEADS, MusclePredictor
 

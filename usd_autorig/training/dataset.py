@@ -40,6 +40,7 @@ from usd_autorig.usd.muscles import author_muscles, read_muscles
 __all__ = [
     "Dataset",
     "DatasetError",
+    "pool",
     "read_dataset",
     "build_dataset",
     "ground_truth_muscles",
@@ -65,7 +66,7 @@ class DatasetError(InputError):
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Dataset:
-    """A training set as arrays, heads in file-name order.
+    """A training set as arrays, heads in file-name order: what training and evaluation read.
 
     All positions of a head are in its skin mesh's **local** space and units (the space the
     prims store them in), so landmarks and muscles of one head share a frame.
@@ -74,50 +75,69 @@ class Dataset:
     ----------
     landmarks : (n, 37, 3) float64
         The paper's 37 landmarks (``gao37`` prim) of each head.
-    landmark_names : tuple of str
-        Their names, in order (the same for every head).
     endpoints : (n, 23, 2, 3) float64
         Origin (``[..., 0, :]``) and insertion (``[..., 1, :]``) of the 23 linear and sheet
         muscles, in ``muscle_names`` order.
     muscle_names : tuple of str
         :data:`usd_autorig.muscles.specs.MUSCLE_NAMES` (when the heads have exactly that set) or the
         common set in the first head's order.
+    landmark_names : tuple of str
+        The landmarks' names, in order (the same for every head; may be empty).
+    heads : tuple of dict
+        Per-head metadata: ``name`` (file stem), ``path``, ``source``, ``seed``,
+        ``meters_per_unit``, ``landmark_detector``, ``n_points`` (skin mesh points).
+    dense : (n, 478, 3) float64 or None
+        MediaPipe's 478 points (``mediapipe478`` prim) when every head has them.
     properties : dict of str to (n, 23) float64
         :data:`PROPERTY_NAMES` per head and muscle (angles in degrees, lengths in mesh units);
         NaN where the muscle's kind has no such property.
-    dense : (n, 478, 3) float64 or None
-        MediaPipe's 478 points (``mediapipe478`` prim) when every head has them; NaN where missing.
     sphincters : dict of str to (n, 2) float64
         Semi-axes (a, b) of each sphincter present on every head.
-    heads : tuple of dict
-        Per-head metadata: ``path``, ``name``, ``source``, ``seed``, ``meters_per_unit``,
-        ``landmark_detector``, ``n_points`` (skin mesh points).
     path : str
-        The folder.
+        The folder (``+``-joined folders for a pooled set, :func:`pool`).
+    meta : dict
+        ``dataset.json`` without its per-head entries; for a pooled set ``source`` and
+        ``datasets`` (the description of each).
 
     Also: ``names``/``head_names`` (head file stems), ``dense_landmarks`` (= ``dense``),
-    ``metadata`` (dataset.json plus the name lists), ``lengths`` (n, 23), ``n_heads``.
+    ``metadata`` (``meta`` plus the name lists), ``description``, ``lengths`` (n, 23),
+    ``n_heads`` (= ``len``), :meth:`subset`.
     """
 
     landmarks: NDArray[np.float64]
-    landmark_names: tuple[str, ...]
     endpoints: NDArray[np.float64]
     muscle_names: tuple[str, ...]
-    properties: dict
-    dense: NDArray[np.float64] | None
-    sphincters: dict
-    heads: tuple[dict, ...]
-    path: str
-    extra: dict = field(default_factory=dict)
+    landmark_names: tuple[str, ...] = ()
+    heads: tuple[dict, ...] = ()
+    dense: NDArray[np.float64] | None = None
+    properties: dict = field(default_factory=dict)
+    sphincters: dict = field(default_factory=dict)
+    path: str = ""
+    meta: dict = field(default_factory=dict)
 
-    @property
-    def n_heads(self) -> int:
+    def __post_init__(self):
+        n = len(self.landmarks)
+        if self.landmarks.ndim != 3 or self.landmarks.shape[2] != 3:
+            raise ValueError(f"landmarks must be (n, L, 3), got {self.landmarks.shape}")
+        if self.endpoints.shape[0] != n or self.endpoints.shape[2:] != (2, 3):
+            raise ValueError(f"endpoints must be (n, M, 2, 3) with n = {n}, got {self.endpoints.shape}")
+        if len(self.muscle_names) != self.endpoints.shape[1]:
+            raise ValueError(f"{len(self.muscle_names)} muscle names for {self.endpoints.shape[1]} muscles")
+        if self.heads and len(self.heads) != n:
+            raise ValueError(f"{len(self.heads)} head records for {n} heads")
+
+    def __len__(self) -> int:
         return int(len(self.landmarks))
 
     @property
+    def n_heads(self) -> int:
+        return len(self)
+
+    @property
     def names(self) -> tuple[str, ...]:
-        """Head names (file stems), in order."""
-        return tuple(h["name"] for h in self.heads)
+        """Head names (file stems), in order (``head0000``... where the heads carry none)."""
+        return tuple(str(h.get("name", f"head{i:04d}")) for i, h in enumerate(self.heads)) if self.heads else \
+            tuple(f"head{i:04d}" for i in range(len(self)))
 
     head_names = names
 
@@ -128,13 +148,72 @@ class Dataset:
 
     @property
     def metadata(self) -> dict:
-        """``dataset.json`` content (without per-head entries) plus ``muscle_names`` and ``landmark_names``."""
-        return {**self.extra.get("meta", {}), "muscle_names": self.muscle_names, "landmark_names": self.landmark_names}
+        """:attr:`meta` plus ``muscle_names`` and ``landmark_names``."""
+        return {**self.meta, "muscle_names": self.muscle_names, "landmark_names": self.landmark_names}
+
+    @property
+    def description(self) -> dict:
+        """Where the heads come from, for reports and the predictor file: ``path`` (folder name),
+        ``n_heads``, ``source``, ``seeds`` ([first, last + 1] or None), ``landmark_detector``; for a
+        pooled set ``source``, ``datasets`` (one description each) and ``n_heads``."""
+        if "datasets" in self.meta:
+            return {"source": self.meta.get("source", ""), "datasets": list(self.meta["datasets"]), "n_heads": len(self)}
+        sources = sorted({str(h.get("source")) for h in self.heads if h.get("source")})
+        seeds = sorted(int(h["seed"]) for h in self.heads if h.get("seed") is not None)
+        return {"path": Path(self.path).name, "n_heads": len(self),
+                "source": "+".join(sources) or str(self.meta.get("source", "")),
+                "seeds": [seeds[0], seeds[-1] + 1] if seeds else None,
+                "landmark_detector": sorted({str(h.get("landmark_detector", "")) for h in self.heads})}
 
     @property
     def lengths(self) -> NDArray[np.float64]:
         """(n, 23) muscle lengths |insertion - origin|."""
         return np.linalg.norm(self.endpoints[:, :, 1] - self.endpoints[:, :, 0], axis=-1)
+
+    def subset(self, index) -> Dataset:
+        """The heads at ``index`` (array of ints), same names and metadata."""
+        index = np.asarray(index, dtype=np.int64)
+        return Dataset(
+            landmarks=self.landmarks[index], endpoints=self.endpoints[index], muscle_names=self.muscle_names,
+            landmark_names=self.landmark_names, heads=tuple(self.heads[i] for i in index) if self.heads else (),
+            dense=None if self.dense is None else self.dense[index],
+            properties={k: v[index] for k, v in self.properties.items()},
+            sphincters={k: v[index] for k, v in self.sphincters.items()}, path=self.path, meta=self.meta,
+        )
+
+
+def pool(datasets) -> Dataset:
+    """One training set from several ``(path, Dataset)`` pairs, checking that their muscles and landmarks agree.
+
+    Raises
+    ------
+    InputError
+        Two sets have other muscles or another landmark count (names the later set).
+    """
+    (first_path, first), *rest = datasets
+    for path, d in rest:
+        if d.muscle_names != first.muscle_names:
+            raise InputError(f"its muscles differ from those of {first_path}", path)
+        if d.landmarks.shape[1:] != first.landmarks.shape[1:]:
+            raise InputError(f"its landmark count differs from that of {first_path}", path)
+    if not rest:
+        return first
+    sets = [d for _, d in datasets]
+    shared_props = [k for k in first.properties if all(k in d.properties for d in sets)]
+    shared_sph = [k for k in first.sphincters if all(k in d.sphincters for d in sets)]
+    return Dataset(
+        landmarks=np.concatenate([d.landmarks for d in sets]),
+        endpoints=np.concatenate([d.endpoints for d in sets]),
+        muscle_names=first.muscle_names,
+        landmark_names=first.landmark_names,
+        heads=tuple({"name": n, **h} for d in sets for n, h in zip(d.names, d.heads or ({},) * len(d))),
+        dense=np.concatenate([d.dense for d in sets]) if all(d.dense is not None for d in sets) else None,
+        properties={k: np.concatenate([d.properties[k] for d in sets]) for k in shared_props},
+        sphincters={k: np.concatenate([d.sphincters[k] for d in sets]) for k in shared_sph},
+        path="+".join(str(d.path) for d in sets),
+        meta={"source": "+".join(sorted({str(d.description.get("source", "")) for d in sets})),
+              "datasets": [d.description for d in sets]},
+    )
 
 
 # --------------------------------------------------------------------------
@@ -268,7 +347,7 @@ def read_dataset(directory, *, min_heads: int = 3, muscle_names=None) -> Dataset
         sphincters={n: np.stack([s[n] for s in sph]) for n in (sph_names or ())},
         heads=tuple(heads),
         path=str(folder),
-        extra={"meta": {k: v for k, v in meta.items() if k != "heads"}},
+        meta={k: v for k, v in meta.items() if k != "heads"},
     )
 
 

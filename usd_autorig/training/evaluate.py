@@ -23,16 +23,15 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
 from usd_autorig.errors import InputError
+from usd_autorig.training.dataset import Dataset
 
 __all__ = [
     "RESULT_KEYS",
-    "TrainingSet",
     "evaluate_predictor",
     "leave_one_out",
     "load_training_set",
@@ -49,95 +48,22 @@ log = logging.getLogger(__name__)
 RESULT_KEYS = ("method", "mode", "n_train", "mean_re", "std_re", "per_muscle")
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class TrainingSet:
-    """Rigged heads as arrays: what training and evaluation read.
-
-    Attributes
-    ----------
-    landmarks : (n, 37, 3) float64
-        Detected landmarks of each head, in the head's file space.
-    endpoints : (n, 23, 2, 3) float64
-        Ground-truth (origin, insertion) of each muscle, same space.
-    muscle_names : tuple of str
-        The 23 muscle ids, in the order of ``endpoints``.
-    head_names : tuple of str
-        One name per head.
-    landmark_names : tuple of str
-        The 37 landmark ids (may be empty).
-    dense_landmarks : (n, 478, 3) float64 or None
-        The 478 MediaPipe points of each head when the dataset has them.
-    description : dict
-        Where the heads come from (source, seeds, folder).
-    """
-
-    landmarks: NDArray[np.float64]
-    endpoints: NDArray[np.float64]
-    muscle_names: tuple[str, ...]
-    head_names: tuple[str, ...]
-    landmark_names: tuple[str, ...] = ()
-    dense_landmarks: NDArray[np.float64] | None = None
-    description: dict | None = None
-
-    def __post_init__(self):
-        n = len(self.landmarks)
-        if self.landmarks.ndim != 3 or self.landmarks.shape[2] != 3:
-            raise ValueError(f"landmarks must be (n, L, 3), got {self.landmarks.shape}")
-        if self.endpoints.shape[0] != n or self.endpoints.shape[2:] != (2, 3):
-            raise ValueError(f"endpoints must be (n, M, 2, 3) with n = {n}, got {self.endpoints.shape}")
-        if len(self.muscle_names) != self.endpoints.shape[1]:
-            raise ValueError(f"{len(self.muscle_names)} muscle names for {self.endpoints.shape[1]} muscles")
-
-    def __len__(self) -> int:
-        return len(self.landmarks)
-
-    def subset(self, index) -> TrainingSet:
-        """The heads at ``index`` (array of ints), same metadata."""
-        index = np.asarray(index)
-        return TrainingSet(
-            landmarks=self.landmarks[index], endpoints=self.endpoints[index], muscle_names=self.muscle_names,
-            head_names=tuple(self.head_names[i] for i in index), landmark_names=self.landmark_names,
-            dense_landmarks=None if self.dense_landmarks is None else self.dense_landmarks[index],
-            description=self.description,
-        )
-
-
-def load_training_set(path: str | Path) -> TrainingSet:
-    """Read a dataset folder (:func:`usd_autorig.training.dataset.read_dataset`) as a :class:`TrainingSet`.
+def load_training_set(path: str | Path) -> Dataset:
+    """Read a dataset folder (:func:`usd_autorig.training.dataset.read_dataset`) for training or evaluation.
 
     Raises
     ------
     InputError
         If the folder is not a usable dataset (``DatasetError``), or holds non-finite values.
     """
-    from usd_autorig.training.dataset import read_dataset
+    from usd_autorig.training.dataset import read_dataset  # looked up per call: tests substitute it
 
     path = Path(path)
     data = read_dataset(path)
-    landmarks = np.asarray(data.landmarks, dtype=np.float64)
-    endpoints = np.asarray(data.endpoints, dtype=np.float64)
-    for what, arr in (("landmarks", landmarks), ("muscle endpoints", endpoints)):
+    for what, arr in (("landmarks", data.landmarks), ("muscle endpoints", data.endpoints)):
         if not np.all(np.isfinite(arr)):
             raise InputError(f"the dataset's {what} hold NaN or infinite values", path)
-    meta = (data.extra or {}).get("meta", {})
-    heads = data.heads or ()
-    sources = sorted({str(h.get("source")) for h in heads if h.get("source")})
-    seeds = sorted(int(h["seed"]) for h in heads if h.get("seed") is not None)
-    description = {"path": path.name, "n_heads": int(len(landmarks)),
-                   "source": "+".join(sources) or str(meta.get("source", "")),
-                   "seeds": [seeds[0], seeds[-1] + 1] if seeds else None,
-                   "landmark_detector": sorted({str(h.get("landmark_detector", "")) for h in heads})}
-    names = tuple(str(h.get("name", f"head{i:04d}")) for i, h in enumerate(heads))
-    try:
-        return TrainingSet(
-            landmarks=landmarks, endpoints=endpoints, muscle_names=tuple(data.muscle_names),
-            head_names=names if len(names) == len(landmarks) else tuple(f"head{i:04d}" for i in range(len(landmarks))),
-            landmark_names=tuple(data.landmark_names),
-            dense_landmarks=None if data.dense is None else np.asarray(data.dense, dtype=np.float64),
-            description=description,
-        )
-    except ValueError as error:
-        raise InputError(f"inconsistent dataset: {error}", path) from None
+    return data
 
 
 def relative_errors(predicted: NDArray[np.float64], true: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -195,7 +121,7 @@ def loo_sizes(n_heads: int, sizes: Sequence[int] = (10, 30, 50), *, extend: bool
 
 
 def leave_one_out(
-    data: TrainingSet,
+    data: Dataset,
     *,
     methods: Sequence[str] = ("cca", "kcca", "mean"),
     sizes: Sequence[int] = (10, 30, 50),
@@ -210,7 +136,7 @@ def leave_one_out(
 
     Parameters
     ----------
-    data : TrainingSet
+    data : Dataset
     methods : sequence of str
         :class:`~usd_autorig.training.estimator.MusclePredictor` methods.
     sizes : sequence of int
@@ -254,7 +180,7 @@ def leave_one_out(
     return results
 
 
-def evaluate_predictor(model, data: TrainingSet, *, method: str | None = None) -> dict:
+def evaluate_predictor(model, data: Dataset, *, method: str | None = None) -> dict:
     """Held-out RE of a fitted predictor on every head of ``data`` (mode ``"heldout"``)."""
     if model.n_features_in_ != data.landmarks.shape[1] * 3:
         raise InputError(
@@ -270,12 +196,12 @@ def evaluate_predictor(model, data: TrainingSet, *, method: str | None = None) -
     return summarise(method or model.method, "heldout", n_train, re, data.muscle_names)
 
 
-def reference_landmarks478(data: TrainingSet, place: Callable | None = None) -> dict | None:
+def reference_landmarks478(data: Dataset, place: Callable | None = None) -> dict | None:
     """The reference that places muscles straight from the 478 detected landmarks (MUSCLES.md §2 anchors).
 
     Parameters
     ----------
-    data : TrainingSet
+    data : Dataset
         Needs ``dense_landmarks``.
     place : callable, optional
         ``place(dense478 (478, 3)) -> (M, 2, 3)``; default
