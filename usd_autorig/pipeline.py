@@ -259,13 +259,12 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     landmarks = detect_landmarks(head)
     progress.done()
 
-    from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
-    from usd_autorig.usd.rig import author_rig_prims
+    from usd_autorig.usd.asset import create_asset, save_asset
+    from usd_autorig.usd.rig import author_rig
     from usd_autorig.bake.gltf import bake_gltf
     from usd_autorig.bake.usd import Joints, bake_usd
     from usd_autorig.expressions.controls import controls_from_mediapipe
     from usd_autorig.expressions.recipes import library
-    from usd_autorig.usd.expressions import author_expressions
     from usd_autorig.muscles.layer import build_muscles
     from usd_autorig.muscles.predictor import default_predictor_path, read_predictor
     from usd_autorig.simulation.model import simulate_expressions
@@ -314,10 +313,7 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
         if textured:
             log.info("UV atlas and base-colour texture baked from the vertex colours of %s", ", ".join(textured))
     asset = create_asset(head, output)
-    prims = author_rig_prims(asset, layer, landmarks)
-    expr_paths = author_expressions(asset.stage, asset.rig_path.AppendChild("Expressions"), recipes)
-    apply_rig_api(asset, landmarks=prims["landmarks"], muscles=prims["muscles"], skull=prims["skull"],
-                  expressions=expr_paths, predictor=layer.placement)
+    author_rig(asset, landmarks, layer, recipes=recipes)
     eye_r, eye_l = controls.eye_centres
     neck = controls.jaw_pivot - 0.6 * controls.face_size * controls.up
     joints = Joints(head=neck, jaw=controls.jaw_pivot, eye_left=eye_l, eye_right=eye_r)

@@ -208,13 +208,14 @@ def test_refinement_reports_and_stays_local(found):
 def test_author_usd_prims(found, loaded, tmp_path):
     from pxr import Usd, UsdGeom
 
+    from usd_autorig.usd.anchors import SkinSpace
     from usd_autorig.usd.landmarks import author_landmarks
 
     lm = found["meshmonk_template"]
     stage = Usd.Stage.CreateInMemory()
     UsdGeom.Xform.Define(stage, "/Head")
     m = similarity(yaw=30.0, scale=2.0, shift=(1.0, 2.0, 3.0))
-    gao, dense = author_landmarks(lm, stage, "/Head/Rig", m)
+    gao, dense = author_landmarks(lm, stage, "/Head/Rig", SkinSpace(m))
     a, b = stage.GetPrimAtPath(gao), stage.GetPrimAtPath(dense)
     assert a.GetTypeName() == "AutorigLandmarks" and b.GetTypeName() == "AutorigLandmarks"
     assert a.GetAttribute("scheme").Get() == "gao37" and b.GetAttribute("scheme").Get() == "mediapipe478"

@@ -93,7 +93,7 @@ def test_skull_inside_skin_with_positive_thickness(shared_data, seed):
     assert q.outside == 0
     assert q.self_intersections == 0
     assert q.min_thickness_mm > 0.3
-    assert 3.0 < q.mean_thickness / skull.extra["units_per_mm"] < 15.0
+    assert 3.0 < q.mean_thickness / skull.units_per_mm < 15.0
     assert q.max_dihedral_deg < 90.0
     # the face is covered: forehead, cheeks and chin are bone-backed
     region = set(skull.skin_vertex.tolist())
@@ -118,7 +118,7 @@ def test_skull_fit_is_invariant_to_rotation_and_scale(shared_data):
     err = np.linalg.norm(a.vertices @ rot.T * 10.0 - b.vertices, axis=1)
     # identical up to round-off, except where a borderline point is thinned differently (< 1 mm)
     assert np.median(err) < 1e-6 * 10.0 * np.ptp(v)
-    assert err.max() < 10.0 * 0.1 * a.extra["units_per_mm"] / 0.1
+    assert err.max() < 10.0 * 0.1 * a.units_per_mm / 0.1
 
 
 def test_muscle_origins_on_skull_insertions_on_skin(shared_data):

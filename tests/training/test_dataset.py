@@ -14,6 +14,7 @@ from usd_autorig.training import dataset as D
 from usd_autorig.usd import schema
 from usd_autorig.usd.landmarks import author_landmark_set
 from usd_autorig.usd.muscles import author_muscles, author_skull, read_muscles, read_skull
+from usd_autorig.landmarks.result import Landmarks
 from usd_autorig.muscles.model import Muscle, Skull
 
 
@@ -174,8 +175,9 @@ def _fake_detect(calls):
     def detect(head):
         calls.append(head.path)
         v = head.vertices
-        return {"gao37_names": tuple(f"L{i:02d}" for i in range(37)), "gao37": v[np.linspace(0, len(v) - 1, 37).astype(int)],
-                "dense478": v[np.linspace(0, len(v) - 1, 478).astype(int)], "detector": "test double"}
+        return Landmarks(path=head.path, names=tuple(f"L{i:02d}" for i in range(37)),
+                         points=v[np.linspace(0, len(v) - 1, 37).astype(int)],
+                         dense=v[np.linspace(0, len(v) - 1, 478).astype(int)], detector="test double")
     return detect
 
 

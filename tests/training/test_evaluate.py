@@ -21,6 +21,7 @@ from usd_autorig.training.evaluate import (
     relative_errors,
     summarise,
 )
+from usd_autorig.landmarks.result import Landmarks
 from usd_autorig.training.dataset import Dataset
 from usd_autorig.training.estimator import MusclePredictor
 
@@ -186,9 +187,9 @@ def test_train_and_evaluate_on_a_built_dataset(tmp_path, shared_data):
 
     def detect(head):  # fixed vertex ids: the same anatomical points on every ICT identity
         v = head.vertices
-        return {"gao37_names": tuple(f"L{i:02d}" for i in range(37)),
-                "gao37": v[np.linspace(0, 9000, 37).astype(int)],
-                "dense478": v[np.linspace(0, 9000, 478).astype(int)], "detector": "test double"}
+        return Landmarks(path=head.path, names=tuple(f"L{i:02d}" for i in range(37)),
+                         points=v[np.linspace(0, 9000, 37).astype(int)],
+                         dense=v[np.linspace(0, 9000, 478).astype(int)], detector="test double")
 
     folder = tmp_path / "ict"
     dataset.build_dataset("ict", range(0, 8), folder, shared=shared_data.parent, detect=detect)

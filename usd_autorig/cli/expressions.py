@@ -44,84 +44,27 @@ def add_arguments(parser) -> None:
     parser.add_argument("--tile", type=int, default=192, help="contact sheet tile size in pixels (default 192)")
 
 
-def _mesh_arrays(prim):
-    import numpy as np
-    from pxr import Usd, UsdGeom
-
-    mesh = UsdGeom.Mesh(prim)
-    pts = np.asarray(mesh.GetPointsAttr().Get() or [], dtype=np.float64).reshape(-1, 3)
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or [], dtype=np.int64)
-    idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
-    xf = np.asarray(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()), dtype=np.float64)
-    tris = []
-    start = 0
-    for k in counts:
-        c = idx[start : start + k]
-        for j in range(1, k - 1):
-            tris.append((c[0], c[j], c[j + 1]))
-        start += k
-    return pts, np.asarray(tris, np.int64).reshape(-1, 3), xf
-
-
-def _read_rig(stage, rig_prim):
-    """Skin (file space), muscles, skull and controls of a rig prim."""
-    import numpy as np
-
-    from usd_autorig.expressions.controls import controls_from_gao37, controls_from_mediapipe, controls_from_muscles
+def _controls(rig):
+    """The face controls of a rig read back: from its MediaPipe points, else its 37 landmarks, else its muscles."""
     from usd_autorig.errors import InputError
-    from usd_autorig.usd.muscles import read_muscles, read_skull
+    from usd_autorig.expressions.controls import controls_from_gao37, controls_from_mediapipe, controls_from_muscles
 
-    path = stage.GetRootLayer().identifier
-    rel = rig_prim.GetRelationship("autorig:skin")
-    skin_paths = rel.GetTargets() if rel else []
-    skin_prims = [stage.GetPrimAtPath(p) for p in skin_paths] or [rig_prim]
-    verts, faces, xforms, counts = [], [], [], []
-    offset = 0
-    for p in skin_prims:
-        pts, tri, xf = _mesh_arrays(p)
-        verts.append(pts @ xf[:3, :3] + xf[3, :3])
-        faces.append(tri + offset)
-        xforms.append(xf)
-        counts.append(len(pts))
-        offset += len(pts)
-    v = np.concatenate(verts)
-    f = np.concatenate(faces)
-    rig_xf = xforms[0] if rig_prim in skin_prims else _mesh_arrays(rig_prim)[2]
-
-    def to_file(p):
-        p = np.asarray(p, float)
-        return p @ rig_xf[:3, :3] + rig_xf[3, :3]
-
-    local_to_file = rig_xf.T  # USD matrices are row-vector; Muscle/Skull readers take column-vector
-    muscles = list(read_muscles(rig_prim, local_to_file)) if rig_prim.GetRelationship("autorig:muscles") else []
-    skull = None
-    skull_rel = rig_prim.GetRelationship("autorig:skull")
-    for sp in skull_rel.GetTargets() if skull_rel else []:
-        skull = read_skull(stage.GetPrimAtPath(sp), local_to_file)
-    lm_rel = rig_prim.GetRelationship("autorig:landmarks")
-    controls = None
-    for lp in lm_rel.GetTargets() if lm_rel else []:
-        lprim = stage.GetPrimAtPath(lp)
-        scheme = lprim.GetAttribute("scheme").Get()
-        pts = to_file(np.asarray(lprim.GetAttribute("points").Get() or [], float).reshape(-1, 3))
-        names = [str(n) for n in (lprim.GetAttribute("names").Get() or [])]
-        if scheme == "mediapipe478" and len(pts) >= 468:  # the denser set wins
-            controls = controls_from_mediapipe(pts)
-            break
-        if scheme == "gao37" and len(pts) == 37:
-            try:
-                controls = controls_from_gao37(names, pts)
-            except ValueError as error:
-                log.warning("warning: %s: %s", lprim.GetPath(), error)
-    if controls is None and muscles:
+    lm = rig.landmarks
+    if lm is not None and lm.dense is not None and len(lm.dense) >= 468:  # the denser set wins
+        return controls_from_mediapipe(lm.dense)
+    if lm is not None and len(lm.points) == 37:
         try:
-            controls = controls_from_muscles(muscles)
-            log.info("no usable landmarks: face controls read off the muscles")
+            return controls_from_gao37(list(lm.names), lm.points)
         except ValueError as error:
-            raise InputError(f"{path}: no usable landmarks (AutorigLandmarks gao37 or mediapipe478) and {error}") from error
-    if controls is None:
-        raise InputError(f"{path}: the rig has no usable landmarks (AutorigLandmarks gao37 or mediapipe478)")
-    return v, f, muscles, skull, controls, skin_prims, xforms, counts
+            log.warning("warning: %s: gao37 landmarks: %s", rig.path, error)
+    if rig.muscles:
+        try:
+            controls = controls_from_muscles(list(rig.muscles))
+        except ValueError as error:
+            raise InputError(f"{rig.path}: no usable landmarks (AutorigLandmarks gao37 or mediapipe478) and {error}") from error
+        log.info("no usable landmarks: face controls read off the muscles")
+        return controls
+    raise InputError(f"{rig.path}: the rig has no usable landmarks (AutorigLandmarks gao37 or mediapipe478)")
 
 
 def run(args) -> int:
@@ -133,7 +76,8 @@ def run(args) -> int:
     from usd_autorig.io.atomic import check_writable, staged_many
     from usd_autorig.errors import InputError
     from usd_autorig.expressions.recipes import library
-    from usd_autorig.usd.expressions import author_expressions, read_expressions
+    from usd_autorig.usd.expressions import author_expressions
+    from usd_autorig.usd.rig import find_rig_prim, read_rig
     from usd_autorig.usd.schema import RIG_API
     from usd_autorig.simulation.model import simulate_expressions
 
@@ -151,33 +95,29 @@ def run(args) -> int:
         stage = Usd.Stage.Open(str(src))
     except Exception as error:  # pxr raises Tf errors of several types
         raise InputError(f"{src}: not a readable USD stage ({error})") from error
-    rigs = [p for p in stage.Traverse() if RIG_API in p.GetAppliedSchemas()]
-    if not rigs:
+    rig_prim = find_rig_prim(stage)
+    if rig_prim is None:
         raise InputError(f"{src}: no Mesh with {RIG_API} (write the rig with 'usdautorig muscles' first)")
-    rig = rigs[0]
-    v, f, muscles, skull, controls, skin_prims, xforms, counts = _read_rig(stage, rig)
-    exp_rel = rig.GetRelationship("autorig:expressions")
-    recipes = []
-    for p in exp_rel.GetTargets() if exp_rel else []:
-        recipes += read_expressions(stage.GetPrimAtPath(p))
-    if not recipes:
-        recipes = library([m.name for m in muscles])
-    shapes, report = simulate_expressions(v, f, muscles, skull, controls, recipes)
+    rig = read_rig(stage, rig_prim)
+    controls = _controls(rig)
+    v, f, muscles = rig.points, rig.faces, list(rig.muscles)
+    recipes = list(rig.expressions) or library([m.name for m in muscles])
+    shapes, report = simulate_expressions(v, f, muscles, rig.skull, controls, recipes)
     log.info("solved %d shapes: factorisation %.2fs, solves %.2fs", len(shapes), report.factor_seconds,
              report.solve_seconds)
 
     layer = Sdf.Layer.CreateAnonymous(".usda")
     layer.TransferContent(stage.GetRootLayer())
     out_stage = Usd.Stage.Open(layer)
-    scope = rig.GetPath().AppendChild("Expressions")
+    scope = rig_prim.GetPath().AppendChild("Expressions")
     if out_stage.GetPrimAtPath(scope):
         out_stage.RemovePrim(scope)
     prims = author_expressions(out_stage, str(scope), recipes)
-    starts = np.cumsum([0] + counts)
+    starts = np.cumsum([0, *rig.point_counts])
     for prim, r in zip(prims, recipes):
         d = shapes[r.name]
         local = np.empty_like(d)
-        for k, xf in enumerate(xforms):
+        for k, xf in enumerate(rig.mesh_to_world):
             lin = np.linalg.inv(xf[:3, :3])
             local[starts[k] : starts[k + 1]] = d[starts[k] : starts[k + 1]] @ lin
         moved = np.flatnonzero(np.abs(local).max(axis=1) > 0)
@@ -187,7 +127,7 @@ def run(args) -> int:
             Vt.Vec3fArray.FromNumpy(local[moved].astype(np.float32)))
         prim.GetAttribute("support").Set(report.support[r.name])
         prim.GetAttribute("note").Set(report.notes[r.name])
-    out_rig = out_stage.GetPrimAtPath(rig.GetPath())
+    out_rig = out_stage.GetPrimAtPath(rig_prim.GetPath())
     out_rig.CreateRelationship("autorig:expressions", custom=False).SetTargets([p.GetPath() for p in prims])
     sheet = None
     if args.preview:

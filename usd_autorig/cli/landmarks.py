@@ -37,7 +37,6 @@ def run(args) -> int:
     from usd_autorig.io.atomic import check_writable, staged_many
     from usd_autorig.errors import InputError
     from usd_autorig.landmarks.export import landmarks_json, overlay_image
-    from usd_autorig.usd.landmarks import author_landmarks
     from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.io.confine import check_outputs
     from usd_autorig.io.load import load
@@ -70,15 +69,11 @@ def run(args) -> int:
         overlay_image(head, lm, pixels=args.overlay_pixels).save(buf, format="PNG")
         payload[args.overlay] = buf.getvalue()
     if args.usd is not None:
-        from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
+        from usd_autorig.usd.asset import create_asset, save_asset
+        from usd_autorig.usd.rig import author_rig
 
         asset = create_asset(head, args.usd)
-        skin = head.meshes[asset.skin_index]
-        paths = author_landmarks(
-            lm, asset.stage, asset.rig_path, asset.file_to_local(),
-            face_offset=skin.face_offset, face_count=int((head.face_mesh == asset.skin_index).sum()),
-        )
-        apply_rig_api(asset, landmarks=paths)
+        author_rig(asset, lm)
         save_asset(asset, args.usd, extra={str(p): data for p, data in payload.items()})
     else:
         items = sorted(payload.items())

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import logging
 import time
-from pathlib import Path
 
 from usd_autorig.cli.inputs import add_input_arguments
 
@@ -27,28 +26,6 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
 
-def read_landmarks_json(path):
-    """(478, 3) MediaPipe points and the 37 named landmarks from a ``usdautorig landmarks --json`` file."""
-    import numpy as np
-
-    from usd_autorig.errors import InputError
-
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as error:
-        raise InputError(f"cannot read landmarks JSON: {error}", path) from error
-    dense = data.get("dense478")
-    if not isinstance(dense, list) or len(dense) < 468:
-        raise InputError("landmarks JSON has no dense478 list of 478 points", path)
-    pts = np.array([[np.nan] * 3 if p is None else p for p in dense], dtype=np.float64)
-    named = data.get("named") or {}
-    arrays = {"dense478": pts, "detector": str(data.get("detector", "usdautorig landmarks"))}
-    if len(named) == 37:
-        arrays["gao37_names"] = tuple(named)
-        arrays["gao37"] = np.array([named[k] for k in named], dtype=np.float64)
-    return arrays
-
-
 def load_predictor(spec):
     """A predictor from a path or ``"default"`` (``usd_autorig.training.estimator.MusclePredictor``)."""
     from usd_autorig.errors import InputError
@@ -63,12 +40,12 @@ def load_predictor(spec):
 
 
 def run(args) -> int:
-    from usd_autorig.io.load import load
-    from usd_autorig.muscles.layer import build_muscles
-    from usd_autorig.usd.rig import write_muscle_rig
-    from usd_autorig.muscles.skull import skull_quality
-
     from usd_autorig.io.atomic import check_writable
+    from usd_autorig.io.load import load
+    from usd_autorig.landmarks.export import read_landmarks_json
+    from usd_autorig.muscles.layer import build_muscles
+    from usd_autorig.muscles.skull import skull_quality
+    from usd_autorig.usd.rig import write_rig
 
     from usd_autorig.io.confine import check_outputs
 
@@ -91,18 +68,18 @@ def run(args) -> int:
         except InputError as error:
             log.warning("warning: %s; muscles placed from MediaPipe anchors", error)
             predictor = None
-    landmarks = None
-    if args.landmarks:
-        arrays = read_landmarks_json(args.landmarks)
-        landmarks = arrays if "gao37" in arrays else arrays["dense478"]
     t1 = time.perf_counter()
+    if args.landmarks:
+        landmarks = read_landmarks_json(args.landmarks)
+    else:
+        from usd_autorig.landmarks.stage import detect_landmarks
+
+        landmarks = detect_landmarks(head)
     layer = build_muscles(head, landmarks, predictor)
     t2 = time.perf_counter()
-    written = write_muscle_rig(head, layer, args.output, overlay=args.overlay,
-                               landmark_detector=(arrays["detector"] if args.landmarks else "usd_autorig.landmarks.stage"))
+    written = write_rig(head, args.output, landmarks=landmarks, layer=layer, overlay=args.overlay)
     t3 = time.perf_counter()
-    skin = layer.extra["skin_mesh"]
-    q = skull_quality(layer.skull, head.vertices, head.faces[head.face_mesh == skin])
+    q = skull_quality(layer.skull, head.vertices, head.faces[head.face_mesh == layer.skin_mesh])
     summary = {
         "input": str(args.input), "output": [str(p) for p in written], "placement": layer.placement,
         "muscles": [m.name for m in layer.muscles], "units_per_mm": layer.units_per_mm,

@@ -2,22 +2,27 @@
 export.py
 ---------
 
-Landmarks out of the program: the JSON document, the overlay image and the AutorigLandmarks USD prims.
+Landmarks out of the program and back: the JSON document (:func:`landmarks_json`, read back by
+:func:`read_landmarks_json`) and the overlay image. The AutorigLandmarks prims are written by
+:mod:`usd_autorig.usd.landmarks`.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import math
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from usd_autorig.errors import InputError
 from usd_autorig.head import Head
 from usd_autorig.landmarks.result import Landmarks
-from usd_autorig.landmarks.scheme import GAO37, mediapipe_names
+from usd_autorig.landmarks.scheme import GAO37
 
-__all__ = ["landmarks_json", "overlay_image"]
+__all__ = ["landmarks_json", "overlay_image", "read_landmarks_json"]
 
 log = logging.getLogger(__name__)
 
@@ -136,5 +141,28 @@ def overlay_image(head: Head, landmarks: Landmarks, pixels: int = 1024, labels: 
     return image
 
 
+def read_landmarks_json(path) -> Landmarks:
+    """Landmarks from a :func:`landmarks_json` file (``usdautorig landmarks --json``): MediaPipe's points
+    (``dense478``), the 37 named ones when the file has all of them (else read off the dense ones,
+    :meth:`Landmarks.from_dense`) and the detector; no anchors.
 
-
+    Raises
+    ------
+    InputError
+        The file cannot be read, is not JSON, or has no ``dense478`` list of at least 468 points.
+    """
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as error:
+        raise InputError(f"cannot read landmarks JSON: {error}", path) from error
+    dense = data.get("dense478") if isinstance(data, dict) else None
+    if not isinstance(dense, list) or len(dense) < 468:
+        raise InputError("landmarks JSON has no dense478 list of 478 points", path)
+    pts = np.array([[np.nan] * 3 if p is None else p for p in dense], dtype=np.float64)
+    detector = str(data.get("detector", "usdautorig landmarks"))
+    source = str(data.get("input", path))
+    named = data.get("named") or {}
+    if len(named) != 37:
+        return Landmarks.from_dense(pts, path=source, detector=detector)
+    return Landmarks(path=source, names=tuple(named), points=np.array([[np.nan] * 3 if named[k] is None else named[k] for k in named], dtype=np.float64),
+                     dense=pts, detector=detector)

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.landmarks.scheme import GAO37, GROUPS, NAMES, landmark_index
+from usd_autorig.landmarks.scheme import GAO37, GROUPS, NAMES, gao37_from_dense, landmark_index
 
-__all__ = ['FaceFrame', 'Landmarks', 'landmark_arrays']
+__all__ = ['FaceFrame', 'Landmarks']
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,30 +56,40 @@ class FaceFrame:
 class Landmarks:
     """The landmarks of one head, in file space (the space of ``Head.vertices``).
 
+    The landmark stage (:func:`usd_autorig.landmarks.stage.detect_landmarks`) fills every field.
+    Landmarks read back hold what their source stores, the rest left at its default (None,
+    empty or zero): from a rig (:func:`usd_autorig.usd.rig.read_rig`) the points, anchors,
+    confidences and detector of both schemes, anchors then indexing the triangles of the rig's
+    skin meshes; from a ``usdautorig landmarks --json`` file
+    (:func:`usd_autorig.landmarks.export.read_landmarks_json`) the points and the detector;
+    built from MediaPipe's points alone (:meth:`from_dense`) the 37 read off them.
+
     Attributes
     ----------
     path : str
         The head's source file.
-    names : (37,) tuple of str
-        :data:`NAMES`, FP01-FP22 then CP01-CP15.
+    names : tuple of str
+        :data:`NAMES`, FP01-FP22 then CP01-CP15 (those stored, for landmarks read back).
     points : (37, 3) float64
         The paper's landmarks, file space and units.
-    face_index : (37,) int64
+    face_index : (37,) int64 or None
         Anchor triangle in ``Head.faces`` of each point.
-    barycentric : (37, 3) float64
+    barycentric : (37, 3) float64 or None
         Anchor weights of the triangle's corners (sum 1).
-    confidence : (37,) float64
+    confidence : (37,) float64 or None
         In [0, 1]: 1 a direct hit refined or kept, lower for points placed by
         the miss/hole rule (see :func:`usd_autorig.landmarks.search.cast`).
-    dense : (478, 3) float64
+    dense : (478, 3) float64 or None
         MediaPipe's 478 points cast onto the mesh; NaN rows where not placed.
-    dense_face_index : (478,) int64
+    dense_face_index : (478,) int64 or None
         Anchor triangles of ``dense``, -1 where not placed.
-    dense_barycentric : (478, 3) float64
+    dense_barycentric : (478, 3) float64 or None
         Anchor weights of ``dense`` (NaN where not placed).
-    dense_confidence : (478,) float64
+    dense_confidence : (478,) float64 or None
         As ``confidence``, 0 where not placed.
-    view_direction, view_up : (3,) float64
+    detector : str
+        What found them.
+    view_direction, view_up : (3,) float64 or None
         The final (frontal) view: unit vector from the face toward the camera,
         and image up, in file space.
     view_method : str
@@ -90,13 +100,13 @@ class Landmarks:
     views_tried : int
         Renders the search made.
     score : float
-        BlazeFace's face score on the final view, in [0, 1].
+        BlazeFace's face score on the final view, in [0, 1] (NaN when not detected here).
     blendshapes : dict of str to float
         MediaPipe's 52 blendshape scores on the final view.
-    face_transform : (4, 4) float64
+    face_transform : (4, 4) float64 or None
         MediaPipe's facial transformation matrix on the final view (canonical
         face model -> MediaPipe camera space, cm).
-    face_rotation : (3, 3) float64
+    face_rotation : (3, 3) float64 or None
         The rotation part of ``face_transform`` expressed in file space:
         columns are the canonical face's x (subject-left), y (up), z (out).
     refinement_iterations : int
@@ -108,38 +118,49 @@ class Landmarks:
         Largest move of a feature point in each round, in file units (the
         first is the curvature move of the first pass, 0 without
         refinement; later ones are the change of the estimate).
-    refinement_shift : (37,) float64
+    refinement_shift : (37,) float64 or None
         Distance each landmark moved from its first cast to the end, file units.
     seconds : dict of str to float
         Wall time per step: ``scene``, ``search``, ``render``, ``detect``,
         ``cast``, ``curvature``, ``refine``, ``total``.
+    view_center : (3,) float64 or None
+        Centre of the final view, file space.
+    view_half_size : float
+        Half the final view's extent, file units (0 when unknown).
     """
 
     path: str
     names: tuple[str, ...]
     points: NDArray[np.float64]
-    face_index: NDArray[np.int64]
-    barycentric: NDArray[np.float64]
-    confidence: NDArray[np.float64]
-    dense: NDArray[np.float64]
-    dense_face_index: NDArray[np.int64]
-    dense_barycentric: NDArray[np.float64]
-    dense_confidence: NDArray[np.float64]
-    view_direction: NDArray[np.float64]
-    view_up: NDArray[np.float64]
-    view_method: str
-    views_tried: int
-    score: float
-    blendshapes: dict[str, float]
-    face_transform: NDArray[np.float64]
-    face_rotation: NDArray[np.float64]
-    refinement_iterations: int
-    refinement_moves: tuple[float, ...]
-    refinement_shift: NDArray[np.float64]
+    face_index: NDArray[np.int64] | None = None
+    barycentric: NDArray[np.float64] | None = None
+    confidence: NDArray[np.float64] | None = None
+    dense: NDArray[np.float64] | None = None
+    dense_face_index: NDArray[np.int64] | None = None
+    dense_barycentric: NDArray[np.float64] | None = None
+    dense_confidence: NDArray[np.float64] | None = None
+    detector: str = ""
+    view_direction: NDArray[np.float64] | None = None
+    view_up: NDArray[np.float64] | None = None
+    view_method: str = ""
+    views_tried: int = 0
+    score: float = float("nan")
+    blendshapes: dict[str, float] = field(default_factory=dict)
+    face_transform: NDArray[np.float64] | None = None
+    face_rotation: NDArray[np.float64] | None = None
+    refinement_iterations: int = 0
+    refinement_moves: tuple[float, ...] = ()
+    refinement_shift: NDArray[np.float64] | None = None
     seconds: dict[str, float] = field(default_factory=dict)
     view_center: NDArray[np.float64] | None = None
     view_half_size: float = 0.0
-    detector: str = ""
+
+    @classmethod
+    def from_dense(cls, dense, *, path: str = "", detector: str = "") -> Landmarks:
+        """Landmarks from MediaPipe's points alone: the 37 read off them (:func:`gao37_from_dense`,
+        no curvature refinement), no anchors."""
+        d = np.asarray(dense, dtype=np.float64)
+        return cls(path=path, names=NAMES, points=gao37_from_dense(d), dense=d, detector=detector)
 
     def __getitem__(self, name: str) -> NDArray[np.float64]:
         """The (3,) file-space position of a landmark by name."""
@@ -153,7 +174,9 @@ class Landmarks:
     def frame(self) -> FaceFrame:
         """The face frame: origin between the outer eye corners, +x subject-left,
         +y up, +z out of the face (the final view direction), scale the
-        outer-eye-corner distance."""
+        outer-eye-corner distance. Needs the view (landmarks of the landmark stage)."""
+        if self.view_direction is None:
+            raise ValueError(f"{self.path}: these landmarks carry no view direction (not detected here)")
         right = self.points[landmark_index("FP11_eye_outer_corner_right")]
         left = self.points[landmark_index("FP12_eye_outer_corner_left")]
         x = left - right
@@ -170,44 +193,3 @@ class Landmarks:
         if group not in GROUPS:
             raise ValueError(f"unknown group {group!r}; one of {GROUPS}")
         return np.array([d.group == group for d in GAO37])
-
-
-def landmark_arrays(result) -> dict:
-    """Normalise a landmark result to the arrays a dataset stores.
-
-    Accepts a dict already in this form, or a landmark-stage result object exposing the 37
-    named landmarks (``names`` + ``points``, or ``named`` as a name -> xyz mapping), optionally
-    their ``face_indices``/``faces``, ``barycentrics``, ``confidences``, the dense MediaPipe
-    points (``dense478``/``dense``) and a ``detector`` string.
-
-    Returns
-    -------
-    dict
-        ``gao37_names`` (37 str), ``gao37`` (37, 3), optional ``gao37_faces`` (37,),
-        ``gao37_barycentrics`` (37, 3), ``gao37_confidences`` (37,), ``dense478`` (478, 3),
-        ``dense_faces``, ``dense_barycentrics``, ``dense_confidences`` and ``detector`` (str).
-        File space; faces index ``Head.faces``.
-    """
-    if isinstance(result, dict) and "gao37" in result:
-        return result
-    out: dict = {}
-    named = getattr(result, "named", None)
-    if isinstance(named, dict) and getattr(result, "points", None) is None:
-        out["gao37_names"] = tuple(named)
-        out["gao37"] = np.asarray([named[k] for k in named], dtype=np.float64)
-    else:
-        out["gao37_names"] = tuple(str(n) for n in getattr(result, "names"))
-        out["gao37"] = np.asarray(getattr(result, "points"), dtype=np.float64)
-    for attrs, key in ((("face_index", "face_indices"), "gao37_faces"), (("barycentric", "barycentrics"), "gao37_barycentrics"),
-                       (("confidence", "confidences"), "gao37_confidences"), (("dense", "dense478"), "dense478"),
-                       (("dense_face_index",), "dense_faces"), (("dense_barycentric",), "dense_barycentrics"),
-                       (("dense_confidence",), "dense_confidences")):
-        for attr in attrs:
-            val = getattr(result, attr, None)
-            if val is not None:
-                out[key] = np.asarray(val, dtype=np.float64 if key == "dense478" else None)
-                break
-    out["detector"] = str(getattr(result, "detector", "") or "usd_autorig.landmarks.stage")
-    if out["gao37"].shape != (37, 3):
-        raise ValueError(f"expected 37 landmarks, got {out['gao37'].shape}")
-    return out

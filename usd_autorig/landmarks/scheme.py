@@ -16,7 +16,7 @@ from importlib import resources
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ['GAO37', 'GROUPS', 'NAMES', 'MEDIAPIPE_INDEX', 'LandmarkDef', 'landmark_index', 'mediapipe_names']
+__all__ = ['GAO37', 'GROUPS', 'NAMES', 'MEDIAPIPE_INDEX', 'LandmarkDef', 'gao37_from_dense', 'landmark_index', 'mediapipe_names']
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,3 +92,17 @@ def landmark_index(name: str) -> int:
 def mediapipe_names() -> tuple[str, ...]:
     """Names of the dense scheme: ``mp000`` ... ``mp477``."""
     return tuple(f"mp{i:03d}" for i in range(478))
+
+
+def gao37_from_dense(dense478) -> NDArray[np.float64]:
+    """(37, 3) Gao landmarks read from MediaPipe's 478 points with the table :data:`GAO37`
+    (points not placed fall back on their listed means; NaN where neither is there). No curvature
+    refinement: use :func:`usd_autorig.landmarks.stage.detect_landmarks` for that."""
+    p = np.asarray(dense478, dtype=np.float64)
+    out = np.full((len(GAO37), 3), np.nan)
+    for k, d in enumerate(GAO37):
+        if d.mediapipe < len(p) and np.all(np.isfinite(p[d.mediapipe])):
+            out[k] = p[d.mediapipe]
+        elif d.fallback:
+            out[k] = p[list(d.fallback)].mean(axis=0)
+    return out

@@ -11,8 +11,7 @@ the sphincters and the per-muscle properties.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,11 +20,13 @@ from usd_autorig.muscles.properties import muscle_properties
 from usd_autorig.muscles.specs import MUSCLE_NAMES, mediapipe_endpoints
 from usd_autorig.muscles.sphincters import sphincters_from_mediapipe
 from usd_autorig.errors import InputError
+from usd_autorig.landmarks.result import Landmarks
+from usd_autorig.landmarks.scheme import gao37_from_dense
 from usd_autorig.muscles.model import Muscle, Skull
 from usd_autorig.muscles.skull import fit_skull_mesh, units_per_mm
 from usd_autorig.geometry.surface import barycentric, closest_points, vertex_normals
 
-__all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "place_endpoints", "anchor_on_skin", "gao37_from_dense"]
+__all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "place_endpoints", "anchor_on_skin"]
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +45,10 @@ class MuscleLayer:
         The face's measured scale.
     dense : (478, 3) float64
         The MediaPipe points used.
+    skin_mesh : int
+        The mesh of ``Head.meshes`` the skull was fitted to and the insertions anchored on.
+    skin_origins : (23, 3) float64
+        The origins' anchors on the skin, before their projection onto the skull.
     """
 
     muscles: tuple[Muscle, ...]
@@ -51,23 +56,8 @@ class MuscleLayer:
     placement: str
     units_per_mm: float
     dense: NDArray[np.float64]
-    extra: dict = field(default_factory=dict)
-
-
-def gao37_from_dense(dense478) -> NDArray[np.float64]:
-    """(37, 3) Gao landmarks read from MediaPipe's 478 points with the landmark stage's table
-    (:data:`usd_autorig.landmarks.stage.GAO37`; points not placed fall back on their listed means).
-    No curvature refinement: use :func:`usd_autorig.landmarks.stage.detect_landmarks` for that."""
-    from usd_autorig.landmarks.scheme import GAO37
-
-    p = np.asarray(dense478, dtype=np.float64)
-    out = np.full((len(GAO37), 3), np.nan)
-    for k, d in enumerate(GAO37):
-        if d.mediapipe < len(p) and np.all(np.isfinite(p[d.mediapipe])):
-            out[k] = p[d.mediapipe]
-        elif d.fallback:
-            out[k] = p[list(d.fallback)].mean(axis=0)
-    return out
+    skin_mesh: int = 0
+    skin_origins: NDArray[np.float64] | None = None
 
 
 def anchor_on_skin(vertices, faces, points):
@@ -98,16 +88,12 @@ def place_endpoints(dense478, gao37=None, predictor=None) -> tuple[NDArray[np.fl
 
 
 def _dense(landmarks) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    if landmarks is None:
-        return None, None
-    if isinstance(landmarks, np.ndarray):
-        return np.asarray(landmarks, dtype=np.float64), None
-    from usd_autorig.landmarks.result import landmark_arrays
-
-    arrays = landmark_arrays(landmarks)
-    if "dense478" not in arrays:
-        raise InputError("<landmarks>: the muscle layer needs MediaPipe's 478 points")
-    return np.asarray(arrays["dense478"], dtype=np.float64), arrays
+    """(MediaPipe points, the 37 landmarks or None) of an array or a :class:`Landmarks`."""
+    if isinstance(landmarks, Landmarks):
+        if landmarks.dense is None:
+            raise InputError(f"{landmarks.path or '<landmarks>'}: the muscle layer needs MediaPipe's 478 points")
+        return np.asarray(landmarks.dense, dtype=np.float64), np.asarray(landmarks.points, dtype=np.float64)
+    return np.asarray(landmarks, dtype=np.float64), None
 
 
 def skin_mesh_index(head) -> int:
@@ -121,8 +107,9 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
     Parameters
     ----------
     head : Head
-    landmarks : (478, 3) float, landmark result, or None
-        MediaPipe's points on the head's skin (file space), or a result of the landmark stage;
+    landmarks : (478, 3) float, Landmarks, or None
+        MediaPipe's points on the head's skin (file space), or :class:`~usd_autorig.landmarks.result.Landmarks`
+        with them (their 37 points feed the predictor);
         None runs :func:`usd_autorig.landmarks.stage.detect_landmarks`.
     predictor : object with ``predict((1, 37, 3)) -> (1, 23, 2, 3)``, optional
         A trained muscle predictor; None places muscles from MediaPipe anchors (``MUSCLES.md`` §2).
@@ -141,8 +128,7 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
         except ImportError as error:
             raise InputError(f"{head.path}: no landmarks given and the landmark stage is not available ({error})") from error
         landmarks = detect_landmarks(head)
-    dense, arrays = _dense(landmarks)
-    gao37 = None if arrays is None else np.asarray(arrays["gao37"], dtype=np.float64)
+    dense, gao37 = _dense(landmarks)
     if dense.shape[0] < 468 or dense.shape[1] != 3:
         raise InputError(f"{head.path}: expected (478, 3) MediaPipe points, got {dense.shape}")
     v = head.vertices
@@ -169,6 +155,6 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
                                         origin_faces=s_face, origin_barycentrics=s_bary)
     sph = sphincters_from_mediapipe(dense)
     return MuscleLayer(muscles=tuple(muscles) + tuple(sph), skull=skull, placement=placement, units_per_mm=scale,
-                       dense=dense, extra={"skin_origins": skin_o, "skin_mesh": skin, "landmarks": arrays})
+                       dense=dense, skin_mesh=skin, skin_origins=skin_o)
 
 

@@ -9,7 +9,7 @@ space of :attr:`usd_autorig.head.Head.vertices`), lengths in file units.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -117,6 +117,11 @@ class Skull:
         ``"offsetSkin"`` or ``"warpedTemplate"``.
     source : str
         The depth table or template used, with its citation.
+    units_per_mm : float
+        File units per millimetre of the face the skull was fitted to (1 when unknown, e.g. a
+        skull read back from USD).
+    target_depth : (s,) float64 or None
+        The tissue depth the fit aimed for at each vertex, file units (None when unknown).
     """
 
     vertices: NDArray[np.float64]
@@ -125,4 +130,5 @@ class Skull:
     skin_vertex: NDArray[np.int64] | None = None
     method: str = "offsetSkin"
     source: str = ""
-    extra: dict = field(default_factory=dict)
+    units_per_mm: float = 1.0
+    target_depth: NDArray[np.float64] | None = None

@@ -420,7 +420,8 @@ def fit_skull_mesh(vertices, faces, dense478, *, smoothing: int = 30, sex: str =
         skin_vertex=used.astype(np.int64),
         method="offsetSkin",
         source=DEPTH_SOURCE,
-        extra={"units_per_mm": scale, "target_depth": depth[used]},
+        units_per_mm=float(scale),
+        target_depth=depth[used],
     )
 
 
@@ -511,9 +512,9 @@ def skull_quality(skull: Skull, skin_vertices, skin_faces) -> SkullQuality:
     fn = skin.face_normals[tri]
     side = np.einsum("ij,ij->i", skull.vertices - closest, fn)
     outside = int(np.sum(side > 1e-9))
-    scale = float(skull.extra.get("units_per_mm", 1.0))
+    scale = float(skull.units_per_mm)
     ang = _dihedral(skull.vertices, skull.faces)
-    target = skull.extra.get("target_depth")
+    target = skull.target_depth
     resid = float(np.mean(np.abs(dist - target)) / scale) if target is not None else float("nan")
     return SkullQuality(
         self_intersections=_self_intersections(skull.vertices, skull.faces),

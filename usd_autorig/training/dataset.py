@@ -9,7 +9,8 @@ A training set is a folder of ``.usda`` files, one rigged head each: the head
 mesh, ``AutorigLandmarks`` prims (``gao37`` and ``mediapipe478``) detected by
 our own landmark pipeline on that head, and ``AutorigLinearMuscle`` /
 ``AutorigSheetMuscle`` / ``AutorigSphincterMuscle`` prims (origin, insertion,
-anchors and properties), linked from the skin mesh's ``AutorigRigAPI``.
+anchors and properties), linked from the skin mesh's ``AutorigRigAPI``: written
+and read by the rig's own writer and reader (:mod:`usd_autorig.usd.rig`).
 A ``dataset.json`` beside them records how the set was made. Nothing else is
 required: a studio's own rigged heads in this schema form a training set too.
 """
@@ -30,12 +31,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.usd import schema
 from usd_autorig.muscles.specs import MUSCLE_NAMES
 from usd_autorig.errors import InputError, OutputError
-from usd_autorig.landmarks.result import landmark_arrays
-from usd_autorig.usd.landmarks import author_landmark_set
-from usd_autorig.usd.muscles import author_muscles, read_muscles
+from usd_autorig.landmarks.result import Landmarks
+from usd_autorig.usd.rig import author_rig, read_rig
 
 __all__ = [
     "Dataset",
@@ -44,8 +43,6 @@ __all__ = [
     "read_dataset",
     "build_dataset",
     "ground_truth_muscles",
-    "author_muscles",
-    "read_muscles",
     "default_detector",
     "shared_root",
     "PROPERTY_NAMES",
@@ -221,32 +218,6 @@ def pool(datasets) -> Dataset:
 # --------------------------------------------------------------------------
 
 
-def _rig_prim(stage, path: Path):
-    for prim in stage.Traverse():
-        if prim.HasAPI(schema.RIG_API):
-            return prim
-    raise DatasetError(f"{path}: no prim with AutorigRigAPI (not a rigged head)")
-
-
-def _read_landmarks(stage, rig, path: Path) -> dict:
-    out = {}
-    targets = rig.GetRelationship("autorig:landmarks").GetTargets()
-    prims = [stage.GetPrimAtPath(t) for t in targets] or [p for p in stage.Traverse() if p.GetTypeName() == schema.LANDMARKS]
-    for prim in prims:
-        if not prim or prim.GetTypeName() != schema.LANDMARKS:
-            continue
-        scheme = str(prim.GetAttribute("scheme").Get())
-        names = tuple(str(n) for n in (prim.GetAttribute("names").Get() or []))
-        pts = prim.GetAttribute("points").Get()
-        pts = np.asarray(pts, dtype=np.float64).reshape(-1, 3) if pts is not None else np.zeros((0, 3))
-        conf = prim.GetAttribute("confidences").Get()
-        conf = np.asarray(conf, dtype=np.float64) if conf is not None and len(conf) == len(pts) else np.ones(len(pts))
-        if len(names) != len(pts):
-            raise DatasetError(f"{path}: landmarks {prim.GetPath()} have {len(names)} names but {len(pts)} points")
-        out[scheme] = (names, pts, conf, str(prim.GetAttribute("detector").Get() or ""))
-    return out
-
-
 def read_dataset(directory, *, min_heads: int = 3, muscle_names=None) -> Dataset:
     """Read a training-set folder into arrays.
 
@@ -285,13 +256,16 @@ def read_dataset(directory, *, min_heads: int = 3, muscle_names=None) -> Dataset
     per_head = meta.get("heads", {})
     lms, dense, ends, props, sph, heads = [], [], [], [], [], []
     lm_names = None
-    sph_names = None
+    sph_names = first_extra = None
     for f in files:
         stage = Usd.Stage.Open(str(f))
         if stage is None:
             raise DatasetError(f"{f}: not a readable USD layer")
-        rig = _rig_prim(stage, f)
-        muscles = {m.name: m for m in read_muscles(rig)}
+        try:
+            rig = read_rig(stage, local=True)
+        except InputError as error:
+            raise DatasetError(str(error).replace(str(stage.GetRootLayer().identifier), str(f))) from None
+        muscles = {m.name: m for m in rig.muscles}
         if not muscles:
             raise DatasetError(f"{f}: the rig has no muscle prims")
         missing = [n for n in wanted if n not in muscles]
@@ -299,23 +273,21 @@ def read_dataset(directory, *, min_heads: int = 3, muscle_names=None) -> Dataset
             raise DatasetError(f"{f}: missing muscles {', '.join(missing)}")
         these_sph = tuple(sorted(n for n, m in muscles.items() if m.kind == "sphincter"))
         extra_lin = sorted(n for n, m in muscles.items() if m.kind != "sphincter" and n not in wanted)
-        if heads and (these_sph != sph_names or extra_lin != heads[0]["_extra"]):
+        if heads and (these_sph != sph_names or extra_lin != first_extra):
             raise DatasetError(f"{f}: muscle set differs from {heads[0]['path']} "
-                               f"(sphincters {list(these_sph)} vs {list(sph_names)}, extra {extra_lin} vs {heads[0]['_extra']})")
-        sph_names = these_sph
-        landmarks = _read_landmarks(stage, rig, f)
-        if "gao37" not in landmarks:
+                               f"(sphincters {list(these_sph)} vs {list(sph_names)}, extra {extra_lin} vs {first_extra})")
+        sph_names, first_extra = these_sph, extra_lin
+        lm = rig.landmarks
+        if lm is None or not lm.names:
             raise DatasetError(f"{f}: no gao37 AutorigLandmarks prim")
-        names, pts, _conf, detector = landmarks["gao37"]
-        if len(names) != 37:
-            raise DatasetError(f"{f}: gao37 landmarks have {len(names)} points, expected 37")
+        if len(lm.names) != 37:
+            raise DatasetError(f"{f}: gao37 landmarks have {len(lm.names)} points, expected 37")
         if lm_names is None:
-            lm_names = names
-        elif names != lm_names:
+            lm_names = lm.names
+        elif lm.names != lm_names:
             raise DatasetError(f"{f}: landmark names differ from {heads[0]['path']}")
-        lms.append(pts)
-        d = landmarks.get("mediapipe478")
-        dense.append(d[1] if d is not None and len(d[1]) == 478 else None)
+        lms.append(lm.points)
+        dense.append(lm.dense if lm.dense is not None and len(lm.dense) == 478 else None)
         ends.append([[muscles[n].origin, muscles[n].insertion] for n in wanted])
         row = np.full((len(wanted), len(PROPERTY_NAMES)), np.nan)
         for j, n in enumerate(wanted):
@@ -326,16 +298,12 @@ def read_dataset(directory, *, min_heads: int = 3, muscle_names=None) -> Dataset
                 row[j, 3:] = (m.zone_length, m.zone_width, m.zone_margin)
         props.append(row)
         sph.append({n: np.asarray(muscles[n].semi_axes, dtype=np.float64) for n in these_sph})
-        skin = stage.GetPrimAtPath(rig.GetRelationship("autorig:skin").GetTargets()[0]) if rig.GetRelationship("autorig:skin").GetTargets() else rig
-        pts_attr = skin.GetAttribute("points").Get() if skin else None
         hm = per_head.get(f.name, {})
         heads.append({
             "path": str(f), "name": f.stem, "source": hm.get("source", meta.get("source", "")), "seed": hm.get("seed"),
-            "meters_per_unit": float(UsdGeom.GetStageMetersPerUnit(stage)), "landmark_detector": detector,
-            "n_points": 0 if pts_attr is None else len(pts_attr), "_extra": extra_lin,
+            "meters_per_unit": float(UsdGeom.GetStageMetersPerUnit(stage)), "landmark_detector": lm.detector,
+            "n_points": int(rig.point_counts[0]),
         })
-    for h in heads:
-        h.pop("_extra")
     props = np.asarray(props)
     return Dataset(
         landmarks=np.asarray(lms, dtype=np.float64),
@@ -406,35 +374,39 @@ def _head_key(head) -> str:
 
 
 
-def _detect_cached(head, cache: Path, detect) -> tuple[dict, bool]:
-    """(landmark arrays, whether they came from the cache)."""
-    key = _head_key(head)
-    path = cache / f"{key}.npz"
+#: the fields of :class:`Landmarks` the landmark cache keeps (the detection record is not kept)
+_CACHED = ("names", "points", "face_index", "barycentric", "confidence", "dense", "dense_face_index",
+           "dense_barycentric", "dense_confidence")
+
+
+def _detect_cached(head, cache: Path, detect) -> tuple[Landmarks, bool]:
+    """(the head's landmarks, whether they came from the cache); cached by mesh content."""
+    path = cache / f"{_head_key(head)}.landmarks.npz"
     if path.is_file():
         with np.load(path, allow_pickle=False) as z:
-            out = {k: z[k] for k in z.files}
-        out["gao37_names"] = tuple(str(x) for x in out["gao37_names"])
-        out["detector"] = str(out["detector"])
-        return out, True
-    arrays = detect(head)
+            fields = {k: z[k] for k in _CACHED if k in z.files}
+            detector = str(z["detector"])
+        fields["names"] = tuple(str(x) for x in fields["names"])
+        return Landmarks(path=head.path, detector=detector, **fields), True
+    lm = detect(head)
     cache.mkdir(parents=True, exist_ok=True)
     from usd_autorig.io.atomic import staged
 
-    arrays = landmark_arrays(arrays)
+    arrays = {k: np.asarray(getattr(lm, k)) for k in _CACHED if getattr(lm, k) is not None}
+    arrays["names"] = np.asarray(list(lm.names), dtype=str)
     with staged(path) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez(fh, **{k: (np.asarray(list(v), dtype=str) if k == "gao37_names" else np.asarray(v))
-                            for k, v in arrays.items()})
-    return arrays, False
+            np.savez(fh, detector=np.asarray(lm.detector, dtype=str), **arrays)
+    return lm, False
 
 
-def default_detector(head) -> dict:
-    """Our landmark pipeline on ``head`` (:func:`usd_autorig.landmarks.stage.detect_landmarks`), as arrays."""
+def default_detector(head) -> Landmarks:
+    """Our landmark pipeline on ``head`` (:func:`usd_autorig.landmarks.stage.detect_landmarks`)."""
     try:
         from usd_autorig.landmarks.stage import detect_landmarks
     except ImportError as error:  # the landmark stage is not installed in this build
         raise InputError(f"{head.path}: the landmark pipeline (usd_autorig.landmarks.stage) is not available: {error}") from error
-    return landmark_arrays(detect_landmarks(head))
+    return detect_landmarks(head)
 
 
 def ground_truth_muscles(source: str, head) -> tuple:
@@ -481,8 +453,8 @@ def build_dataset(source: str, seeds: range, out_dir, *, shared=None, detect=Non
     shared : str or Path, optional
         The shared folder (:func:`shared_root`).
     detect : callable, optional
-        ``head -> dict`` of landmark arrays (default: :func:`default_detector`); results are
-        cached by mesh content in ``cache`` (default ``out_dir/.landmark_cache``).
+        ``head -> Landmarks`` (default: :func:`default_detector`); results (their points, anchors
+        and detector) are cached by mesh content in ``cache`` (default ``out_dir/.landmark_cache``).
 
     Returns
     -------
@@ -491,7 +463,7 @@ def build_dataset(source: str, seeds: range, out_dir, *, shared=None, detect=Non
     """
     import usd_autorig  # noqa: F401
 
-    from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
+    from usd_autorig.usd.asset import create_asset, save_asset
     from usd_autorig.io.atomic import write_text
     from usd_autorig.io.load import load
 
@@ -527,19 +499,8 @@ def build_dataset(source: str, seeds: range, out_dir, *, shared=None, detect=Non
             name = f"{source}_{seed:04d}"
             target = out / f"{name}.usda"
             asset = create_asset(head, target, name=name, meters_per_unit=mpu)
+            author_rig(asset, lm, muscles=muscles, predictor=f"ground truth: {source} muscle template")
             stage = asset.stage
-            f2l = asset.file_to_local()
-            rig = asset.rig_path
-            lm_paths = [author_landmark_set(stage, rig.AppendChild("Landmarks37"), "gao37", lm["gao37_names"], lm["gao37"], f2l,
-                                         faces=lm.get("gao37_faces"), barycentrics=lm.get("gao37_barycentrics"),
-                                         confidences=lm.get("gao37_confidences"), detector=lm["detector"])]
-            if "dense478" in lm:
-                lm_paths.append(author_landmark_set(stage, rig.AppendChild("Landmarks478"), "mediapipe478",
-                                                 [f"mp{i:03d}" for i in range(len(lm["dense478"]))], lm["dense478"], f2l,
-                                                 faces=lm.get("dense_faces"), barycentrics=lm.get("dense_barycentrics"),
-                                                 confidences=lm.get("dense_confidences"), detector=lm["detector"]))
-            m_paths = author_muscles(stage, rig.AppendChild("Muscles"), muscles, f2l)
-            apply_rig_api(asset, landmarks=lm_paths, muscles=m_paths, predictor=f"ground truth: {source} muscle template")
             root = stage.GetPrimAtPath(asset.root_path)
             root.SetCustomDataByKey("usdAutorig:dataset", {"source": source, "seed": int(seed)})
             save_asset(asset, target)

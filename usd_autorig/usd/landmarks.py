@@ -9,11 +9,11 @@ written in the skin mesh's local space with their anchors (``schemas/schema.usda
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from usd_autorig.landmarks.result import Landmarks
 from usd_autorig.landmarks.scheme import mediapipe_names
 from usd_autorig.usd import schema
+from usd_autorig.usd.anchors import SkinSpace, local_points
 
 __all__ = ['author_landmarks', 'author_landmark_set', 'DENSE_PRIM', 'GAO37_PRIM']
 
@@ -25,60 +25,44 @@ GAO37_PRIM = "LandmarksGao37"
 DENSE_PRIM = "LandmarksMediapipe478"
 
 
-def author_landmarks(
-    landmarks: Landmarks,
-    stage,
-    path,
-    file_to_local: NDArray[np.float64] | None = None,
-    *,
-    face_offset: int = 0,
-    face_count: int | None = None,
-) -> tuple:
-    """Author both schemes as ``AutorigLandmarks`` prims under ``path``.
+def author_landmarks(landmarks: Landmarks, stage, path, space: SkinSpace | None = None) -> tuple:
+    """Author the landmark schemes a :class:`Landmarks` holds as ``AutorigLandmarks`` prims under ``path``.
 
     Parameters
     ----------
     landmarks : Landmarks
+        File space, anchors into ``Head.faces``.
     stage : pxr.Usd.Stage
     path : str or pxr.Sdf.Path
-        Parent prim path (defined as needed); the prims are
-        ``<path>/LandmarksGao37`` and ``<path>/LandmarksMediapipe478``.
-    file_to_local : (4, 4) float, optional
-        File space -> the head mesh's local space (column vectors);
-        default identity.
-    face_offset, face_count : int
-        Where the rig's skin meshes start in ``Head.faces`` and how many
-        triangles they hold (default: all): anchors are renumbered into the
-        skin's own fan triangulation, as the schema wants, and landmarks
-        anchored outside the skin get face index -1.
+        Parent prim path (defined as needed); the prims are ``<path>/LandmarksGao37`` and,
+        when the landmarks have MediaPipe's points, ``<path>/LandmarksMediapipe478``.
+    space : SkinSpace, optional
+        The skin mesh's frame and place among the head's meshes (:func:`usd_autorig.usd.anchors.skin_space`);
+        default: identity, anchors kept. Anchors are renumbered into the skin's own fan triangulation,
+        as the schema wants; landmarks anchored outside the skin or not placed get face index -1.
 
     Returns
     -------
     tuple of pxr.Sdf.Path
-        The gao37 prim and the mediapipe478 prim.
+        The gao37 prim, then the mediapipe478 prim if written.
     """
-    from pxr import Sdf, Vt
+    from pxr import Sdf
 
-    m = np.eye(4) if file_to_local is None else np.asarray(file_to_local, dtype=np.float64)
-    if m.shape != (4, 4):
-        raise ValueError(f"file_to_local must be (4, 4), got {m.shape}")
+    space = SkinSpace(np.eye(4)) if space is None else space
     parent = Sdf.Path(str(path))
     if not stage.GetPrimAtPath(parent):
         stage.DefinePrim(parent, "Scope")
     lm = landmarks
+    sets = [("gao37", GAO37_PRIM, lm.names, lm.points, lm.face_index, lm.barycentric, lm.confidence)]
+    if lm.dense is not None:
+        sets.append(("mediapipe478", DENSE_PRIM, mediapipe_names()[: len(lm.dense)], lm.dense, lm.dense_face_index,
+                     lm.dense_barycentric, lm.dense_confidence))
     out = []
-    sets = (
-        ("gao37", GAO37_PRIM, lm.names, lm.points, lm.face_index, lm.barycentric, lm.confidence),
-        ("mediapipe478", DENSE_PRIM, mediapipe_names(), lm.dense, lm.dense_face_index, lm.dense_barycentric,
-         lm.dense_confidence),
-    )
     for scheme, name, names, points, faces, bary, conf in sets:
-        faces = np.array(faces, dtype=np.int64)
-        placed = np.isfinite(np.asarray(points, dtype=np.float64)).all(axis=1) & (faces >= 0)
-        faces = faces - int(face_offset)
-        count = face_count if face_count is not None else np.iinfo(np.int64).max
-        faces[~(placed & (faces >= 0) & (faces < count))] = -1
-        out.append(author_landmark_set(stage, parent.AppendChild(name), scheme, list(names), points, m,
+        if faces is not None:
+            faces = space.faces(faces)
+            faces[~np.isfinite(np.asarray(points, dtype=np.float64)).all(axis=1)] = -1
+        out.append(author_landmark_set(stage, parent.AppendChild(name), scheme, list(names), points, space.file_to_local,
                                        faces=faces, barycentrics=bary, confidences=conf, detector=lm.detector))
     return tuple(out)
 
@@ -104,7 +88,7 @@ def author_landmark_set(stage, path, scheme: str, names, points, file_to_local, 
     """
     from pxr import Sdf, Vt
 
-    p = np.asarray(points, dtype=np.float64)
+    p = np.array(points, dtype=np.float64)
     k = len(p)
     if len(names) != k:
         raise ValueError(f"{len(names)} names for {k} points")
@@ -122,8 +106,7 @@ def author_landmark_set(stage, path, scheme: str, names, points, file_to_local, 
         conf[~ok] = 0.0
         face[~ok] = -1
     bary[face < 0] = 0.0  # no anchor, no weights
-    m = np.asarray(file_to_local, dtype=np.float64)
-    local = p @ m[:3, :3].T + m[:3, 3]
+    local = local_points(p, file_to_local)
     prim = stage.DefinePrim(Sdf.Path(str(path)), schema.LANDMARKS)
     prim.GetAttribute("scheme").Set(scheme)
     prim.GetAttribute("detector").Set(detector)
