@@ -83,3 +83,15 @@ def write_glb(path: Path, meshes: list[tuple[np.ndarray, np.ndarray, np.ndarray]
         scene.add_geometry(mesh, node_name=f"node{i}", geom_name=f"mesh{i}", transform=transform)
     path.write_bytes(scene.export(file_type="glb"))
     return path
+
+
+def ict_skin_faces(model) -> np.ndarray:
+    """(m, 3) int64: the fan triangles of the ICT-FaceKit head-skin polygons (quads padded with -1 for
+    triangles), numbered as ``Head.faces`` numbers them."""
+    from usd_autorig.geometry.polygons import fan_triangles
+
+    quads = np.asarray(model["quads"][:11144], dtype=np.int64)
+    keep = quads >= 0
+    indices = quads[keep]
+    corners, _ = fan_triangles(keep.sum(axis=1), indices)
+    return indices[corners]

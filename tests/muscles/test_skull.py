@@ -10,6 +10,8 @@ from usd_autorig.muscles import skull as S
 from usd_autorig.errors import InputError
 from usd_autorig.muscles.model import Skull
 
+from meshes import ict_skin_faces
+
 
 def _sphere(radius=1.0, subdivisions=4):
     import trimesh
@@ -71,13 +73,7 @@ def _ict_head(shared_data, seed, scale=1.0, rotation=None):
     model = np.load(shared_data / "heads" / "ict_facekit" / "ict_facekit_model.npz")
     w = np.random.default_rng(seed).standard_normal(100).astype(np.float32)
     v = (model["neutral"] + np.tensordot(w, model["identity_modes"], 1))[:11248].astype(np.float64)
-    quads = model["quads"][:11144]
-    tris = []
-    for q in quads:
-        tris.append(q[:3])
-        if q[3] >= 0:
-            tris.append(q[[0, 2, 3]])
-    f = np.asarray(tris, dtype=np.int64)
+    f = ict_skin_faces(model)
     dense = template_mediapipe(v, load_template("ict"))
     if rotation is not None:
         v = v @ rotation.T

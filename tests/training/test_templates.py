@@ -9,22 +9,14 @@ from usd_autorig.muscles.specs import MUSCLE_NAMES, SPHINCTER_NAMES, mirror_name
 from usd_autorig.training.makehuman import makehuman_muscles, read_base_vertex
 from usd_autorig.training.templates import ict_muscles, load_template
 
+from meshes import ict_skin_faces
+
 ICT_SKIN = 11248
 
 
 def _ict_model(shared_data):
     path = shared_data / "heads" / "ict_facekit" / "ict_facekit_model.npz"
     return np.load(path)
-
-
-def _ict_faces(model):
-    quads = model["quads"][:11144]
-    tris = []
-    for q in quads:
-        tris.append(q[:3])
-        if q[3] >= 0:
-            tris.append(q[[0, 2, 3]])
-    return np.asarray(tris, dtype=np.int64)
 
 
 def test_template_is_mirror_consistent_in_structure():
@@ -86,7 +78,7 @@ def test_ict_origins_below_skin_and_insertions_on_skin(shared_data):
     rng = np.random.default_rng(3)
     w = rng.standard_normal(len(model["identity_names"])).astype(np.float32)
     v = (model["neutral"] + np.tensordot(w, model["identity_modes"], 1))[:ICT_SKIN].astype(np.float64)
-    f = _ict_faces(model)
+    f = ict_skin_faces(model)
     mesh = trimesh.Trimesh(v, f, process=False)
     muscles = ict_muscles(v)[:23]
     ins = np.stack([m.insertion for m in muscles])
