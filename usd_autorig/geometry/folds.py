@@ -18,6 +18,7 @@ from scipy.sparse import coo_matrix, csgraph, csr_matrix
 
 from usd_autorig.geometry.align import kabsch_rotations
 from usd_autorig.geometry.polygons import index_ranges
+from usd_autorig.geometry.surface import edge_adjacency
 
 __all__ = ["FoldPatches", "folded_over", "fold_flags", "inverted_triangles"]
 
@@ -83,10 +84,7 @@ class FoldPatches:
         ok = np.linalg.norm(np.cross(rest[tris[:, 1]] - rest[tris[:, 0]], rest[tris[:, 2]] - rest[tris[:, 0]]),
                             axis=1) > 0
         self.counted = counted & ok & ~self.folded(rest.T[:, :, None])[:, 0]
-        e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-        adj = coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
-                         shape=(k, k)).tocsr()
-        adj.data[:] = 1.0
+        adj = edge_adjacency(k, tris)
         self.adj = adj
         lengths = adj.tocoo()
         self.adj_len = coo_matrix((np.linalg.norm(rest[lengths.row] - rest[lengths.col], axis=1) / unit + 1e-12,
