@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 from usd_autorig.geometry import polygons
-from usd_autorig.geometry.surface import barycentric, edge_adjacency, laplacian_smooth, neighbour_mean, vertex_normals
+from usd_autorig.geometry.surface import (
+    barycentric,
+    edge_adjacency,
+    laplacian_smooth,
+    neighbour_mean,
+    vertex_components,
+    vertex_normals,
+)
 
 from _synth import _sphere
 from meshes import quad_grid
@@ -71,3 +78,13 @@ def test_laplacian_smoothing_keeps_constants_and_fixed_points():
     i = 10
     nbrs = adj[i].indices
     assert np.isclose(laplacian_smooth(noise, adj, 1)[i], 0.5 * noise[i] + 0.5 * noise[nbrs].mean())
+
+
+def test_vertex_components_label_by_lowest_point():
+    pts, counts, idx, _uv, _uidx = _sphere()
+    tris = _triangles(counts, idx)
+    n = len(pts)
+    two = np.vstack([tris + n, tris])  # the second copy listed first: labels still follow the points
+    count, labels = vertex_components(2 * n + 1, two)  # and one unused point
+    assert count == 3
+    assert (labels[:n] == 0).all() and (labels[n:2 * n] == 1).all() and labels[-1] == 2

@@ -13,9 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix, csgraph
 
-from usd_autorig.geometry.surface import ClosestPoints, barycentric
+from usd_autorig.geometry.surface import ClosestPoints, barycentric, vertex_components
 
 __all__ = ["Parts", "find_parts"]
 
@@ -71,9 +70,7 @@ def find_parts(vertices: NDArray, faces: NDArray, controls) -> Parts:
     v = np.asarray(vertices, float)
     f = np.asarray(faces, np.int64)
     n = len(v)
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])
-    adj = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    ncomp, comp = csgraph.connected_components(adj, directed=False)
+    ncomp, comp = vertex_components(n, f)
     area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     comp_area = np.bincount(comp[f[:, 0]], weights=area, minlength=ncomp)
     used = np.zeros(n, bool)

@@ -3,8 +3,8 @@ surface.py
 ----------
 
 Geometry of triangle surfaces that several stages share: vertex normals, barycentric
-coordinates, closest points and signed distances, the edge adjacency and uniform Laplacian
-smoothing of per-vertex values.
+coordinates, closest points and signed distances, the edge adjacency, connected components and uniform
+Laplacian smoothing of per-vertex values.
 """
 
 from __future__ import annotations
@@ -12,11 +12,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import coo_matrix, csr_matrix, diags
+from scipy.sparse.csgraph import connected_components
 
 from usd_autorig.geometry import polygons
 
 __all__ = ["ClosestPoints", "barycentric", "closest_points", "edge_adjacency", "laplacian_smooth", "neighbour_mean",
-           "vertex_normals"]
+           "vertex_components", "vertex_normals"]
 
 
 def vertex_normals(vertices: NDArray, faces: NDArray) -> NDArray[np.float64]:
@@ -81,6 +82,12 @@ def edge_adjacency(n_points: int, faces: NDArray) -> csr_matrix:
     a = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_points, n_points)).tocsr()
     a.data[:] = 1.0
     return a
+
+
+def vertex_components(n_points: int, faces: NDArray) -> tuple[int, NDArray[np.int32]]:
+    """Edge-connected components of a triangle surface: their count and each point's label
+    (components numbered by their lowest point; every unused point is a component of its own)."""
+    return connected_components(edge_adjacency(n_points, faces), directed=False)
 
 
 def neighbour_mean(adjacency: csr_matrix) -> csr_matrix:

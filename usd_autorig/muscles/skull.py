@@ -20,7 +20,6 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.interpolate import RBFInterpolator
 
@@ -33,6 +32,7 @@ from usd_autorig.geometry.surface import (
     edge_adjacency,
     laplacian_smooth,
     neighbour_mean,
+    vertex_components,
     vertex_normals,
 )
 
@@ -322,17 +322,11 @@ class SkullQuality:
 
 def _largest_component(faces: NDArray[np.int64], keep: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """Restrict a face mask to its largest vertex-connected component (drops islands in nostrils, ears)."""
-    from scipy.sparse.csgraph import connected_components
-
     idx = np.nonzero(keep)[0]
     if len(idx) == 0:
         return keep
     sub = faces[idx]
-    n = int(faces.max()) + 1
-    rows = np.concatenate([sub[:, 0], sub[:, 1]])
-    cols = np.concatenate([sub[:, 1], sub[:, 2]])
-    graph = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    _count, labels = connected_components(graph, directed=False)
+    _count, labels = vertex_components(int(faces.max()) + 1, sub)
     face_label = labels[sub[:, 0]]
     best = np.bincount(face_label).argmax()
     out = np.zeros_like(keep)
