@@ -65,7 +65,9 @@ def agreement(seeds) -> dict:
     cos = np.array([p["cosine"] for p in per.values()])
     worst = sorted(per, key=lambda n: -per[n]["relative_error"])[:8]
     # fraction of the lid gap eyeBlink closes (Multi-PIE lid points), ours and ICT's
-    lids = {n: {"ours": float(np.median(ev[n]["lid_closure"])), "ict": float(np.median(ev[n]["reference_lid_closure"]))}
+    lids = {n: {"ours": float(np.median(ev[n]["lid_closure"])), "ict": float(np.median(ev[n]["reference_lid_closure"])),
+                "ours_per_head": [float(x) for x in ev[n]["lid_closure"]],
+                "ict_per_head": [float(x) for x in ev[n]["reference_lid_closure"]]}
             for n in ("eyeBlinkLeft", "eyeBlinkRight") if "lid_closure" in ev.get(n, {})}
     return {"seeds": list(seeds), "names": len(per), "median_relative_error": float(np.median(rel)),
             "median_cosine": float(np.median(cos)), "worst": {n: per[n] for n in worst}, "per_name": per,
@@ -346,7 +348,8 @@ def main(argv=None) -> int:
         for n, p in a["worst"].items():
             print(f"| {n} | {p['relative_error']:.3f} | {p['cosine']:.3f} |")
         for n, c in a["lid_closure"].items():
-            print(f"{n}: lid gap closed {c['ours']:.2f} (ICT's shape: {c['ict']:.2f})")
+            print(f"{n}: lid gap closed {c['ours']:.2f} (ICT's shape: {c['ict']:.2f}); per head "
+                  + ", ".join(f"{o:.2f}/{t:.2f}" for o, t in zip(c["ours_per_head"], c["ict_per_head"])))
     if "quality" in parts:
         res["quality"] = quality(args.quick)
         print("\n## Quality on the shared heads (stages of usdautorig rig, every library shape)")

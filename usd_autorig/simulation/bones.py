@@ -3,7 +3,8 @@ bones.py
 --------
 
 What holds the skin to the bones: the control targets (the rest skin moved by the jaw and the
-eyelids, with smooth weights) and the skull backing (where the skin lies on bone: its anchor on
+eyelids, with smooth weights; a closing upper lid's margin gets a contact target on the lower
+margin, :class:`LidMargins`) and the skull backing (where the skin lies on bone: its anchor on
 the skull, the skull normal there and the tissue depth, which set the attachment stiffness and
 the thickness term).
 """
@@ -23,12 +24,134 @@ from usd_autorig.muscles.model import Skull
 from usd_autorig.simulation.frame import WorkingFrame
 from usd_autorig.simulation.region import LocalVertices
 
-__all__ = ["moves_jaw", "BoneTargets", "SkullBacking"]
+__all__ = ["moves_jaw", "LidMargins", "BoneTargets", "SkullBacking"]
+
+
+#: attachment weight of the lid-margin vertices, in lid weights (a lid's middle has 1): the margins
+#: hold their contact against the membrane that the closing lid stretches
+CONTACT_WEIGHT = 4.0
 
 
 def moves_jaw(r: Recipe) -> bool:
     """True when the recipe opens, pushes or shifts the jaw."""
     return bool(r.jaw_open or r.jaw_forward or r.jaw_sideways)
+
+
+def _polar(p: NDArray[np.float64], cw: FaceControls, side: int) -> tuple[NDArray, NDArray, NDArray]:
+    """Points (k, 3) about one eye's lid axis (through the eyeball centre along ``left``): the
+    lateral offset, the radius from the axis and the angle above ``forward`` (radians), each (k,)."""
+    rel = p - cw.eye_centres[side]
+    y, z = rel @ cw.up, rel @ cw.forward
+    return rel @ cw.left, np.hypot(y, z), np.arctan2(y, z)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LidMargins:
+    """The two margins of one eye's opening, where the lids are separate surfaces (working frame).
+
+    A margin is the skin's open boundary around the eye (the edges of the eye hole), split into
+    upper and lower by the lid analysis. A blink gives every upper-margin vertex a contact target:
+    the lower margin's own target at the same lateral offset, so the lids meet along their whole
+    length on any head, whatever its lid shape; the rest of the upper lid turns by the angle that
+    brings the margin above it there down to the lower one, and the membrane blends the two.
+
+    Attributes
+    ----------
+    upper : (k,) int64
+        Head indices of the upper-margin vertices, by increasing lateral offset.
+    lower : (m,) int64
+        Head indices of the lower-margin vertices, by increasing lateral offset.
+    upper_x : (k,) float64
+        The upper-margin vertices' lateral offsets (along ``left`` from the eyeball centre).
+    upper_radius, upper_angle : (k,) float64
+        Their radius from the lid axis and angle above ``forward`` (radians), at rest.
+    close_angle : (k,) float64
+        Per upper-margin vertex, the angle that turns it onto the lower margin at rest (at least 0).
+    weight : (k,) float64
+        The upper-margin vertices' upper-lid weights: a point of the lid above follows the margin
+        by its own weight over this one (at most 1), so the lid follows without a step.
+    smoothing : float
+        Width (working units: a fifth of the eye's half width) over which the closing profiles are
+        smoothed along the eye.
+    """
+
+    upper: NDArray[np.int64]
+    lower: NDArray[np.int64]
+    upper_x: NDArray[np.float64]
+    upper_radius: NDArray[np.float64]
+    upper_angle: NDArray[np.float64]
+    close_angle: NDArray[np.float64]
+    weight: NDArray[np.float64]
+    smoothing: float
+
+    @classmethod
+    def find(cls, rest: NDArray[np.float64], skin: NDArray[np.bool_], cw: FaceControls, side: int, lids,
+             upper_weight: NDArray[np.float64], lower_weight: NDArray[np.float64]) -> LidMargins | None:
+        """The margins of eye ``side`` (0 right, 1 left) of a head: ``rest`` (n, 3) working frame, the
+        ``skin`` (n,) bool, ``lids`` its lid analysis and the lid weights (n,); None when the lids are
+        fused (nothing to close) or a margin has fewer than 3 vertices.
+
+        The margin is the lid's edge seen from the front: across the eye, in lateral strips a
+        twentieth of its width wide, the upper lid's lowest skin vertex and the lower lid's highest
+        (by angle about the lid axis). On a lid modelled with thickness the skin wraps from there
+        back into the socket; the hole's rim lies behind and beyond the visible edge."""
+        if lids is None or not lids.separate:
+            return None
+        corners = cw.eye_corners[side]
+        hw = 0.5 * float(np.linalg.norm(corners[1] - corners[0]))
+        rel = rest - 0.5 * (corners[0] + corners[1])
+        box = skin & (np.abs(rel @ cw.left) < 1.1 * hw) & (np.abs(rel @ cw.up) < 0.8 * hw) & \
+            (np.abs(rel @ cw.forward) < 0.8 * hw)
+        x, _, ang = _polar(rest, cw, side)
+        strip = np.floor((x + 1.1 * hw) / (0.11 * hw)).astype(np.int64)
+        picked = []
+        for sel, sign in ((box & (lids.lower < 0.5) & (upper_weight > 0), 1.0),
+                          (box & (lids.lower >= 0.5) & (lower_weight > 0), -1.0)):
+            idx = np.flatnonzero(sel)
+            if len(idx) == 0:
+                return None
+            # per strip, the vertex of least signed angle: lowest on the upper lid, highest on the lower
+            order = np.lexsort((sign * ang[idx], strip[idx]))
+            idx = idx[order]
+            first = np.r_[True, strip[idx][1:] != strip[idx][:-1]]
+            idx = idx[first]
+            picked.append(idx[np.argsort(x[idx], kind="stable")])
+        up_i, lo_i = picked
+        if len(up_i) < 3 or len(lo_i) < 3:
+            return None
+        xu, ru, au = _polar(rest[up_i], cw, side)
+        close = np.maximum(au - np.interp(xu, x[lo_i], ang[lo_i]), 0.0)
+        return cls(up_i, lo_i, xu, ru, au, close, upper_weight[up_i], 0.2 * hw)
+
+    def closing(self, lower_now: NDArray[np.float64], cw: FaceControls, side: int, x: NDArray[np.float64],
+                w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """How upper-lid points close onto the lower margin at ``lower_now`` (m, 3) (its targets, in
+        ``lower`` order): for points at lateral offsets ``x`` (k,) with upper-lid weights ``w`` (k,),
+        the angle to turn (radians, about the lid axis, positive down) and the change of radius, each
+        (k,). A margin vertex (follow 1) lands on the lower margin at its lateral offset; the lid
+        above turns by ``follow`` times the margin's angle and moves by ``follow²`` times its radial
+        step, ``follow`` = the point's weight over the margin's there (at most 1; over half the
+        margin's largest weight where the margin's own is less, toward the corners)."""
+        xl, rl, al = _polar(lower_now, cw, side)
+        order = np.argsort(xl, kind="stable")
+        xl, rl, al = xl[order], rl[order], al[order]
+        # the picks alternate between the rows of a thick margin: smooth both profiles along the eye
+        dx = (self.upper_x[:, None] - self.upper_x[None, :]) / self.smoothing
+        blur = np.exp(-dx * dx)
+        blur /= blur.sum(axis=1, keepdims=True)
+        turn = blur @ (self.upper_angle - np.interp(self.upper_x, xl, al))
+        step = blur @ (np.interp(self.upper_x, xl, rl) - self.upper_radius)
+        # toward the corners, where the margin's own weight fades, the lid fades with it
+        ref = np.maximum(np.interp(x, self.upper_x, self.weight), max(0.5 * float(self.weight.max()), 1e-6))
+        follow = np.minimum(w / ref, 1.0)
+        return np.interp(x, self.upper_x, turn) * follow, np.interp(x, self.upper_x, step) * follow ** 2
+
+
+def _from_polar(x: NDArray, r: NDArray, a: NDArray, cw: FaceControls, side: int) -> NDArray[np.float64]:
+    """(k, 3) float64: the points of lateral offset ``x``, radius ``r`` and angle ``a`` (k,) about one
+    eye's lid axis (the inverse of :func:`_polar`)."""
+    return (cw.eye_centres[side] + x[:, None] * cw.left + (r * np.cos(a))[:, None] * cw.forward
+            + (r * np.sin(a))[:, None] * cw.up)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -47,7 +170,10 @@ class BoneTargets:
         Per eye (right, left), the upper and lower lid weights in [0, 1] (0 off the skin).
     close_angle : two floats
         Per eye, the angle (radians) that turns the upper lid margin onto the lower one about the
-        eyeball centre (at least 10 degrees).
+        eyeball centre (at least 10 degrees); where the eye has margins, the upper lid turns by
+        theirs instead (:meth:`LidMargins.angle_at`).
+    margins : two LidMargins or None
+        Per eye, the margins of the opening (None: fused lids or no opening, the lid only turns).
     """
 
     rest: NDArray[np.float64]
@@ -55,6 +181,7 @@ class BoneTargets:
     jaw: NDArray[np.float64]
     lids: tuple
     close_angle: tuple[float, float]
+    margins: tuple = (None, None)
 
     @classmethod
     def build(cls, rest: NDArray[np.float64], skin_faces: NDArray[np.int64], controls: FaceControls | None,
@@ -75,11 +202,29 @@ class BoneTargets:
             a = [np.arctan2((p - cw.eye_centres[i]) @ cw.up, (p - cw.eye_centres[i]) @ cw.forward)
                  for p in (cw.lid_upper[i], cw.lid_lower[i])]
             close.append(max(a[0] - a[1], np.radians(10.0)))
-        return cls(rest, cw, w_jaw, w_lid, (close[0], close[1]))
+        margins = tuple(LidMargins.find(rest, skin, cw, i, lids[i], *w_lid[i]) for i in range(2))
+        return cls(rest, cw, w_jaw, w_lid, (close[0], close[1]), margins)
+
+    @property
+    def contact(self) -> NDArray[np.float64]:
+        """(n,) float64: :data:`CONTACT_WEIGHT` on the lid-margin vertices, 0 elsewhere (the
+        attachment of a lid's middle is 1)."""
+        w = np.zeros(len(self.rest))
+        for m in self.margins:
+            if m is not None:
+                w[m.upper] = CONTACT_WEIGHT
+                w[m.lower] = CONTACT_WEIGHT
+        return w
 
     def targets(self, r: Recipe, vertices: NDArray[np.int64]) -> NDArray[np.float64]:
         """(k, 3) float64: the rest positions of ``vertices`` (k,) int64 (head indices) moved by the
-        recipe's jaw and eyelid controls, working frame."""
+        recipe's jaw and eyelid controls, working frame.
+
+        A lid turns about its eyeball centre's lid axis by its weight times the recipe's control;
+        the gaze pitch and yaw turn both lids a little. A closing upper lid (``eyelid_upper`` t > 0)
+        of an eye with margins (:class:`LidMargins`) closes by contact instead: t times the turn
+        and the radial step that put its margin on the lower margin's target (the gaze's pitch
+        fading out as t grows), so at t = 1 the lids meet along the whole opening on any head."""
         cw = self.controls
         v0 = self.rest[vertices]
         out = v0.copy()
@@ -89,19 +234,45 @@ class BoneTargets:
             out[jaw_idx] = move_with_jaw(v0[jaw_idx], cw, r, wj[jaw_idx])
         for i in range(2):
             wu, wl = self.lids[i]
-            up_angle = r.eyelid_upper[i] * self.close_angle[i] * (1.0 if r.eyelid_upper[i] > 0 else 0.35)
-            lo_angle = -r.eyelid_lower[i] * self.close_angle[i] * 0.4
+            m = self.margins[i]
+            t = float(r.eyelid_upper[i])
             pitch = np.radians(r.eye_pitch[i])
-            yaw = np.radians(r.eye_yaw[i])
-            for w, ang in ((wu[vertices], up_angle - 0.5 * pitch), (wl[vertices], lo_angle - 0.35 * pitch)):
-                idx = np.flatnonzero(w > 0)
-                if len(idx) == 0 or (ang == 0 and yaw == 0):
-                    continue
-                p = rotate_about(out[idx], cw.eye_centres[i], cw.left, ang * w[idx])
-                if yaw:
-                    p = rotate_about(p, cw.eye_centres[i], cw.up, 0.15 * yaw * w[idx])
-                out[idx] = p
+            lower = self._lower_angle(r, i, wl[vertices])
+            self._turn(out, i, wl[vertices], lower, r)
+            w = wu[vertices]
+            if t > 0 and m is not None:
+                lower_now = self._turn(self.rest[m.lower].copy(), i, wl[m.lower],
+                                       self._lower_angle(r, i, wl[m.lower]), r)
+                turn, step = m.closing(lower_now, cw, i, _polar(v0, cw, i)[0], w)
+                self._turn(out, i, w, min(t, 1.0) * turn - (1.0 - min(t, 1.0)) * 0.5 * pitch * w, r,
+                           min(t, 1.0) * step)
+            else:
+                scale = 1.0 if t > 0 else 0.35
+                self._turn(out, i, w, (t * self.close_angle[i] * scale - 0.5 * pitch) * w, r)
         return out
+
+    def _lower_angle(self, r: Recipe, side: int, w: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(k,) float64: the angle the lower lid turns at points of lower-lid weight ``w`` (k,)."""
+        return (-r.eyelid_lower[side] * self.close_angle[side] * 0.4 - 0.35 * np.radians(r.eye_pitch[side])) * w
+
+    def _turn(self, p: NDArray[np.float64], side: int, w: NDArray[np.float64], angle: NDArray[np.float64],
+              r: Recipe, step: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Turn the points ``p`` (k, 3) of lid weights ``w`` (k,) in place about eye ``side``'s lid
+        axis by ``angle`` (k,) (radians, positive down), move them from the axis by ``step`` (k,)
+        and turn them about ``up`` with the gaze's yaw; returns ``p``."""
+        cw = self.controls
+        yaw = np.radians(r.eye_yaw[side])
+        idx = np.flatnonzero(w > 0)
+        if len(idx) == 0 or (not angle[idx].any() and yaw == 0 and (step is None or not step[idx].any())):
+            return p
+        q = rotate_about(p[idx], cw.eye_centres[side], cw.left, angle[idx])
+        if step is not None:
+            x, rad, a = _polar(q, cw, side)
+            q = _from_polar(x, np.maximum(rad + step[idx], 0.0), a, cw, side)
+        if yaw:
+            q = rotate_about(q, cw.eye_centres[side], cw.up, 0.15 * yaw * w[idx])
+        p[idx] = q
+        return p
 
 
 @dataclass(frozen=True, slots=True, eq=False)

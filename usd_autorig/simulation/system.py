@@ -115,7 +115,7 @@ class FactoredSystem:
         n = len(local.region)
         loc = local.vertices
         vert_area = membrane.vertex_area(n)
-        lid_w = np.maximum.reduce([w for pair in bones.lids for w in pair])
+        lid_w = np.maximum.reduce([w for pair in bones.lids for w in pair] + [bones.contact])
         # where the jaw weight blends (0 < w < 1) the skin is stretched or bunched between the moving
         # mandible and the still skull: loosen the attachment there so the membrane spreads the strain
         blend = 1.0 - 0.99 * np.sqrt(np.clip(4.0 * bones.jaw * (1.0 - bones.jaw), 0.0, 1.0))
