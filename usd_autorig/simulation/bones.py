@@ -144,7 +144,7 @@ class LidMargins:
         # toward the corners, where the margin's own weight fades, the lid fades with it
         ref = np.maximum(np.interp(x, self.upper_x, self.weight), max(0.5 * float(self.weight.max()), 1e-6))
         follow = np.minimum(w / ref, 1.0)
-        return np.interp(x, self.upper_x, turn) * follow, np.interp(x, self.upper_x, step) * follow ** 2
+        return np.interp(x, self.upper_x, turn) * follow, np.interp(x, self.upper_x, step) * follow
 
 
 def _from_polar(x: NDArray, r: NDArray, a: NDArray, cw: FaceControls, side: int) -> NDArray[np.float64]:
