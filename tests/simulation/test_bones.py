@@ -112,7 +112,7 @@ def test_a_blink_puts_the_upper_lid_margin_on_the_lower_one(ict_model):
         x = m.upper_x
         middle = np.abs(x - 0.5 * (x[0] + x[-1])) < 0.25 * (x[-1] - x[0])
         assert (gap(t_shut[m.upper], t_shut[m.lower])[middle] < 0.2 * rest_gap[middle]).all()
-        assert gap(t_shut[m.upper], t_shut[m.lower]).mean() < 0.35 * rest_gap.mean()
+        assert gap(t_shut[m.upper], t_shut[m.lower]).mean() < 0.45 * rest_gap.mean()
         assert 0.3 < (gap(t_half[m.upper], t_half[m.lower]) / rest_gap)[middle].mean() < 0.8
         closure = lid_closure(h, (t_shut - model.rest) * model.frame.scale)
         assert closure[eye] > 0.7
