@@ -49,11 +49,11 @@ def _polar(p: NDArray[np.float64], cw: FaceControls, side: int) -> tuple[NDArray
 class LidMargins:
     """The two margins of one eye's opening, where the lids are separate surfaces (working frame).
 
-    A margin is the skin's open boundary around the eye (the edges of the eye hole), split into
-    upper and lower by the lid analysis. A blink gives every upper-margin vertex a contact target:
-    the lower margin's own target at the same lateral offset, so the lids meet along their whole
-    length on any head, whatever its lid shape; the rest of the upper lid turns by the angle that
-    brings the margin above it there down to the lower one, and the membrane blends the two.
+    A margin is the lid's edge seen from the front (:meth:`find`). A blink gives the upper margin a
+    contact target on the lower margin's own target at the same lateral offset: the turn about the
+    lid axis and the radial step that take it there (:meth:`closing`), so the lids meet on any head
+    whatever the shape of its opening, where a fixed turn would stop short or pass through; the
+    lid above follows by its weight, and the membrane solve spreads the rest.
 
     Attributes
     ----------
