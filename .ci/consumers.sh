@@ -4,6 +4,7 @@
 #   - tinygltf (Debian libtinygltf-dev + nlohmann-json3-dev) -> system headers and library
 #   - Khronos glTF-Validator (npm)            -> .tools/node/node_modules/gltf-validator
 #   - Blender as a Python module (PyPI bpy)   -> .tools/bpy-venv (needs numpy<2, so its own venv)
+#   - Chromium and its WebDriver (Debian chromium, chromium-driver) -> the batch summary page, headless
 set -euo pipefail
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 TOOLS="$REPO/.tools"
@@ -21,6 +22,12 @@ if [ ! -f /usr/include/tiny_gltf.h ] || [ ! -f /usr/include/nlohmann/json.hpp ];
     fi
 fi
 command -v g++ >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y g++ || { apt-get update && apt-get install -y g++; }; }
+
+# --- Chromium (tests/batch opens index.html headless, through Selenium) -----------
+if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get install -y chromium chromium-driver || { apt-get update && apt-get install -y chromium chromium-driver; }
+fi
 
 # --- glTF-Validator -----------------------------------------------------------
 VALIDATOR_VERSION="2.0.0-dev.3.10"
@@ -46,4 +53,4 @@ if [ ! -x "$TOOLS/bpy-venv/bin/python" ] || \
     "$TOOLS/bpy-venv/bin/pip" install --quiet --upgrade pip
     "$TOOLS/bpy-venv/bin/pip" install --quiet "bpy==$BPY_VERSION" "numpy<2"
 fi
-echo "consumers.sh: tinygltf, gltf-validator $VALIDATOR_VERSION, bpy $BPY_VERSION ready under $TOOLS"
+echo "consumers.sh: tinygltf, chromium, gltf-validator $VALIDATOR_VERSION, bpy $BPY_VERSION ready under $TOOLS"

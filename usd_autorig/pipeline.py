@@ -12,6 +12,7 @@ transaction at the end, so a failure anywhere leaves nothing behind.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import logging
@@ -24,10 +25,10 @@ import numpy as np
 
 from usd_autorig import __version__
 from usd_autorig.io.atomic import check_writable
-from usd_autorig.errors import AutorigError, OutputError, StageError
+from usd_autorig.errors import AutorigError, InputError, OutputError, StageError
 from usd_autorig.preload import enabled, preload
 
-__all__ = ["rig", "RigResult", "STAGES", "DEFAULT_SHAPES"]
+__all__ = ["rig", "rig_options", "input_digest", "RigResult", "STAGES", "DEFAULT_SHAPES"]
 
 log = logging.getLogger(__name__)
 
@@ -85,6 +86,48 @@ def _check_outputs(output: Path, gltf, preview, report, hero=None) -> None:
         raise OutputError("two outputs share one path", output)
     for p in finals:
         check_writable(p)
+
+
+def input_digest(path: str | Path) -> str:
+    """SHA-256 of a file's bytes, as hex: the report's ``input_sha256``."""
+    with open(path, "rb") as handle:
+        return hashlib.file_digest(handle, "sha256").hexdigest()
+
+
+def rig_options(shapes: str = DEFAULT_SHAPES, predictor: str | Path | None = None) -> dict:
+    """The options that shape a rig, as the report's ``options`` records them.
+
+    Parameters
+    ----------
+    shapes, predictor
+        As :func:`rig` takes them.
+
+    Returns
+    -------
+    dict
+        ``shapes``: the selected shape names in order (aliases resolved, so two spellings of one
+        selection compare equal); ``predictor``: ``"default"``, ``"none"`` or the file's
+        ``{"path", "sha256"}``.
+
+    Raises
+    ------
+    AutorigError
+        An unknown shape name.
+    """
+    from usd_autorig.expressions.shape_names import UnknownNameError, parse_shapes
+
+    try:
+        selection = list(parse_shapes(shapes))
+    except UnknownNameError as error:
+        raise AutorigError(f"--shapes: {error}") from None
+    key = "default" if predictor is None else str(predictor)
+    if key.lower() in ("default", "none"):
+        chosen = key.lower()
+    else:
+        if not Path(predictor).is_file():
+            raise InputError("no such predictor file", predictor)
+        chosen = {"path": str(predictor), "sha256": input_digest(predictor)}
+    return {"shapes": selection, "predictor": chosen}
 
 
 class _WarningTrap(logging.Handler):
@@ -147,20 +190,15 @@ def rig(
     -------
     RigResult
     """
-    from usd_autorig.expressions.shape_names import UnknownNameError, parse_shapes
-
     input_path = Path(input_path)
     output = Path(output).absolute()
     _check_outputs(output, gltf, preview, report, hero)
-    try:
-        selection = parse_shapes(shapes)
-    except UnknownNameError as error:
-        raise AutorigError(f"--shapes: {error}") from None
+    options = rig_options(shapes, predictor)
     trap = _WarningTrap()
     root_logger = logging.getLogger("usd_autorig")
     root_logger.addHandler(trap)
     try:
-        return _run(input_path, output, gltf, preview, hero, report, selection, predictor, _Progress(on_stage), trap,
+        return _run(input_path, output, gltf, preview, hero, report, options, predictor, _Progress(on_stage), trap,
                     preload_modules=enabled(preload))
     finally:
         root_logger.removeHandler(trap)
@@ -168,7 +206,7 @@ def rig(
 
 
 
-def _run(input_path, output, gltf, preview, hero, report_path, selection, predictor_path, progress, trap, *,
+def _run(input_path, output, gltf, preview, hero, report_path, options, predictor_path, progress, trap, *,
          preload_modules: bool) -> RigResult:
     from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.io.load import load
@@ -178,6 +216,7 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
 
     progress.start("load")
     head = load(input_path)
+    digest = input_digest(input_path)
     progress.done()
 
     progress.start("landmarks")
@@ -210,6 +249,7 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     progress.done()
 
     progress.start("expressions")
+    selection = options["shapes"]
     muscle_names = [m.name for m in layer.muscles]
     recipes = [r for r in library(muscle_names) if r.name in set(selection)]
     order = {name: i for i, name in enumerate(selection)}
@@ -273,6 +313,8 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     body = {
         "tool": f"usd_autorig {__version__}",
         "input": str(input_path),
+        "input_sha256": digest,
+        "options": options,
         "outputs": {"usd": str(output), "gltf": None if gltf is None else str(gltf),
                     "preview": None if preview is None else str(preview),
                     "hero": None if hero is None else str(hero),

@@ -21,7 +21,6 @@ deformed normal minus the rest normal.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -31,6 +30,7 @@ from numpy.typing import NDArray
 
 from usd_autorig.geometry.polygons import fan_triangles, index_ranges, vertex_normals
 from usd_autorig.head import Head, SourceMesh
+from usd_autorig.threads import solver_threads
 
 __all__ = [
     "DEFAULT_NORMAL_TOLERANCE",
@@ -257,7 +257,7 @@ def shape_deltas(
         return reuse
     cutter = DeltaCutter(head, space=space, point_tolerance=point_tolerance, normal_tolerance=normal_tolerance)
     # shapes are independent and their array work releases the GIL: cut them on the machine's cores
-    workers = min(os.cpu_count() or 1, 4, max(len(items), 1))
+    workers = min(solver_threads(), max(len(items), 1))
     if workers > 1:
         with ThreadPoolExecutor(workers) as pool:
             cuts = list(pool.map(lambda item: cutter.cut(*item), items))

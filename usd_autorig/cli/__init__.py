@@ -34,6 +34,7 @@ _COMMANDS = (
     "muscles",
     "expressions",
     "rig",
+    "batch",
     "validate",
     "dataset",
     "train",

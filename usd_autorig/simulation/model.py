@@ -30,7 +30,6 @@ centred on the face and scaled by the face size; everything else stays still.
 from __future__ import annotations
 
 import logging
-import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -65,6 +64,7 @@ from usd_autorig.expressions.recipes import Recipe
 from usd_autorig.muscles.model import Muscle, Skull
 from usd_autorig.geometry.folds import FoldPatches, folded_over
 from usd_autorig.geometry.surface import ClosestPoints, vertex_normals
+from usd_autorig.threads import solver_threads
 
 __all__ = [
     "SolverSettings",
@@ -708,7 +708,7 @@ class SkinModel:
 
         Recipes are solved in batches of ``chunk`` (one multi-right-hand-side
         solve per iteration); batches run on ``workers`` threads (default: the
-        machine's cores, at most 4). Every batch is independent, so the result
+        machine's cores, at most 4, or ``USD_AUTORIG_THREADS``: :mod:`usd_autorig.threads`). Every batch is independent, so the result
         does not depend on the number of workers. (Forked processes were tried:
         on two cores the memory-bound solve gained 1.33x, no more than threads,
         and a fork inside a process with other threads can deadlock.)
@@ -729,7 +729,7 @@ class SkinModel:
             for tok in r.muscles:
                 self.field(tok)
         batches = [jobs[start : start + chunk] for start in range(0, len(jobs), chunk)]
-        workers = min(os.cpu_count() or 1, 4) if workers is None else max(int(workers), 1)
+        workers = solver_threads() if workers is None else max(int(workers), 1)
         workers = min(workers, len(batches))
         if workers == 1:
             done = [self._solve_batch(b) for b in batches]

@@ -1,0 +1,57 @@
+"""``usdautorig batch INPUTS... -o OUTDIR [--jobs N | --scheduler tcp://HOST:PORT] [--resume]``."""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+NAME = "batch"
+HELP = "rig many heads (files, folders, globs, CSV/JSON manifests) on Dask: a local cluster or a farm"
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("inputs", nargs="+", metavar="INPUT",
+                        help="head files, folders, globs (quoted; ** recurses) or manifests (.csv, .json: one row per "
+                             "head with input and optional name, shapes, predictor, gltf, usdz, preview)")
+    parser.add_argument("-o", "--outdir", required=True, help="the batch's folder: OUTDIR/<name>/ per head, "
+                                                              "summary.json, summary.csv, index.html")
+    parser.add_argument("--shapes", default="arkit,emotions,muscles",
+                        help="shapes of heads a manifest does not set, as `usdautorig rig --shapes` (default: %(default)s)")
+    parser.add_argument("--predictor", help="muscle predictor of heads a manifest does not set, as `usdautorig rig`")
+    parser.add_argument("--gltf", action="store_true", help="also write OUTDIR/<name>/<name>.glb")
+    parser.add_argument("--usdz", action="store_true", help="write the rig as .usdz rather than .usdc")
+    parser.add_argument("--no-preview", dest="preview", action="store_false", help="no contact sheets")
+    parser.add_argument("--resume", action="store_true",
+                        help="skip heads whose outputs exist with the same input content, options and tool version")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("-j", "--jobs", type=int, help="worker processes of the local cluster (default: the cores)")
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask scheduler")
+    parser.add_argument("--threads", type=int,
+                        help="solver threads per worker (default: each host's cores over its workers)")
+    parser.add_argument("--memory-limit", default="auto",
+                        help="memory per local worker, as Dask takes it ('auto', '4GiB', 'none'; default: %(default)s)")
+    parser.add_argument("--dashboard", default="127.0.0.1:0", metavar="HOST:PORT",
+                        help="where the local cluster's dashboard listens, when bokeh is installed (default: %(default)s)")
+    parser.add_argument("--log", metavar="FILE", help="append one line per finished head to FILE")
+
+
+def run(args) -> int:
+    from usd_autorig.batch import UsageError, rig_many
+
+    if args.threads is not None and args.threads < 1:
+        raise UsageError(f"--threads must be at least 1, not {args.threads}")
+    limit = None if str(args.memory_limit).lower() in ("none", "0") else args.memory_limit
+    result = rig_many(args.inputs, args.outdir, shapes=args.shapes, predictor=args.predictor, gltf=args.gltf,
+                      usdz=args.usdz, preview=args.preview, resume=args.resume, jobs=args.jobs,
+                      scheduler=args.scheduler, threads=args.threads, memory_limit=limit, dashboard=args.dashboard,
+                      log_file=args.log)
+    counts = {}
+    for head in result.heads:
+        counts[head.status] = counts.get(head.status, 0) + 1
+    log.info("batch: %s in %.1f s on %d worker(s)", ", ".join(f"{v} {k}" for k, v in sorted(counts.items())),
+             result.seconds["total"], result.workers)
+    for kind in ("html", "json", "csv"):
+        sys.stdout.write(f"{result.summary[kind]}\n")
+    return result.exit_code
