@@ -1,0 +1,165 @@
+"""``rig_many`` on a real LocalCluster of two workers: results, failure isolation, the summary,
+outputs byte for byte those of single ``usdautorig rig`` runs, and ``--resume``."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from conftest import SHAPES
+
+from usd_autorig.batch import rig_many
+from usd_autorig.batch.inputs import HeadJob
+from usd_autorig.batch.run import up_to_date
+
+ROOT = Path(__file__).resolve().parents[2]
+TIMINGS = ("seconds", "factor_seconds", "solve_seconds")
+
+
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if k not in TIMINGS}
+    return value
+
+
+def assert_same_outputs(batch_folder: Path, reference_folder: Path) -> None:
+    """Every file of a head equal byte for byte to the single run's; the report equal but for its
+    timings (and the folder it names)."""
+    names = sorted(p.name for p in reference_folder.iterdir())
+    assert sorted(p.name for p in batch_folder.iterdir()) == names
+    for name in names:
+        ours, theirs = batch_folder / name, reference_folder / name
+        if name.endswith("_report.json"):
+            text = theirs.read_text().replace(str(reference_folder.parent), str(batch_folder.parent))
+            assert _without_timings(json.loads(ours.read_text())) == _without_timings(json.loads(text)), name
+        else:
+            assert ours.read_bytes() == theirs.read_bytes(), name
+
+
+def test_results_and_failure_isolation(batch, cast):
+    result, _, seen = batch
+    by_name = {h.name: h for h in result.heads}
+    assert [h.name for h in result.heads] == [Path(p).stem for p in cast.values()]
+    assert result.exit_code == 1 and result.workers == 2
+    for key in ("ict_facekit", "makehuman", "meshmonk_template"):
+        head = by_name[Path(cast[key]).stem]
+        assert (head.status, head.exit_code, head.stage, head.message) == ("ok", 0, None, "")
+        assert set(head.files) == {"usd", "gltf", "preview", "report"}
+        assert all(Path(p).is_file() for p in head.files.values())
+        assert 50 < head.peak_rss_mb < 8000
+        assert set(head.seconds) >= {"load", "landmarks", "muscles", "expressions", "bake", "write"}
+    broken, plane = by_name["broken"], by_name["plane"]
+    assert (broken.status, broken.exit_code, broken.stage) == ("failed", 2, "load")
+    assert str(cast["broken"]) in broken.message and "missing points" in broken.message
+    assert (plane.status, plane.exit_code, plane.stage) == ("failed", 3, "landmarks")
+    assert "no face" in plane.message
+    # a failed head leaves nothing behind, not even its folder
+    assert not (result.outdir / "broken").exists() and not (result.outdir / "plane").exists()
+    # both workers took part, and on_head saw every head once
+    assert len({h.worker for h in result.heads}) == 2
+    assert sorted(h.name for h in seen) == sorted(by_name)
+
+
+def test_outputs_equal_single_rig_runs(batch, reference):
+    result, _, _ = batch
+    for folder in sorted(reference.iterdir()):
+        assert_same_outputs(result.outdir / folder.name, folder)
+
+
+def test_summary_json_csv_and_log(batch):
+    result, log, _ = batch
+    summary = json.loads((result.outdir / "summary.json").read_text())
+    assert summary["finished"] is True
+    assert summary["counts"] == {"ok": 3, "failed": 2}
+    assert summary["options"]["shapes"] == SHAPES
+    rows = {r["name"]: r for r in summary["heads"]}
+    for head in result.heads:
+        row = rows[head.name]
+        assert (row["status"], row["exit_code"], row["stage"], row["message"]) == \
+            (head.status, head.exit_code, head.stage, head.message)
+        assert row["peak_rss_mb"] == head.peak_rss_mb and row["files"] == head.files
+        if head.ok:
+            report = json.loads(Path(head.files["report"]).read_text())
+            # the report is written during the write stage: it has every stage's seconds but that one
+            assert row["stage_seconds"] == dict(report["seconds"], write=row["stage_seconds"]["write"])
+            assert row["warnings"] == report["warnings"]
+    with open(result.outdir / "summary.csv", newline="") as handle:
+        table = list(csv.DictReader(handle))
+    assert [r["name"] for r in table] == [h.name for h in result.heads]
+    assert {r["name"]: r["exit_code"] for r in table} == {h.name: str(h.exit_code) for h in result.heads}
+    lines = log.read_text().splitlines()
+    assert len(lines) == len(result.heads)
+    assert sorted(line.split("\t")[1] for line in lines) == sorted(h.name for h in result.heads)
+    assert any("\tfailed\texit=3\tstage=landmarks\t" in line for line in lines)
+
+
+def test_up_to_date_checks_hash_options_and_outputs(batch, cast, tmp_path):
+    result, _, _ = batch
+    name = Path(cast["makehuman"]).stem
+    job = HeadJob(name=name, input=Path(cast["makehuman"]), shapes=SHAPES, gltf=True)
+    assert up_to_date(job, result.outdir).status == "skipped"
+    # the same selection spelled with aliases is the same options
+    assert up_to_date(HeadJob(name=name, input=job.input, shapes="jawOpen,eyeBlink_L", gltf=True),
+                      result.outdir) is not None
+    # other options, another output set, another input content: not up to date
+    assert up_to_date(HeadJob(name=name, input=job.input, shapes="jawOpen", gltf=True), result.outdir) is None
+    assert up_to_date(HeadJob(name=name, input=job.input, shapes=SHAPES, gltf=False), result.outdir) is None
+    assert up_to_date(HeadJob(name=name, input=job.input, shapes=SHAPES, gltf=True, predictor="none"),
+                      result.outdir) is None
+    changed = tmp_path / job.input.name
+    changed.write_bytes(job.input.read_bytes() + b"# touched\n")
+    copy = tmp_path / "out"
+    shutil.copytree(result.outdir / name, copy / name)
+    report = copy / name / f"{name}_report.json"
+    report.write_text(report.read_text().replace(str(result.outdir), str(copy)))
+    assert up_to_date(HeadJob(name=name, input=job.input, shapes=SHAPES, gltf=True), copy) is not None
+    assert up_to_date(HeadJob(name=name, input=changed, shapes=SHAPES, gltf=True), copy) is None
+    (copy / name / f"{name}.glb").unlink()
+    assert up_to_date(HeadJob(name=name, input=job.input, shapes=SHAPES, gltf=True), copy) is None
+
+
+def test_resume_after_an_interrupted_batch(client, cast, reference, tmp_path):
+    """A batch killed (SIGKILL, client and workers) after its first head; --resume keeps that head
+    untouched and rigs the rest; a second --resume has nothing to do."""
+    keys = ("makehuman", "meshmonk_template", "ict_facekit")
+    inputs = [str(cast[k]) for k in keys]
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    run = subprocess.Popen([sys.executable, "-m", "usd_autorig", "-q", "batch", *inputs, "-o", str(out),
+                            "--jobs", "1", "--shapes", SHAPES, "--gltf"], env=env, start_new_session=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    first = out / Path(inputs[0]).stem / f"{Path(inputs[0]).stem}_report.json"
+
+    def recorded() -> int:  # heads the batch has recorded as done (the summary is written atomically)
+        path = out / "summary.json"
+        return json.loads(path.read_text())["counts"].get("ok", 0) if path.exists() else 0
+
+    try:
+        deadline = time.monotonic() + 300
+        while not recorded() and run.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert recorded(), run.stderr.read().decode() if run.poll() is not None else "no head finished"
+    finally:
+        os.killpg(run.pid, signal.SIGKILL)
+        run.wait()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["finished"] is False and summary["counts"]["ok"] == 1 and first.is_file()
+    done = {p: p.stat().st_mtime_ns for p in first.parent.iterdir()}
+    result = rig_many(inputs, out, client=client, shapes=SHAPES, gltf=True, resume=True)
+    assert [h.status for h in result.heads] == ["skipped", "ok", "ok"]
+    assert result.exit_code == 0
+    assert {p: p.stat().st_mtime_ns for p in first.parent.iterdir()} == done
+    for k in keys:
+        name = Path(cast[k]).stem
+        assert_same_outputs(out / name, reference / name)
+        assert not list((out / name).glob(".*"))  # no temporary file of the killed attempt is left
+    again = rig_many(inputs, out, client=client, shapes=SHAPES, gltf=True, resume=True)
+    assert [h.status for h in again.heads] == ["skipped"] * 3
+    assert json.loads((out / "summary.json").read_text())["counts"] == {"skipped": 3}
