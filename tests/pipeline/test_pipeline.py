@@ -53,6 +53,26 @@ def test_rig_validates_on_each_source(rigged, name):
     assert sizes[str(usd)] == usd.stat().st_size and sizes[str(glb)] == glb.stat().st_size
 
 
+def test_report_records_input_hash_and_options(rigged, heads, tmp_path):
+    """What made the rig (for ``batch --resume``): the input's content hash and the options."""
+    import hashlib
+
+    from usd_autorig.errors import InputError
+    from usd_autorig.pipeline import rig_options
+
+    for name in SOURCES:
+        report = rigged[name][2]
+        assert report["input_sha256"] == hashlib.sha256(heads[name].read_bytes()).hexdigest()
+        assert report["options"] == {"shapes": report["shapes"]["names"], "predictor": "default"} == rig_options()
+    assert rig_options("jawOpen,eyeBlink_L", "none") == {"shapes": ["jawOpen", "eyeBlinkLeft"], "predictor": "none"}
+    model = tmp_path / "p.npz"
+    model.write_bytes(b"weights")
+    assert rig_options("jawOpen", model)["predictor"] == {"path": str(model),
+                                                          "sha256": hashlib.sha256(b"weights").hexdigest()}
+    with pytest.raises(InputError, match="no such predictor file"):
+        rig_options("jawOpen", tmp_path / "missing.npz")
+
+
 def test_rig_shapes_move_the_face(rigged):
     from pxr import Usd, UsdSkel
 
