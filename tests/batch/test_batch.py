@@ -8,6 +8,7 @@ import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -79,6 +80,8 @@ def test_summary_json_csv_and_log(batch):
     assert summary["finished"] is True
     assert summary["counts"] == {"ok": 3, "failed": 2}
     assert summary["options"]["shapes"] == SHAPES
+    assert summary["cluster"]["threads"] == {socket.gethostname(): max(1, os.cpu_count() // 2)}
+    assert len(summary["cluster"]["workers"]) == 2
     rows = {r["name"]: r for r in summary["heads"]}
     for head in result.heads:
         row = rows[head.name]
@@ -133,7 +136,8 @@ def test_resume_after_an_interrupted_batch(client, cast, reference, tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     run = subprocess.Popen([sys.executable, "-m", "usd_autorig", "-q", "batch", *inputs, "-o", str(out),
-                            "--jobs", "1", "--shapes", SHAPES, "--gltf"], env=env, start_new_session=True,
+                            "--jobs", "1", "--memory-limit", "3GiB", "--shapes", SHAPES, "--gltf"], env=env,
+                           start_new_session=True,
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     first = out / Path(inputs[0]).stem / f"{Path(inputs[0]).stem}_report.json"
 
@@ -151,6 +155,9 @@ def test_resume_after_an_interrupted_batch(client, cast, reference, tmp_path):
         run.wait()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["finished"] is False and summary["counts"]["ok"] == 1 and first.is_file()
+    (worker,) = summary["cluster"]["workers"].values()
+    assert worker["memory_limit"] == 3 * 2**30  # --memory-limit, per worker
+    assert summary["cluster"]["threads"] == {socket.gethostname(): os.cpu_count()}  # one worker: every core
     done = {p: p.stat().st_mtime_ns for p in first.parent.iterdir()}
     result = rig_many(inputs, out, client=client, shapes=SHAPES, gltf=True, resume=True)
     assert [h.status for h in result.heads] == ["skipped", "ok", "ok"]

@@ -64,6 +64,7 @@ def test_csv_and_json_manifests_with_per_head_options(tmp_path):
     ("input,name\nheads/a.obj,../up\n", "not a usable head name"),
     ("input,name\nheads/a.obj,x\nheads/a.obj,y\n", "listed twice"),
     ("input,gltf\nheads/a.obj,maybe\n", "expected true or false"),
+    ("input,name\nheads/a.obj,index.html\n", "a file of the batch itself"),
 ])
 def test_bad_manifests(tmp_path, manifest, message):
     _touch(tmp_path / "heads" / "a.obj")
@@ -82,7 +83,9 @@ def test_usage_errors_exit_2_before_any_work(tmp_path, capsys):
                           [[str(tmp_path / "*.ply")], "matches no head file"],
                           [[str(tmp_path / "m.json")], "two heads are named"],
                           [[str(a), "--jobs", "0"], "--jobs must be at least 1"],
-                          [[str(a), "--threads", "0"], "--threads must be at least 1"]):
+                          [[str(a), "--threads", "0"], "--threads must be at least 1"],
+                          [[str(a), "--shapes", "jawOpen,noSuchShape"], "noSuchShape"],
+                          [[str(a), "--predictor", str(tmp_path / "gone.npz")], "no such predictor file"]):
         assert main(["batch", *argv, "-o", str(out)]) == 2
         assert message in capsys.readouterr().err
     assert not out.exists()

@@ -30,6 +30,8 @@ __all__ = ["HeadJob", "MANIFEST_COLUMNS", "UsageError", "collect", "outputs"]
 #: the columns a manifest row may set
 MANIFEST_COLUMNS = ("input", "name", "shapes", "predictor", "gltf", "usdz", "preview")
 MANIFEST_EXTENSIONS = (".csv", ".json")
+#: the batch's own files in its folder: no head may take these names
+RESERVED = ("summary.json", "summary.csv", "index.html")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
 _TRUE, _FALSE = ("1", "true", "yes", "on"), ("", "0", "false", "no", "off")
 
@@ -198,6 +200,8 @@ def collect(items: Iterable[str | Path], defaults: HeadJob | None = None) -> lis
         else:
             stem = _safe_name(job.input.stem)
             name = stem if stems[stem] == 1 else _safe_name(f"{job.input.parent.name}_{job.input.stem}")
+        if name.lower() in RESERVED:
+            raise UsageError(f"'{name}' is the name of a file of the batch itself; name the head otherwise")
         key = (job.input, job.shapes, job.predictor, job.gltf, job.usdz, job.preview)
         if key in sources:
             raise UsageError(f"{job.input} is listed twice (as {sources[key]} and {name})")

@@ -185,6 +185,11 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
     heads = collect(inputs, defaults)
     if jobs is not None and jobs < 1:
         raise UsageError(f"--jobs must be at least 1, not {jobs}")
+    for shape_set, chosen in sorted({(h.shapes, h.predictor or "") for h in heads}):
+        try:  # a misspelt shape or a missing predictor is the batch's usage, not each head's failure
+            rig_options(shape_set, chosen or None)
+        except AutorigError as error:
+            raise UsageError(str(error)) from None
     outdir = Path(outdir).absolute()
     if outdir.exists() and not outdir.is_dir():
         raise OutputError("is not a folder", outdir)
@@ -200,6 +205,7 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
                 raise UsageError("an output would replace an input", path)
 
     results: dict[str, HeadResult] = {}
+    _sweep(outdir)
     if resume:
         for job in heads:
             _sweep(outdir / job.name)
@@ -246,11 +252,15 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
                     cluster = _local_cluster(jobs or os.cpu_count() or 1, memory_limit, dashboard)
                     own_client = client = Client(cluster)
                 state["cluster"] = time.perf_counter() - t0
-            state["workers"] = len(client.scheduler_info().get("workers", {}))
+            workers = client.scheduler_info().get("workers", {})
+            state["workers"] = len(workers)
             state["dashboard"] = _dashboard(client)
             if state["dashboard"]:
                 log.info("dask dashboard: %s", state["dashboard"])
             plan = threads if threads is not None else _threads_by_host(client)
+            meta["cluster"] = {"threads": plan, "workers": {address: {"memory_limit": info.get("memory_limit"),
+                                                                      "host": info.get("host")}
+                                                            for address, info in sorted(workers.items())}}
             futures = {client.submit(rig_head, job, str(outdir), plan, key=f"usdautorig-{job.name}-{uuid.uuid4().hex[:8]}",
                                      pure=False): job for job in todo}
             _gather(client, futures, state, record, progress)
@@ -260,8 +270,8 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
         raise
     finally:
         progress.close()
-        for job in todo:
-            _sweep(outdir / job.name)
+        for folder in [outdir] + [outdir / job.name for job in todo]:
+            _sweep(folder)
         if own_client is not None:
             own_client.close()
         if cluster is not None:
