@@ -3,7 +3,7 @@
 Rigs the same heads three ways, one after the other in one run: a loop of ``usdautorig rig``
 processes (one per head, as a shell loop would), ``usdautorig batch --jobs 1`` and
 ``usdautorig batch --jobs 2``; every head to ``.usdc`` + ``.glb`` + contact sheet + report, with
-the default shapes. Per head, seconds are split into start-up, work (load to bake) and write:
+the default shapes. Per head, seconds are split into start-up, work (load to preview) and write:
 for the loop, start-up is the process's wall time outside the stages (interpreter, imports not
 hidden behind the load, tear-down); for a batch it is every worker slot's time outside the stages
 (cluster start, each worker's one-off loading, scheduling, the tail when one worker is idle), per
@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-STAGE_WORK = ("load", "landmarks", "muscles", "expressions", "bake")
+STAGE_WORK = ("load", "landmarks", "muscles", "expressions", "bake", "preview")
 
 
 def cast(data: Path, count: int) -> list[Path]:
@@ -66,7 +66,7 @@ def shell_loop(heads: list[Path], out: Path, shapes: str) -> dict:
         if run.returncode != 0:
             sys.exit(f"rig failed on {src}: {run.stderr[-2000:]}")
         seconds = json.loads(run.stdout)["seconds"]
-        work, write = sum(seconds[k] for k in STAGE_WORK), seconds.get("write", 0.0)
+        work, write = sum(seconds.get(k, 0.0) for k in STAGE_WORK), seconds.get("write", 0.0)
         rows.append({"name": name, "startup": wall - work - write, "work": work, "write": write})
     return {"wall": time.perf_counter() - start, "heads": rows, "slots": 1}
 
@@ -83,7 +83,7 @@ def batch(heads: list[Path], out: Path, shapes: str, jobs: int) -> dict:
     rows = []
     for head in summary["heads"]:
         seconds = head["stage_seconds"]
-        rows.append({"name": head["name"], "work": sum(seconds[k] for k in STAGE_WORK),
+        rows.append({"name": head["name"], "work": sum(seconds.get(k, 0.0) for k in STAGE_WORK),
                      "write": seconds.get("write", 0.0), "peak_rss_mb": head["peak_rss_mb"]})
     stage_time = sum(r["work"] + r["write"] for r in rows)
     for r in rows:  # every worker slot's time outside the stages, shared out per head

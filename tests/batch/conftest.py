@@ -50,20 +50,21 @@ def cast(heads, tmp_path_factory) -> dict[str, Path]:
 
 @pytest.fixture(scope="session")
 def batch(client, cast, tmp_path_factory):
-    """One batch over the cast on the LocalCluster (contact sheets and glb), with a log."""
+    """One batch over the cast on the LocalCluster (glb, contact and hero sheets), with a log."""
     from usd_autorig.batch import rig_many
 
     out = tmp_path_factory.mktemp("batch")
     log = out.parent / f"{out.name}.log"
     seen = []
-    result = rig_many([str(p) for p in cast.values()], out / "cast", client=client, shapes=SHAPES, gltf=True,
+    result = rig_many([str(p) for p in cast.values()], out / "cast", client=client, shapes=SHAPES, gltf=True, hero=True,
                       log_file=log, on_head=seen.append)
     return result, log, seen
 
 
 @pytest.fixture(scope="session")
 def reference(heads, tmp_path_factory) -> Path:
-    """The shared heads rigged one by one by the command, into <dir>/<name>/ as the batch names them."""
+    """The shared heads rigged one by one by the command, into <dir>/<name>/ as the batch names them
+    (glb, contact and hero sheets, report)."""
     out = tmp_path_factory.mktemp("reference")
     for key in HEADS:
         src = heads[key]
@@ -71,7 +72,7 @@ def reference(heads, tmp_path_factory) -> Path:
         folder.mkdir()
         stem = folder / src.stem
         assert main(["-q", "rig", str(src), "-o", f"{stem}.usdc", "--gltf", f"{stem}.glb",
-                     "--preview", f"{stem}_sheet.png", "--report", f"{stem}_report.json", "--shapes", SHAPES]) == 0
+                     "--preview", f"{stem}_sheet.png", "--hero", f"{stem}_hero.png", "--report", f"{stem}_report.json", "--shapes", SHAPES]) == 0
     return out
 
 

@@ -52,7 +52,7 @@ def test_results_and_failure_isolation(batch, cast):
     for key in ("ict_facekit", "makehuman", "meshmonk_template"):
         head = by_name[Path(cast[key]).stem]
         assert (head.status, head.exit_code, head.stage, head.message) == ("ok", 0, None, "")
-        assert set(head.files) == {"usd", "gltf", "preview", "report"}
+        assert set(head.files) == {"usd", "gltf", "preview", "hero", "report"}
         assert all(Path(p).is_file() for p in head.files.values())
         assert 50 < head.peak_rss_mb < 8000
         assert set(head.seconds) >= {"load", "landmarks", "muscles", "expressions", "bake", "write"}
@@ -106,26 +106,26 @@ def test_summary_json_csv_and_log(batch):
 def test_up_to_date_checks_hash_options_and_outputs(batch, cast, tmp_path):
     result, _, _ = batch
     name = Path(cast["makehuman"]).stem
-    job = HeadJob(name=name, input=Path(cast["makehuman"]), shapes=SHAPES, gltf=True)
-    assert up_to_date(job, result.outdir).status == "skipped"
-    # the same selection spelled with aliases is the same options
-    assert up_to_date(HeadJob(name=name, input=job.input, shapes="jawOpen,eyeBlink_L", gltf=True),
-                      result.outdir) is not None
-    # other options, another output set, another input content: not up to date
-    assert up_to_date(HeadJob(name=name, input=job.input, shapes="jawOpen", gltf=True), result.outdir) is None
-    assert up_to_date(HeadJob(name=name, input=job.input, shapes=SHAPES, gltf=False), result.outdir) is None
-    assert up_to_date(HeadJob(name=name, input=job.input, shapes=SHAPES, gltf=True, predictor="none"),
-                      result.outdir) is None
-    changed = tmp_path / job.input.name
-    changed.write_bytes(job.input.read_bytes() + b"# touched\n")
+
+    def job(**changes) -> HeadJob:  # the batch's head, with some options changed
+        return HeadJob(**dict(dict(name=name, input=Path(cast["makehuman"]), shapes=SHAPES, gltf=True, hero=True),
+                              **changes))
+
+    assert up_to_date(job(), result.outdir).status == "skipped"
+    assert up_to_date(job(shapes="jawOpen,eyeBlink_L"), result.outdir) is not None  # the same names, aliased
+    # other shapes, predictor or set of outputs: not up to date
+    for changes in ({"shapes": "jawOpen"}, {"predictor": "none"}, {"gltf": False}, {"hero": False}):
+        assert up_to_date(job(**changes), result.outdir) is None, changes
+    changed = tmp_path / Path(cast["makehuman"]).name
+    changed.write_bytes(Path(cast["makehuman"]).read_bytes() + b"# touched\n")
     copy = tmp_path / "out"
     shutil.copytree(result.outdir / name, copy / name)
     report = copy / name / f"{name}_report.json"
     report.write_text(report.read_text().replace(str(result.outdir), str(copy)))
-    assert up_to_date(HeadJob(name=name, input=job.input, shapes=SHAPES, gltf=True), copy) is not None
-    assert up_to_date(HeadJob(name=name, input=changed, shapes=SHAPES, gltf=True), copy) is None
+    assert up_to_date(job(), copy) is not None
+    assert up_to_date(job(input=changed), copy) is None  # another input content
     (copy / name / f"{name}.glb").unlink()
-    assert up_to_date(HeadJob(name=name, input=job.input, shapes=SHAPES, gltf=True), copy) is None
+    assert up_to_date(job(), copy) is None  # an output is missing
 
 
 def test_resume_after_an_interrupted_batch(client, cast, reference, tmp_path):
@@ -136,7 +136,7 @@ def test_resume_after_an_interrupted_batch(client, cast, reference, tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     run = subprocess.Popen([sys.executable, "-m", "usd_autorig", "-q", "batch", *inputs, "-o", str(out),
-                            "--jobs", "1", "--memory-limit", "3GiB", "--shapes", SHAPES, "--gltf"], env=env,
+                            "--jobs", "1", "--memory-limit", "3GiB", "--shapes", SHAPES, "--gltf", "--hero"], env=env,
                            start_new_session=True,
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     first = out / Path(inputs[0]).stem / f"{Path(inputs[0]).stem}_report.json"
@@ -159,7 +159,7 @@ def test_resume_after_an_interrupted_batch(client, cast, reference, tmp_path):
     assert worker["memory_limit"] == 3 * 2**30  # --memory-limit, per worker
     assert summary["cluster"]["threads"] == {socket.gethostname(): os.cpu_count()}  # one worker: every core
     done = {p: p.stat().st_mtime_ns for p in first.parent.iterdir()}
-    result = rig_many(inputs, out, client=client, shapes=SHAPES, gltf=True, resume=True)
+    result = rig_many(inputs, out, client=client, shapes=SHAPES, gltf=True, hero=True, resume=True)
     assert [h.status for h in result.heads] == ["skipped", "ok", "ok"]
     assert result.exit_code == 0
     assert {p: p.stat().st_mtime_ns for p in first.parent.iterdir()} == done
@@ -167,6 +167,6 @@ def test_resume_after_an_interrupted_batch(client, cast, reference, tmp_path):
         name = Path(cast[k]).stem
         assert_same_outputs(out / name, reference / name)
         assert not list((out / name).glob(".*"))  # no temporary file of the killed attempt is left
-    again = rig_many(inputs, out, client=client, shapes=SHAPES, gltf=True, resume=True)
+    again = rig_many(inputs, out, client=client, shapes=SHAPES, gltf=True, hero=True, resume=True)
     assert [h.status for h in again.heads] == ["skipped"] * 3
     assert json.loads((out / "summary.json").read_text())["counts"] == {"skipped": 3}

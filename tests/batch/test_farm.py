@@ -67,7 +67,7 @@ def test_farm_survives_a_killed_worker(farm, cast, reference, tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     batch = subprocess.Popen([sys.executable, "-m", "usd_autorig", "-q", "batch", *[str(cast[k]) for k in keys],
-                              "-o", str(out), "--scheduler", address, "--shapes", SHAPES, "--gltf"],
+                              "-o", str(out), "--scheduler", address, "--shapes", SHAPES, "--gltf", "--hero"],
                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     killed = None
     try:

@@ -45,15 +45,17 @@ def test_csv_and_json_manifests_with_per_head_options(tmp_path):
                                        "heads/b.obj,,,0,p.npz\n")
     (tmp_path / "more.json").write_text(json.dumps({"heads": [{"input": str(tmp_path / "heads" / "a.obj"),
                                                                "name": "hero_usdz", "usdz": True,
-                                                               "preview": False}]}))
+                                                               "preview": False, "hero": "yes"}]}))
     defaults = HeadJob(name="", input=Path(), shapes="emotions", gltf=False)
     jobs = collect([tmp_path / "cast.csv", tmp_path / "more.json"], defaults)
     assert jobs[0] == HeadJob("hero", tmp_path / "heads" / "a.obj", shapes="arkit", gltf=True)
     assert jobs[1] == HeadJob("b", tmp_path / "heads" / "b.obj", shapes="emotions", predictor=str(tmp_path / "p.npz"))
-    assert jobs[2] == HeadJob("hero_usdz", tmp_path / "heads" / "a.obj", shapes="emotions", usdz=True, preview=False)
+    assert jobs[2] == HeadJob("hero_usdz", tmp_path / "heads" / "a.obj", shapes="emotions", usdz=True, preview=False,
+                              hero=True)
     paths = outputs(jobs[2], tmp_path / "out")
     assert paths["usd"] == tmp_path / "out" / "hero_usdz" / "hero_usdz.usdz"
     assert paths["gltf"] is None and paths["preview"] is None
+    assert paths["hero"] == tmp_path / "out" / "hero_usdz" / "hero_usdz_hero.png"
     assert paths["report"] == tmp_path / "out" / "hero_usdz" / "hero_usdz_report.json"
 
 

@@ -28,7 +28,7 @@ from usd_autorig.pipeline import DEFAULT_SHAPES
 __all__ = ["HeadJob", "MANIFEST_COLUMNS", "UsageError", "collect", "outputs"]
 
 #: the columns a manifest row may set
-MANIFEST_COLUMNS = ("input", "name", "shapes", "predictor", "gltf", "usdz", "preview")
+MANIFEST_COLUMNS = ("input", "name", "shapes", "predictor", "gltf", "usdz", "preview", "hero")
 MANIFEST_EXTENSIONS = (".csv", ".json")
 #: the batch's own files in its folder: no head may take these names
 RESERVED = ("summary.json", "summary.csv", "index.html")
@@ -56,9 +56,9 @@ class HeadJob:
         The shape selection, as ``usdautorig rig --shapes`` takes it.
     predictor : str or None
         A predictor file (absolute), ``"default"``, ``"none"`` or None (the default).
-    gltf, usdz, preview : bool
+    gltf, usdz, preview, hero : bool
         Also write a ``.glb``; write the rig as ``.usdz`` rather than ``.usdc``; write the
-        contact sheet.
+        contact sheet; also write the hero sheet.
     """
 
     name: str
@@ -68,14 +68,17 @@ class HeadJob:
     gltf: bool = False
     usdz: bool = False
     preview: bool = True
+    hero: bool = False
 
 
 def outputs(job: HeadJob, outdir: str | Path) -> dict[str, Path | None]:
-    """The head's output paths: ``usd``, ``gltf``, ``preview`` and ``report`` (None when not written)."""
+    """The head's output paths: ``usd``, ``gltf``, ``preview``, ``hero`` and ``report`` (None when not
+    written), as the head's report lists them."""
     folder = Path(outdir).absolute() / job.name
     return {"usd": folder / f"{job.name}{'.usdz' if job.usdz else '.usdc'}",
             "gltf": folder / f"{job.name}.glb" if job.gltf else None,
             "preview": folder / f"{job.name}_sheet.png" if job.preview else None,
+            "hero": folder / f"{job.name}_hero.png" if job.hero else None,
             "report": folder / f"{job.name}_report.json"}
 
 
@@ -127,7 +130,7 @@ def _from_manifest(path: Path, defaults: HeadJob) -> list[tuple[HeadJob, bool]]:
             predictor = str((path.parent / predictor).absolute())
         job = replace(defaults, name=str(row.get("name") or "").strip(), input=source.absolute(),
                       shapes=str(row.get("shapes") or "").strip() or defaults.shapes, predictor=predictor,
-                      **{k: _flag(row[k], k, path) for k in ("gltf", "usdz", "preview")
+                      **{k: _flag(row[k], k, path) for k in ("gltf", "usdz", "preview", "hero")
                          if row.get(k) not in (None, "")})
         jobs.append((job, bool(job.name)))
     return jobs
@@ -202,7 +205,7 @@ def collect(items: Iterable[str | Path], defaults: HeadJob | None = None) -> lis
             name = stem if stems[stem] == 1 else _safe_name(f"{job.input.parent.name}_{job.input.stem}")
         if name.lower() in RESERVED:
             raise UsageError(f"'{name}' is the name of a file of the batch itself; name the head otherwise")
-        key = (job.input, job.shapes, job.predictor, job.gltf, job.usdz, job.preview)
+        key = (job.input, job.shapes, job.predictor, job.gltf, job.usdz, job.preview, job.hero)
         if key in sources:
             raise UsageError(f"{job.input} is listed twice (as {sources[key]} and {name})")
         if name.lower() in seen:

@@ -131,6 +131,7 @@ def _local_cluster(jobs: int, memory_limit, dashboard: str | None):
 
 def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, shapes: str = DEFAULT_SHAPES,
              predictor: str | None = None, gltf: bool = False, usdz: bool = False, preview: bool = True,
+             hero: bool = False,
              resume: bool = False, jobs: int | None = None, scheduler: str | None = None,
              threads: int | None = None, memory_limit: str | float | None = "auto",
              dashboard: str | None = "127.0.0.1:0", log_file: str | Path | None = None,
@@ -146,9 +147,9 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
         ``index.html``.
     client : distributed.Client, optional
         Run on this client's cluster (left open).
-    shapes, predictor, gltf, usdz, preview
+    shapes, predictor, gltf, usdz, preview, hero
         Options of heads a manifest does not set (as ``usdautorig rig``; ``usdz``: the rig as
-        ``.usdz`` rather than ``.usdc``).
+        ``.usdz`` rather than ``.usdc``; ``preview``: the contact sheet, ``hero``: the hero sheet).
     resume : bool
         Skip heads whose outputs exist and whose report records the same input content hash,
         options and tool version.
@@ -181,7 +182,7 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
     """
     start = time.perf_counter()
     defaults = HeadJob(name="", input=Path(), shapes=shapes, predictor=predictor, gltf=gltf, usdz=usdz,
-                       preview=preview)
+                       preview=preview, hero=hero)
     heads = collect(inputs, defaults)
     if jobs is not None and jobs < 1:
         raise UsageError(f"--jobs must be at least 1, not {jobs}")
@@ -215,7 +216,8 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
     todo = [h for h in heads if h.name not in results]
     progress = Progress(len(heads), log=log_file)
     meta = {"tool": f"usd_autorig {__version__}", "outdir": str(outdir), "resume": resume,
-            "options": {"shapes": shapes, "predictor": predictor, "gltf": gltf, "usdz": usdz, "preview": preview}}
+            "options": {"shapes": shapes, "predictor": predictor, "gltf": gltf, "usdz": usdz, "preview": preview,
+                        "hero": hero}}
     state = {"running": set(), "workers": 0, "dashboard": None, "cluster": 0.0}
 
     def summary(finished: bool) -> dict:

@@ -25,7 +25,7 @@ __all__ = ["CSV_COLUMNS", "head_row", "write_summary"]
 
 #: the columns of ``summary.csv``, in order
 CSV_COLUMNS = ("name", "status", "exit_code", "stage", "message", "input", "seconds", "startup_seconds",
-               "peak_rss_mb", "warnings", "worker", "usd", "gltf", "preview", "report")
+               "peak_rss_mb", "warnings", "worker", "usd", "gltf", "preview", "hero", "report")
 
 
 def head_row(head: HeadResult | Mapping) -> dict:
@@ -48,7 +48,7 @@ def _csv(rows: Sequence[dict]) -> str:
     for row in rows:
         flat = {k: row.get(k) for k in CSV_COLUMNS}
         flat["warnings"] = " | ".join(row["warnings"])
-        for kind in ("usd", "gltf", "preview", "report"):
+        for kind in ("usd", "gltf", "preview", "hero", "report"):
             flat[kind] = row["files"].get(kind, "")
         writer.writerow({k: "" if v is None else v for k, v in flat.items()})
     return buf.getvalue()

@@ -67,7 +67,7 @@ class HeadResult:
     warnings : tuple of str
         The run's warnings.
     files : dict
-        Output kind (``usd``, ``gltf``, ``preview``, ``report``) to path, for what exists.
+        Output kind (``usd``, ``gltf``, ``preview``, ``hero``, ``report``) to path, for what exists.
     worker : str
         Which worker ran it (its Dask address, or host:pid outside Dask).
     """
@@ -200,13 +200,14 @@ def _rig_head(job: HeadJob, outdir: str, threads: int | dict | None) -> HeadResu
     status, code, stage, message, report = "ok", 0, None, "", {}
     try:
         paths["usd"].parent.mkdir(parents=True, exist_ok=True)
-        result = rig(job.input, paths["usd"], gltf=paths["gltf"], preview=paths["preview"], report=paths["report"],
-                     shapes=job.shapes, predictor=job.predictor, preload=False,
+        result = rig(job.input, paths["usd"], gltf=paths["gltf"], preview=paths["preview"], hero=paths["hero"],
+                     report=paths["report"], shapes=job.shapes, predictor=job.predictor, preload=False,
                      on_stage=lambda name, *_: done.append(name))
         report = result.report
     except Exception as error:  # noqa: BLE001 - every failure of one head is that head's result
         status = "failed"
-        stage = STAGES[len(done)] if len(done) < len(STAGES) else STAGES[-1]
+        stages = [s for s in STAGES if s != "preview" or job.preview or job.hero]  # the stages this head runs
+        stage = stages[min(len(done), len(stages) - 1)]
         if isinstance(error, OutputError) and not done:
             stage = "setup"
         if isinstance(error, AutorigError):

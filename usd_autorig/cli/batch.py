@@ -14,7 +14,7 @@ log = logging.getLogger(__name__)
 def add_arguments(parser) -> None:
     parser.add_argument("inputs", nargs="+", metavar="INPUT",
                         help="head files, folders, globs (quoted; ** recurses) or manifests (.csv, .json: one row per "
-                             "head with input and optional name, shapes, predictor, gltf, usdz, preview)")
+                             "head with input and optional name, shapes, predictor, gltf, usdz, preview, hero)")
     parser.add_argument("-o", "--outdir", required=True, help="the batch's folder: OUTDIR/<name>/ per head, "
                                                               "summary.json, summary.csv, index.html")
     parser.add_argument("--shapes", default="arkit,emotions,muscles",
@@ -23,6 +23,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--gltf", action="store_true", help="also write OUTDIR/<name>/<name>.glb")
     parser.add_argument("--usdz", action="store_true", help="write the rig as .usdz rather than .usdc")
     parser.add_argument("--no-preview", dest="preview", action="store_false", help="no contact sheets")
+    parser.add_argument("--hero", action="store_true", help="also write OUTDIR/<name>/<name>_hero.png (as `rig --hero`)")
     parser.add_argument("--resume", action="store_true",
                         help="skip heads whose outputs exist with the same input content, options and tool version")
     where = parser.add_mutually_exclusive_group()
@@ -44,7 +45,7 @@ def run(args) -> int:
         raise UsageError(f"--threads must be at least 1, not {args.threads}")
     limit = None if str(args.memory_limit).lower() in ("none", "0") else args.memory_limit
     result = rig_many(args.inputs, args.outdir, shapes=args.shapes, predictor=args.predictor, gltf=args.gltf,
-                      usdz=args.usdz, preview=args.preview, resume=args.resume, jobs=args.jobs,
+                      usdz=args.usdz, preview=args.preview, hero=args.hero, resume=args.resume, jobs=args.jobs,
                       scheduler=args.scheduler, threads=args.threads, memory_limit=limit, dashboard=args.dashboard,
                       log_file=args.log)
     counts = {}
