@@ -55,6 +55,7 @@ def test_results_and_failure_isolation(batch, cast):
         assert set(head.files) == {"usd", "gltf", "preview", "hero", "report"}
         assert all(Path(p).is_file() for p in head.files.values())
         assert 50 < head.peak_rss_mb < 8000
+        assert head.threads == max(1, os.cpu_count() // 2)  # two workers share the cores
         assert set(head.seconds) >= {"load", "landmarks", "muscles", "expressions", "bake", "write"}
     broken, plane = by_name["broken"], by_name["plane"]
     assert (broken.status, broken.exit_code, broken.stage) == ("failed", 2, "load")
@@ -88,6 +89,10 @@ def test_summary_json_csv_and_log(batch):
         assert (row["status"], row["exit_code"], row["stage"], row["message"]) == \
             (head.status, head.exit_code, head.stage, head.message)
         assert row["peak_rss_mb"] == head.peak_rss_mb and row["files"] == head.files
+        assert row["wall_seconds"] == head.wall > 0 and row["threads"] == head.threads
+    # failed heads: the seconds of the stages they finished, and their time on the worker
+    assert rows["broken"]["seconds"] is None and rows["broken"]["stage_seconds"] == {}
+    assert list(rows["plane"]["stage_seconds"]) == ["load"] and rows["plane"]["seconds"] > 0
         if head.ok:
             report = json.loads(Path(head.files["report"]).read_text())
             # the report is written during the write stage: it has every stage's seconds but that one

@@ -49,12 +49,11 @@ def farm(tmp_path):
             client.wait_for_workers(2, timeout=120)
             yield address, client
     finally:
-        for proc in reversed(procs):
+        for proc in reversed(procs):  # workers first, then the scheduler
             if proc.poll() is None:
                 proc.terminate()
-        for proc in procs:
             try:
-                proc.wait(timeout=30)
+                proc.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()

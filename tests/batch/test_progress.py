@@ -27,8 +27,10 @@ def test_progress_on_a_terminal_and_in_the_log(tmp_path):
     progress.draw(running=2)
     for head in _heads():
         progress.head(head)
+    progress.clear()
+    assert stream.getvalue().endswith("\r\x1b[K")
     progress.close()
-    frames = stream.getvalue().split("\r")
+    frames = stream.getvalue().replace("\r\x1b[K", "").split("\r")
     assert "0/4  ok 0  failed 0  skipped 0  running 2  ETA -" in frames[1]
     assert "3/4  ok 1  failed 1  skipped 1  running 2  ETA" in frames[-1]
     assert "ETA -" not in frames[-1]  # two heads rigged, one left: an estimate

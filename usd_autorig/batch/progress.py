@@ -73,6 +73,12 @@ class Progress:
                           f"  skipped {self.counts['skipped']}  running {self.running}  ETA {eta}   ")
         self.stream.flush()
 
+    def clear(self) -> None:
+        """Wipe the bar's line (before a message is logged on the same terminal)."""
+        if self.tty:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()
+
     def close(self) -> None:
         """End the bar's line and close the log."""
         if self.tty:

@@ -232,6 +232,7 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
         results[result.name] = result
         state["running"].discard(result.name)
         if result.status == "failed":
+            progress.clear()
             log.warning("error: %s: exit %d at %s: %s", result.name, result.exit_code, result.stage, result.message)
         progress.head(result)
         summary(False)

@@ -3,7 +3,8 @@ summary.py
 ----------
 
 The batch's own outputs, rewritten (atomically) as heads finish: ``summary.json`` (every head's
-status, exit code, stage, message, seconds, peak memory, warnings and files), ``summary.csv``
+status, exit code, stage, message, seconds in the stages and on its worker, start-up paid, peak
+memory, warnings, worker, solver threads and files), ``summary.csv``
 (the same, one row per head) and ``index.html`` (a grid of the contact sheets with status,
 seconds, warnings and links to each head's files; it reloads itself while the batch runs).
 """
@@ -24,8 +25,8 @@ from usd_autorig.io.atomic import write_text
 __all__ = ["CSV_COLUMNS", "head_row", "write_summary"]
 
 #: the columns of ``summary.csv``, in order
-CSV_COLUMNS = ("name", "status", "exit_code", "stage", "message", "input", "seconds", "startup_seconds",
-               "peak_rss_mb", "warnings", "worker", "usd", "gltf", "preview", "hero", "report")
+CSV_COLUMNS = ("name", "status", "exit_code", "stage", "message", "input", "seconds", "wall_seconds", "startup_seconds",
+               "peak_rss_mb", "warnings", "worker", "threads", "usd", "gltf", "preview", "hero", "report")
 
 
 def head_row(head: HeadResult | Mapping) -> dict:
@@ -33,12 +34,15 @@ def head_row(head: HeadResult | Mapping) -> dict:
     ``name``, ``input`` and ``status``)."""
     if isinstance(head, Mapping):
         return {"name": head["name"], "input": head["input"], "status": head["status"], "exit_code": None,
-                "stage": None, "message": "", "seconds": None, "stage_seconds": {}, "startup_seconds": 0.0,
-                "peak_rss_mb": None, "warnings": [], "worker": head.get("worker", ""), "files": {}}
+                "stage": None, "message": "", "seconds": None, "wall_seconds": None, "stage_seconds": {},
+                "startup_seconds": 0.0,
+                "peak_rss_mb": None, "warnings": [], "worker": head.get("worker", ""), "threads": None, "files": {}}
     return {"name": head.name, "input": head.input, "status": head.status, "exit_code": head.exit_code,
-            "stage": head.stage, "message": head.message, "seconds": round(sum(head.seconds.values()), 3),
+            "stage": head.stage, "message": head.message,
+            "seconds": round(sum(head.seconds.values()), 3) if head.seconds else None, "wall_seconds": head.wall,
             "stage_seconds": dict(head.seconds), "startup_seconds": head.startup, "peak_rss_mb": head.peak_rss_mb,
-            "warnings": list(head.warnings), "worker": head.worker, "files": dict(head.files)}
+            "warnings": list(head.warnings), "worker": head.worker, "threads": head.threads or None,
+            "files": dict(head.files)}
 
 
 def _csv(rows: Sequence[dict]) -> str:
@@ -83,6 +87,8 @@ def _card(row: dict, outdir: Path) -> str:
     meta = []
     if row["seconds"] is not None:
         meta.append(f'{row["seconds"]:.2f} s')
+    elif row["wall_seconds"]:
+        meta.append(f'{row["wall_seconds"]:.2f} s on its worker')
     if row["peak_rss_mb"] is not None:
         meta.append(f'{row["peak_rss_mb"]:.0f} MiB peak')
     if row["worker"]:

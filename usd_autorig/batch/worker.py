@@ -28,7 +28,7 @@ from pathlib import Path
 from usd_autorig.batch.inputs import HeadJob, outputs
 from usd_autorig.errors import EXIT_FAILURE, AutorigError, OutputError
 from usd_autorig.pipeline import STAGES, rig
-from usd_autorig.threads import ENVIRONMENT
+from usd_autorig.threads import ENVIRONMENT, solver_threads
 
 __all__ = ["HeadResult", "rig_head", "warm_up", "worker_id"]
 
@@ -57,7 +57,7 @@ class HeadResult:
     message : str
         The one-line error, empty when it succeeded.
     seconds : dict
-        Seconds per stage, as the report's ``seconds``.
+        Seconds per stage, as the report's ``seconds`` (a failed head: the stages it finished).
     wall : float
         Seconds of the head on its worker, from the call to the return (start-up included).
     startup : float
@@ -70,6 +70,8 @@ class HeadResult:
         Output kind (``usd``, ``gltf``, ``preview``, ``hero``, ``report``) to path, for what exists.
     worker : str
         Which worker ran it (its Dask address, or host:pid outside Dask).
+    threads : int
+        The solver threads of that worker process (:func:`usd_autorig.threads.solver_threads`).
     """
 
     name: str
@@ -85,6 +87,7 @@ class HeadResult:
     warnings: tuple[str, ...] = ()
     files: dict = field(default_factory=dict)
     worker: str = ""
+    threads: int = 0
 
     @property
     def ok(self) -> bool:
@@ -195,14 +198,18 @@ def _rig_head(job: HeadJob, outdir: str, threads: int | dict | None) -> HeadResu
         threads = threads.get(socket.gethostname())
     startup = warm_up(threads)
     paths = outputs(job, outdir)
-    done: list[str] = []
+    done: dict[str, float] = {}  # the stages run to the end, with their seconds
+
+    def finished(name: str, index: int, count: int, seconds: float) -> None:
+        done[name] = round(seconds, 4)
+
     reset = _reset_peak()
     status, code, stage, message, report = "ok", 0, None, "", {}
     try:
         paths["usd"].parent.mkdir(parents=True, exist_ok=True)
         result = rig(job.input, paths["usd"], gltf=paths["gltf"], preview=paths["preview"], hero=paths["hero"],
                      report=paths["report"], shapes=job.shapes, predictor=job.predictor, preload=False,
-                     on_stage=lambda name, *_: done.append(name))
+                     on_stage=finished)
         report = result.report
     except Exception as error:  # noqa: BLE001 - every failure of one head is that head's result
         status = "failed"
@@ -219,7 +226,7 @@ def _rig_head(job: HeadJob, outdir: str, threads: int | dict | None) -> HeadResu
             paths["usd"].parent.rmdir()  # a failed head leaves no folder behind (unless it holds older outputs)
     files = {k: str(p) for k, p in paths.items() if p is not None and p.is_file()} if status == "ok" else {}
     return HeadResult(name=job.name, input=str(job.input), status=status, exit_code=code, stage=stage,
-                      message=message, seconds=dict(report.get("seconds", {})),
+                      message=message, seconds=dict(report.get("seconds", done)),
                       wall=round(time.perf_counter() - start, 4), startup=round(startup, 4),
                       peak_rss_mb=_peak_mb(reset), warnings=tuple(report.get("warnings", ())), files=files,
-                      worker=worker_id())
+                      worker=worker_id(), threads=solver_threads())
