@@ -90,14 +90,14 @@ def test_summary_json_csv_and_log(batch):
             (head.status, head.exit_code, head.stage, head.message)
         assert row["peak_rss_mb"] == head.peak_rss_mb and row["files"] == head.files
         assert row["wall_seconds"] == head.wall > 0 and row["threads"] == head.threads
-    # failed heads: the seconds of the stages they finished, and their time on the worker
-    assert rows["broken"]["seconds"] is None and rows["broken"]["stage_seconds"] == {}
-    assert list(rows["plane"]["stage_seconds"]) == ["load"] and rows["plane"]["seconds"] > 0
         if head.ok:
             report = json.loads(Path(head.files["report"]).read_text())
             # the report is written during the write stage: it has every stage's seconds but that one
             assert row["stage_seconds"] == dict(report["seconds"], write=row["stage_seconds"]["write"])
             assert row["warnings"] == report["warnings"]
+    # failed heads: the seconds of the stages they finished, and their time on the worker
+    assert rows["broken"]["seconds"] is None and rows["broken"]["stage_seconds"] == {}
+    assert list(rows["plane"]["stage_seconds"]) == ["load"] and rows["plane"]["seconds"] > 0
     with open(result.outdir / "summary.csv", newline="") as handle:
         table = list(csv.DictReader(handle))
     assert [r["name"] for r in table] == [h.name for h in result.heads]
