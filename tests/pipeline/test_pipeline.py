@@ -64,7 +64,7 @@ def test_report_records_input_hash_and_options(rigged, heads, tmp_path):
         report = rigged[name][2]
         assert report["input_sha256"] == hashlib.sha256(heads[name].read_bytes()).hexdigest()
         assert report["options"] == {"shapes": report["shapes"]["names"], "predictor": "default"} == rig_options()
-    # aliases resolved, in the selection's own order: two spellings of one selection are one options
+    # aliases resolved, in the library's order: two spellings of one selection are the same options
     assert rig_options("jawOpen,eyeBlink_L", "none") == rig_options("eyeBlinkLeft,jawOpen", "none") == \
         {"shapes": ["eyeBlinkLeft", "jawOpen"], "predictor": "none"}
     model = tmp_path / "p.npz"
