@@ -62,8 +62,14 @@ def test_results_and_failure_isolation(batch, cast):
     assert str(cast["broken"]) in broken.message and "missing points" in broken.message
     assert (plane.status, plane.exit_code, plane.stage) == ("failed", 3, "landmarks")
     assert "no face" in plane.message
-    # a failed head leaves nothing behind, not even its folder
-    assert not (result.outdir / "broken").exists() and not (result.outdir / "plane").exists()
+    # a failed head leaves no rig, glb or sheet: only its failure report, which says why
+    for head, stage in ((broken, "load"), (plane, "landmarks")):
+        folder = result.outdir / head.name
+        assert sorted(p.name for p in folder.iterdir()) == [f"{head.name}_report.json"]
+        assert head.files == {"report": str(folder / f"{head.name}_report.json")}
+        report = json.loads((folder / f"{head.name}_report.json").read_text())
+        assert (report["ok"], report["exit_code"], report["stage"]) == (False, head.exit_code, stage)
+        assert report["error"] and "usd" not in report.get("outputs", {})
     # both workers took part, and on_head saw every head once
     assert len({h.worker for h in result.heads}) == 2
     assert sorted(h.name for h in seen) == sorted(by_name)

@@ -11,8 +11,8 @@ isolation, retries of heads whose worker died, ``--resume`` and a summary of the
 Needs the ``batch`` extra (``pip install usd-autorig[batch]``: dask and distributed).
 """
 
-from usd_autorig.batch.inputs import HeadJob, UsageError, collect
+from usd_autorig.batch.inputs import HeadJob, collect
 from usd_autorig.batch.run import BatchResult, rig_many
 from usd_autorig.batch.worker import HeadResult
 
-__all__ = ["BatchResult", "HeadJob", "HeadResult", "UsageError", "collect", "rig_many"]
+__all__ = ["BatchResult", "HeadJob", "HeadResult", "collect", "rig_many"]

@@ -21,25 +21,22 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from usd_autorig.errors import AutorigError, InputError
+from usd_autorig.errors import InputError, UsageError
 from usd_autorig.io.load import SUPPORTED_EXTENSIONS
 from usd_autorig.pipeline import DEFAULT_SHAPES
 
-__all__ = ["HeadJob", "MANIFEST_COLUMNS", "UsageError", "collect", "outputs"]
+__all__ = ["HeadJob", "MANIFEST_COLUMNS", "collect", "outputs"]
 
 #: the columns a manifest row may set
-MANIFEST_COLUMNS = ("input", "name", "shapes", "predictor", "gltf", "usdz", "preview", "hero")
+MANIFEST_COLUMNS = ("input", "name", "shapes", "predictor", "gltf", "usdz", "preview", "hero", "profile", "jaw",
+                    "mouth_bag", "units")
+_TEXT_COLUMNS = ("profile", "jaw", "units")
+_FLAG_COLUMNS = ("gltf", "usdz", "preview", "hero", "mouth_bag")
 MANIFEST_EXTENSIONS = (".csv", ".json")
 #: the batch's own files in its folder: no head may take these names
 RESERVED = ("summary.json", "summary.csv", "index.html")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
 _TRUE, _FALSE = ("1", "true", "yes", "on"), ("", "0", "false", "no", "off")
-
-
-class UsageError(AutorigError):
-    """The batch cannot start: no heads, an unknown manifest column, two heads with one name."""
-
-    exit_code = 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,6 +56,9 @@ class HeadJob:
     gltf, usdz, preview, hero : bool
         Also write a ``.glb``; write the rig as ``.usdz`` rather than ``.usdc``; write the
         contact sheet; also write the hero sheet.
+    profile, jaw, mouth_bag, units
+        As ``usdautorig rig --profile``, ``--jaw``, ``--no-mouth-bag`` (False) and ``--units`` take them
+        (``arkit`` writes the rig as ``.usdz``, with its ``<name>_rig.usda`` sidecar).
     """
 
     name: str
@@ -69,17 +69,24 @@ class HeadJob:
     usdz: bool = False
     preview: bool = True
     hero: bool = False
+    profile: str = "full"
+    jaw: str = "blendshape"
+    mouth_bag: bool = True
+    units: str | None = None
 
 
 def outputs(job: HeadJob, outdir: str | Path) -> dict[str, Path | None]:
-    """The head's output paths: ``usd``, ``gltf``, ``preview``, ``hero`` and ``report`` (None when not
-    written), as the head's report lists them."""
+    """The head's output paths: ``usd``, ``rig_layer`` (the arkit profile's sidecar), ``gltf``,
+    ``preview``, ``hero``, ``report`` and ``view`` (None when not written), as the head's report lists them."""
     folder = Path(outdir).absolute() / job.name
-    return {"usd": folder / f"{job.name}{'.usdz' if job.usdz else '.usdc'}",
+    arkit = job.profile == "arkit"
+    return {"usd": folder / f"{job.name}{'.usdz' if job.usdz or arkit else '.usdc'}",
+            "rig_layer": folder / f"{job.name}_rig.usda" if arkit else None,
             "gltf": folder / f"{job.name}.glb" if job.gltf else None,
             "preview": folder / f"{job.name}_sheet.png" if job.preview else None,
             "hero": folder / f"{job.name}_hero.png" if job.hero else None,
-            "report": folder / f"{job.name}_report.json"}
+            "report": folder / f"{job.name}_report.json",
+            "view": None}
 
 
 def _flag(value, column: str, where: Path) -> bool:
@@ -130,8 +137,8 @@ def _from_manifest(path: Path, defaults: HeadJob) -> list[tuple[HeadJob, bool]]:
             predictor = str((path.parent / predictor).absolute())
         job = replace(defaults, name=str(row.get("name") or "").strip(), input=source.absolute(),
                       shapes=str(row.get("shapes") or "").strip() or defaults.shapes, predictor=predictor,
-                      **{k: _flag(row[k], k, path) for k in ("gltf", "usdz", "preview", "hero")
-                         if row.get(k) not in (None, "")})
+                      **{k: _flag(row[k], k, path) for k in _FLAG_COLUMNS if row.get(k) not in (None, "")},
+                      **{k: str(row[k]).strip() for k in _TEXT_COLUMNS if str(row.get(k) or "").strip()})
         jobs.append((job, bool(job.name)))
     return jobs
 
@@ -205,7 +212,7 @@ def collect(items: Iterable[str | Path], defaults: HeadJob | None = None) -> lis
             name = stem if stems[stem] == 1 else _safe_name(f"{job.input.parent.name}_{job.input.stem}")
         if name.lower() in RESERVED:
             raise UsageError(f"'{name}' is the name of a file of the batch itself; name the head otherwise")
-        key = (job.input, job.shapes, job.predictor, job.gltf, job.usdz, job.preview, job.hero)
+        key = replace(job, name="")
         if key in sources:
             raise UsageError(f"{job.input} is listed twice (as {sources[key]} and {name})")
         if name.lower() in seen:

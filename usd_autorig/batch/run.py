@@ -24,15 +24,15 @@ import socket
 import time
 import uuid
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from usd_autorig import __version__
-from usd_autorig.batch.inputs import HeadJob, UsageError, collect, outputs
+from usd_autorig.batch.inputs import HeadJob, collect, outputs
 from usd_autorig.batch.progress import Progress
 from usd_autorig.batch.summary import write_summary
 from usd_autorig.batch.worker import HeadResult, rig_head
-from usd_autorig.errors import EXIT_FAILURE, AutorigError, OutputError
+from usd_autorig.errors import EXIT_FAILURE, AutorigError, OutputError, UsageError
 from usd_autorig.io.atomic import check_writable
 from usd_autorig.pipeline import DEFAULT_SHAPES, input_digest, rig_options
 
@@ -74,6 +74,12 @@ class BatchResult:
         return 0 if all(h.ok for h in self.heads) else EXIT_FAILURE
 
 
+def _options(job: HeadJob) -> dict:
+    """The head's options as its report records them (:func:`usd_autorig.pipeline.rig_options`)."""
+    return rig_options(job.shapes, job.predictor, profile=job.profile, jaw=job.jaw, mouth_bag=job.mouth_bag,
+                       units=job.units)
+
+
 def up_to_date(job: HeadJob, outdir: str | Path) -> HeadResult | None:
     """The head as a ``skipped`` result when its outputs exist and its report records this
     tool version, this input's content hash and these options; None otherwise."""
@@ -85,7 +91,7 @@ def up_to_date(job: HeadJob, outdir: str | Path) -> HeadResult | None:
         expected_outputs = {k: None if p is None else str(p) for k, p in paths.items()}
         current = (report.get("tool") == f"usd_autorig {__version__}"
                    and report.get("outputs") == expected_outputs
-                   and report.get("options") == rig_options(job.shapes, job.predictor)
+                   and report.get("options") == _options(job)
                    and report.get("input_sha256") == input_digest(job.input))
     except (OSError, ValueError, AutorigError):
         return None
@@ -131,8 +137,8 @@ def _local_cluster(jobs: int, memory_limit, dashboard: str | None):
 
 def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, shapes: str = DEFAULT_SHAPES,
              predictor: str | None = None, gltf: bool = False, usdz: bool = False, preview: bool = True,
-             hero: bool = False,
-             resume: bool = False, jobs: int | None = None, scheduler: str | None = None,
+             hero: bool = False, profile: str = "full", jaw: str = "blendshape", mouth_bag: bool = True,
+             units: str | None = None, resume: bool = False, jobs: int | None = None, scheduler: str | None = None,
              threads: int | None = None, memory_limit: str | float | None = "auto",
              dashboard: str | None = "127.0.0.1:0", log_file: str | Path | None = None,
              on_head: Callable[[HeadResult], None] | None = None) -> BatchResult:
@@ -147,9 +153,10 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
         ``index.html``.
     client : distributed.Client, optional
         Run on this client's cluster (left open).
-    shapes, predictor, gltf, usdz, preview, hero
+    shapes, predictor, gltf, usdz, preview, hero, profile, jaw, mouth_bag, units
         Options of heads a manifest does not set (as ``usdautorig rig``; ``usdz``: the rig as
-        ``.usdz`` rather than ``.usdc``; ``preview``: the contact sheet, ``hero``: the hero sheet).
+        ``.usdz`` rather than ``.usdc``; ``preview``: the contact sheet, ``hero``: the hero sheet;
+        ``mouth_bag=False``: ``--no-mouth-bag``).
     resume : bool
         Skip heads whose outputs exist and whose report records the same input content hash,
         options and tool version.
@@ -182,13 +189,13 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
     """
     start = time.perf_counter()
     defaults = HeadJob(name="", input=Path(), shapes=shapes, predictor=predictor, gltf=gltf, usdz=usdz,
-                       preview=preview, hero=hero)
+                       preview=preview, hero=hero, profile=profile, jaw=jaw, mouth_bag=mouth_bag, units=units)
     heads = collect(inputs, defaults)
     if jobs is not None and jobs < 1:
         raise UsageError(f"--jobs must be at least 1, not {jobs}")
-    for shape_set, chosen in sorted({(h.shapes, h.predictor or "") for h in heads}):
-        try:  # a misspelt shape or a missing predictor is the batch's usage, not each head's failure
-            rig_options(shape_set, chosen or None)
+    for job in {replace(h, name="", input=Path()) for h in heads}:
+        try:  # a misspelt shape, profile or unit or a missing predictor is the batch's usage, not a head's failure
+            _options(job)
         except AutorigError as error:
             raise UsageError(str(error)) from None
     outdir = Path(outdir).absolute()
@@ -217,7 +224,7 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
     progress = Progress(len(heads), log=log_file)
     meta = {"tool": f"usd_autorig {__version__}", "outdir": str(outdir), "resume": resume,
             "options": {"shapes": shapes, "predictor": predictor, "gltf": gltf, "usdz": usdz, "preview": preview,
-                        "hero": hero}}
+                        "hero": hero, "profile": profile, "jaw": jaw, "mouth_bag": mouth_bag, "units": units}}
     state = {"running": set(), "workers": 0, "dashboard": None, "cluster": 0.0}
 
     def summary(finished: bool) -> dict:

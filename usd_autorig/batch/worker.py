@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from usd_autorig.batch.inputs import HeadJob, outputs
-from usd_autorig.errors import EXIT_FAILURE, AutorigError, OutputError
-from usd_autorig.pipeline import STAGES, rig
+from usd_autorig.errors import OutputError, failure_record
+from usd_autorig.pipeline import rig
 from usd_autorig.threads import ENVIRONMENT, solver_threads
 
 __all__ = ["HeadResult", "rig_head", "warm_up", "worker_id"]
@@ -53,7 +53,8 @@ class HeadResult:
         What ``usdautorig rig`` would have returned for it (0 ok, 1 stage failure, 2 bad input,
         3 no face, 4 unwritable output).
     stage : str or None
-        The stage that failed (one of :data:`usd_autorig.pipeline.STAGES`, or ``"worker"``).
+        The stage that failed, as the error carries it (one of :data:`usd_autorig.pipeline.STAGES`,
+        ``"options"``), ``"setup"`` (an output refused before the run) or ``"worker"``.
     message : str
         The one-line error, empty when it succeeded.
     seconds : dict
@@ -209,22 +210,20 @@ def _rig_head(job: HeadJob, outdir: str, threads: int | dict | None) -> HeadResu
         paths["usd"].parent.mkdir(parents=True, exist_ok=True)
         result = rig(job.input, paths["usd"], gltf=paths["gltf"], preview=paths["preview"], hero=paths["hero"],
                      report=paths["report"], shapes=job.shapes, predictor=job.predictor, preload=False,
-                     on_stage=finished)
+                     on_stage=finished, profile=job.profile, jaw=job.jaw, mouth_bag=job.mouth_bag, units=job.units)
         report = result.report
     except Exception as error:  # noqa: BLE001 - every failure of one head is that head's result
         status = "failed"
-        stages = [s for s in STAGES if s != "preview" or job.preview or job.hero]  # the stages this head runs
-        stage = stages[min(len(done), len(stages) - 1)]
-        if isinstance(error, OutputError) and not done:
-            stage = "setup"
-        if isinstance(error, AutorigError):
-            code, message = error.exit_code, str(error)
-        else:
-            code, message = EXIT_FAILURE, f"internal failure: {type(error).__name__}: {error}"
+        record = failure_record(error)  # what rig()'s failure report says: message, exit code, the error's stage
+        code, message = record["exit_code"], record["error"]
+        # no stage: refused before the run began (an output path), or the worker itself failed
+        stage = record["stage"] or ("setup" if isinstance(error, OutputError) else "worker")
     if status == "failed":
         with contextlib.suppress(OSError):
-            paths["usd"].parent.rmdir()  # a failed head leaves no folder behind (unless it holds older outputs)
-    files = {k: str(p) for k, p in paths.items() if p is not None and p.is_file()} if status == "ok" else {}
+            paths["usd"].parent.rmdir()  # no folder left when it holds nothing (no report, no older outputs)
+    # a failed head leaves its failure report alone (ok false, error, exit_code, stage), which rig() wrote
+    kept = paths if status == "ok" else {"report": paths["report"]}
+    files = {k: str(p) for k, p in kept.items() if p is not None and p.is_file()}
     return HeadResult(name=job.name, input=str(job.input), status=status, exit_code=code, stage=stage,
                       message=message, seconds=dict(report.get("seconds", done)),
                       wall=round(time.perf_counter() - start, 4), startup=round(startup, 4),

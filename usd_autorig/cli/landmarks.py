@@ -8,6 +8,8 @@ import logging
 import sys
 from pathlib import Path
 
+from usd_autorig.cli.inputs import add_input_arguments
+
 NAME = "landmarks"
 HELP = "find the 37 paper landmarks and MediaPipe's 478 points on a head (JSON, overlay PNG, USD)"
 
@@ -27,6 +29,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--overlay-pixels", type=int, default=1024, help="side of the overlay image (default 1024)")
     parser.add_argument("--no-seconds", action="store_true",
                         help="leave timings out of the JSON (byte-identical output for identical input)")
+    add_input_arguments(parser)
     parser.add_argument("--gl", choices=("egl", "osmesa"), default=None, help="OpenGL platform (default: EGL if present)")
 
 
@@ -34,11 +37,12 @@ def run(args) -> int:
     from usd_autorig.io.atomic import check_writable, staged_many
     from usd_autorig.errors import InputError
     from usd_autorig.landmarks.export import landmarks_json, overlay_image
-    from usd_autorig.usd.landmarks import author_landmarks
-    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.io.confine import check_outputs
+    from usd_autorig.landmarks.character import detect_character_landmarks
     from usd_autorig.io.load import load
 
     outputs = [p for p in (args.json, args.overlay, args.usd) if p is not None]
+    check_outputs(outputs, [args.input])
     for p in outputs:
         check_writable(p)
     if args.usd is not None and args.usd.suffix.lower() not in (".usda", ".usdc", ".usd", ".usdz"):
@@ -48,11 +52,12 @@ def run(args) -> int:
     if args.pixels < 128 or args.iterations < 1:
         raise InputError("--pixels must be at least 128 and --iterations at least 1", args.input)
 
-    head = load(args.input)
-    lm = detect_landmarks(
+    head = load(args.input, strict=args.strict, max_triangles=args.max_triangles)
+    check_outputs(outputs, head.files)
+    lm = detect_character_landmarks(  # a head, or the head of a whole character
         head, refine=not args.no_refine, iterations=args.iterations, search=not args.no_search,
         pixels=args.pixels, platform=args.gl,
-    )
+    ).landmarks
     payload: dict[Path, bytes] = {}
     if args.json is not None:
         doc = landmarks_json(lm, head)
@@ -64,15 +69,11 @@ def run(args) -> int:
         overlay_image(head, lm, pixels=args.overlay_pixels).save(buf, format="PNG")
         payload[args.overlay] = buf.getvalue()
     if args.usd is not None:
-        from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
+        from usd_autorig.usd.asset import create_asset, save_asset
+        from usd_autorig.usd.rig import author_rig
 
         asset = create_asset(head, args.usd)
-        skin = head.meshes[asset.skin_index]
-        paths = author_landmarks(
-            lm, asset.stage, asset.rig_path, asset.file_to_local(),
-            face_offset=skin.face_offset, face_count=int((head.face_mesh == asset.skin_index).sum()),
-        )
-        apply_rig_api(asset, landmarks=paths)
+        author_rig(asset, lm)
         save_asset(asset, args.usd, extra={str(p): data for p, data in payload.items()})
     else:
         items = sorted(payload.items())

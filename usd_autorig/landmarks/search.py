@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from usd_autorig.landmarks.detect import Detection, detector
 from usd_autorig.errors import NoFaceError
 from usd_autorig.geometry.align import nearest_rotation
+from usd_autorig.geometry.surface import barycentric
 from usd_autorig.head import Head
 from usd_autorig.render.offscreen import Scene, View, look_at, render
 
@@ -55,6 +56,10 @@ FACE_SCORE = 0.5
 #: BlazeFace score a squared-up frontal view of a real face reaches (real heads score 0.9+);
 #: weaker candidates are kept only if the whole search finds nothing better
 FRONTAL_SCORE = 0.8
+#: the least frontal score the best weak candidate needs to be taken as a face at all: face-like
+#: patterns on a torus pass the 3D test at 0.38 to 0.53 (tests/hostile); exit 3 rather than a rig
+#: of a doughnut
+MIN_FACE_SCORE = 0.65
 #: side of search renders, pixels (BlazeFace itself looks at 128 x 128)
 SEARCH_PIXELS = 192
 #: outline points are cast this fraction of the outer-eye distance inside the silhouette
@@ -129,12 +134,7 @@ class Caster:
 
     def barycentric(self, points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
         """(n, 3) barycentric weights of points on given triangles, clipped to the triangle."""
-        import trimesh
-
-        tri = self.head.vertices[self.head.faces[faces]]
-        with np.errstate(all="ignore"):
-            bary = trimesh.triangles.points_to_barycentric(tri, points)
-        bary = np.nan_to_num(np.clip(bary, 0.0, None), nan=1.0 / 3.0)
+        bary = np.clip(barycentric(points, self.head.vertices[self.head.faces[faces]]), 0.0, None)
         return bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
 
     def closest(self, points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -402,13 +402,15 @@ def _candidates(head: Head, level: str) -> list[tuple[NDArray, NDArray]]:
 
 
 def find_face(
-    scene: Scene, caster: Caster, search: bool = True, pixels: int = 512, seconds: dict | None = None
+    scene: Scene, caster: Caster, search: bool = True, pixels: int = 512, seconds: dict | None = None,
+    candidates: list[tuple[NDArray, NDArray]] | None = None,
 ) -> tuple[Found, Shot]:
     """Search views until one shows a face, then square it up (see the module docstring).
 
     Every candidate face is confirmed on its frontal view: it must be found
     again there and be face-shaped in 3D (:func:`plausible`); otherwise the
-    search goes on.
+    search goes on. ``candidates`` (direction, up) pairs, when given, are the
+    whole search (method ``given``), tried after the stored frame.
 
     Returns
     -------
@@ -459,11 +461,13 @@ def find_face(
         return found, shot
 
     levels = ("stored", "axes", "sphere") if search else ("stored",)
+    if candidates is not None:
+        levels = ("stored", "given")
     for level in levels:
-        if level != "stored" and not clustered:
+        if level not in ("stored", "given") and not clustered:
             boxes += _clusters(scene, caster)  # separate objects, each framed on its own
             clustered = True
-        for direction, up in _candidates(head, level):
+        for direction, up in (candidates if level == "given" else _candidates(head, level)):
             for box in boxes:
                 if box is None:
                     view = scene.view_around(direction, up, pixels=SEARCH_PIXELS)
@@ -484,12 +488,17 @@ def find_face(
         result = confirm(best[1], best[2], best[0], levels[-1])
         if result is not None:
             return result
+    weak_scores = [w[0] for w in weak]
+    weak = [w for w in weak if w[0] >= MIN_FACE_SCORE]
     if weak:
         _, found, shot = max(weak, key=lambda w: w[0])
         log.debug("no strong frontal face; using the best weak one (score %.2f)", shot.detection.score)
         return Found(found.view, found.detection, found.method, tried), shot
     extra = f"; {rejected} face-like patterns were not face-shaped in 3D" if rejected else ""
-    raise NoFaceError(f"no face found (best face score {best[0]:.2f} over {tried} views{extra})", head.path)
+    if weak_scores:
+        extra += f"; the best frontal candidate scored {max(weak_scores):.2f}, below {MIN_FACE_SCORE}"
+    raise NoFaceError(f"no face found (best face score {best[0]:.2f} over {tried} views{extra})", head.path,
+                      score=best[0], views=tried, best_view=best[1])
 
 
 def _zoom_detect(

@@ -33,10 +33,13 @@ from numpy.typing import NDArray
 from usd_autorig import __version__
 from usd_autorig.usd import schema
 from usd_autorig.io.atomic import check_writable, staged_many
+from usd_autorig.io.confine import Confinement, check_outputs
+from usd_autorig.io.usd import open_confined
 from usd_autorig.errors import OutputError
 from usd_autorig.head import Head
 
-__all__ = ["Asset", "create_asset", "save_asset", "apply_rig_api", "prim_name", "OUTPUT_EXTENSIONS"]
+__all__ = ["Asset", "add_meshes", "create_asset", "save_asset", "apply_rig_api", "detach_rig", "rig_layer_name", "prim_name",
+           "OUTPUT_EXTENSIONS"]
 
 OUTPUT_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
 
@@ -73,6 +76,8 @@ class Asset:
     sidecars : dict
         Files written next to the output (textures of non-USD inputs):
         file name relative to the output's folder -> bytes.
+    source_stage, source_layers
+        For a USD input: its stage composed only of what lies inside its folder, and its layers.
     meters_per_unit_known : bool
         Whether the input said its units.
     """
@@ -86,6 +91,10 @@ class Asset:
     skin_index: int
     sidecars: dict = field(default_factory=dict)
     meters_per_unit_known: bool = True
+    #: a USD input's stage composed of the checked layers only (:func:`usd_autorig.io.usd.open_confined`),
+    #: and those layers, held so that the output's reference composes them and not the files again
+    source_stage: object = None
+    source_layers: list = field(default_factory=list)
 
     @property
     def skin_path(self):
@@ -154,7 +163,7 @@ def create_asset(head: Head, output_path: str | Path, *, name: str | None = None
     asset = Asset(stage=stage, head=head, root_path=root_path, geom_path=geom_path, rig_path=rig_path,
                   mesh_paths=(), skin_index=_skin_index(head), meters_per_unit_known=known)
     if head.format in ("usd", "usda", "usdc", "usdz"):
-        asset.mesh_paths = _reference_usd_source(stage, head, geom_path)
+        asset.mesh_paths = _reference_usd_source(asset, head, geom_path)
     else:
         asset.mesh_paths = _convert_meshes(asset, output_path)
     UsdGeom.Scope.Define(stage, rig_path)
@@ -166,10 +175,13 @@ def create_asset(head: Head, output_path: str | Path, *, name: str | None = None
 # ---------------------------------------------------------------------------
 
 
-def _reference_usd_source(stage, head: Head, geom_path) -> tuple:
+def _reference_usd_source(asset: Asset, head: Head, geom_path) -> tuple:
     from pxr import Kind, Sdf, Usd, UsdGeom
 
-    source = Usd.Stage.Open(head.path, load=Usd.Stage.LoadAll)
+    stage = asset.stage
+    # the same confined layers the loader read (what lies outside the input's folder removed)
+    source, asset.source_layers = open_confined(Path(head.path), Confinement(head.path))
+    asset.source_stage = source
     default = source.GetDefaultPrim()
     geom = UsdGeom.Xform.Define(stage, geom_path).GetPrim()
     # the source's root is usually a component itself: inside ours it is a part
@@ -201,7 +213,7 @@ def _reference_usd_source(stage, head: Head, geom_path) -> tuple:
 
 
 def _convert_meshes(asset: Asset, output_path: Path) -> tuple:
-    from pxr import Gf, Sdf, UsdGeom, UsdShade, Vt
+    from pxr import UsdGeom
 
     stage, head = asset.stage, asset.head
     UsdGeom.Scope.Define(stage, asset.geom_path)
@@ -209,39 +221,101 @@ def _convert_meshes(asset: Asset, output_path: Path) -> tuple:
     paths = []
     materials: dict[tuple, object] = {}
     for i, mesh in enumerate(head.meshes):
-        name = prim_name(mesh.name.split("/")[-1], f"mesh{i}")
-        while name in used:
-            name = f"{name}_{i}"
-        used.add(name)
-        path = asset.geom_path.AppendChild(name)
-        usd_mesh = UsdGeom.Mesh.Define(stage, path)
-        points = Vt.Vec3fArray.FromNumpy(mesh.points.astype(np.float32))
-        usd_mesh.CreatePointsAttr(points)
-        usd_mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(mesh.face_vertex_counts.astype(np.int32)))
-        usd_mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(mesh.face_vertex_indices.astype(np.int32)))
-        usd_mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        usd_mesh.CreateExtentAttr(UsdGeom.PointBased.ComputeExtent(points))
-        if mesh.normals is not None:
-            usd_mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(mesh.normals.astype(np.float32)))
-            usd_mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-        pv_api = UsdGeom.PrimvarsAPI(usd_mesh)
-        if mesh.uv is not None:
-            st = pv_api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
-            st.Set(Vt.Vec2fArray.FromNumpy(mesh.uv.astype(np.float32)))
-            st.SetIndices(Vt.IntArray.FromNumpy(mesh.uv_indices.astype(np.int32)))
-        if mesh.colors is not None:
-            dc = pv_api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex)
-            dc.Set(Vt.Vec3fArray.FromNumpy(mesh.colors[:, :3].astype(np.float32)))
-        if not np.allclose(mesh.transform, np.eye(4)):
-            usd_mesh.AddTransformOp().Set(Gf.Matrix4d(mesh.transform.T.tolist()))
-        if mesh.texture is not None and mesh.uv is not None:
-            key = (mesh.texture_path, mesh.material, mesh.texture.shape) if mesh.texture_path != "<embedded>" \
-                else ("<embedded>", i)
-            if key not in materials:
-                materials[key] = _define_material(asset, output_path, mesh, len(materials))
-            UsdShade.MaterialBindingAPI.Apply(usd_mesh.GetPrim()).Bind(materials[key])
-        paths.append(path)
+        name = _unique_name(mesh, i, used)
+        paths.append(_define_mesh(asset, output_path, mesh, asset.geom_path.AppendChild(name), i, materials))
     return tuple(paths)
+
+
+def _unique_name(mesh, i: int, taken: set[str]) -> str:
+    """A prim name for source mesh ``i`` not in ``taken`` (added to it)."""
+    name = prim_name(mesh.name.split("/")[-1], f"mesh{i}")
+    while name in taken:
+        name = f"{name}_{i}"
+    taken.add(name)
+    return name
+
+
+def add_meshes(asset: Asset, head: Head, output_path: str | Path) -> None:
+    """Add the meshes ``head`` has beyond the asset's own (made by the rig, e.g. a mouth bag) to the asset.
+
+    ``head`` is the asset's head with meshes appended (same points and order before them);
+    each new mesh is authored under the geometry scope (converted as a non-USD input's
+    meshes are, also when the rest is a reference) and ``asset.head`` becomes ``head``.
+    """
+    from pxr import UsdGeom
+
+    output_path = Path(output_path).absolute()
+    known = len(asset.mesh_paths)
+    if len(head.meshes) < known or any(a is not b for a, b in zip(head.meshes, asset.head.meshes)):
+        raise OutputError("the head to add meshes from does not extend the asset's head", output_path)
+    taken = {c.GetName() for c in asset.stage.GetPrimAtPath(asset.geom_path).GetAllChildren()}
+    if not asset.stage.GetPrimAtPath(asset.geom_path):
+        UsdGeom.Scope.Define(asset.stage, asset.geom_path)
+    paths = list(asset.mesh_paths)
+    materials: dict = {}
+    for i in range(known, len(head.meshes)):
+        mesh = head.meshes[i]
+        name = _unique_name(mesh, i, taken)
+        paths.append(_define_mesh(asset, output_path, mesh, asset.geom_path.AppendChild(name), i, materials))
+    asset.mesh_paths = tuple(paths)
+    asset.head = head
+
+
+def _define_mesh(asset: Asset, output_path: Path, mesh, path, i: int, materials: dict):
+    """Author one converted source mesh at ``path``; returns the path."""
+    from pxr import Gf, Sdf, UsdGeom, UsdShade, Vt
+
+    stage = asset.stage
+    usd_mesh = UsdGeom.Mesh.Define(stage, path)
+    points = Vt.Vec3fArray.FromNumpy(mesh.points.astype(np.float32))
+    usd_mesh.CreatePointsAttr(points)
+    usd_mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(mesh.face_vertex_counts.astype(np.int32)))
+    usd_mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(mesh.face_vertex_indices.astype(np.int32)))
+    usd_mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    usd_mesh.CreateExtentAttr(UsdGeom.PointBased.ComputeExtent(points))
+    if mesh.normals is not None:
+        usd_mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(mesh.normals.astype(np.float32)))
+        usd_mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    pv_api = UsdGeom.PrimvarsAPI(usd_mesh)
+    if mesh.uv is not None:
+        st = pv_api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
+        st.Set(Vt.Vec2fArray.FromNumpy(mesh.uv.astype(np.float32)))
+        st.SetIndices(Vt.IntArray.FromNumpy(mesh.uv_indices.astype(np.int32)))
+    if mesh.colors is not None:
+        dc = pv_api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex)
+        dc.Set(Vt.Vec3fArray.FromNumpy(mesh.colors[:, :3].astype(np.float32)))
+    if not np.allclose(mesh.transform, np.eye(4)):
+        usd_mesh.AddTransformOp().Set(Gf.Matrix4d(mesh.transform.T.tolist()))
+    if mesh.texture is not None and mesh.uv is not None:
+        key = (mesh.texture_path, mesh.material, mesh.texture.shape) if mesh.texture_path != "<embedded>" \
+            else ("<embedded>", i)
+        if key not in materials:
+            materials[key] = _define_material(asset, output_path, mesh, len(materials))
+        UsdShade.MaterialBindingAPI.Apply(usd_mesh.GetPrim()).Bind(materials[key])
+    elif mesh.texture is None and mesh.colors is not None and np.ptp(mesh.colors[:, :3], axis=0).max() == 0:
+        # one colour (a made part such as the mouth bag): a plain material, so renderers that ignore
+        # displayColor (AR Quick Look) show it too
+        key = ("<constant>", tuple(float(x) for x in mesh.colors[0, :3]))
+        if key not in materials:
+            materials[key] = _constant_material(asset, mesh, key[1])
+        UsdShade.MaterialBindingAPI.Apply(usd_mesh.GetPrim()).Bind(materials[key])
+    return path
+
+
+def _constant_material(asset: Asset, mesh, color):
+    from pxr import Gf, Sdf, UsdGeom, UsdShade
+
+    stage = asset.stage
+    mat_path = asset.root_path.AppendChild("Materials").AppendChild(prim_name(mesh.material or mesh.name, "Plain"))
+    UsdGeom.Scope.Define(stage, mat_path.GetParentPath())
+    material = UsdShade.Material.Define(stage, mat_path)
+    surface = UsdShade.Shader.Define(stage, mat_path.AppendChild("PreviewSurface"))
+    surface.CreateIdAttr("UsdPreviewSurface")
+    surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*color))
+    surface.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.9)
+    surface.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
+    material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+    return material
 
 
 def _define_material(asset: Asset, output_path: Path, mesh, index: int):
@@ -332,6 +406,70 @@ def apply_rig_api(asset: Asset, *, landmarks=(), muscles=(), skull=None, express
     prim.GetAttribute("autorig:sourceAsset").Set(os.path.basename(asset.head.path))
 
 
+def rig_layer_name(output_path: str | Path) -> str:
+    """File name of the sidecar rig layer written beside ``output_path`` (``head.usdz`` -> ``head_rig.usda``)."""
+    return f"{Path(output_path).stem}_rig.usda"
+
+
+def detach_rig(asset: Asset, output_path: str | Path, *, keep: bool) -> bytes | None:
+    """Take the Autorig data out of the asset's layer, for destinations that allow only standard prims.
+
+    Removes ``<root>/Rig`` (the Autorig prims) and the skin mesh's ``AutorigRigAPI``
+    (its ``autorig:*`` properties) from the asset's root layer. With ``keep``,
+    returns them as a sidecar layer (``.usda`` bytes, to be written beside the
+    output as :func:`rig_layer_name`) whose sublayer is the output itself:
+    opening the sidecar composes the whole rig again; the output alone stays
+    standard UsdSkel (for AR Quick Look, game engines).
+
+    Parameters
+    ----------
+    asset : Asset
+    output_path : str or Path
+        The asset's final path (the sidecar names it relative to its own folder).
+    keep : bool
+        Return the sidecar (True) or drop the rig data (False: returns None).
+    """
+    from pxr import Sdf
+
+    layer = asset.stage.GetRootLayer()
+    sidecar = Sdf.Layer.CreateAnonymous(".usda") if keep else None
+    if sidecar is not None:
+        sidecar.subLayerPaths.append("./" + Path(output_path).name)
+        sidecar.customLayerData = {"usdAutorig:rigOf": Path(output_path).name}
+        sidecar.defaultPrim = layer.defaultPrim
+        for key in ("metersPerUnit", "upAxis"):
+            if layer.pseudoRoot.HasInfo(key):
+                sidecar.pseudoRoot.SetInfo(key, layer.pseudoRoot.GetInfo(key))
+    rig = layer.GetPrimAtPath(asset.rig_path)
+    if rig is not None:
+        if sidecar is not None:
+            Sdf.CreatePrimInLayer(sidecar, asset.rig_path.GetParentPath())
+            if not Sdf.CopySpec(layer, asset.rig_path, sidecar, asset.rig_path):
+                raise OutputError("the rig prims could not be copied to the sidecar layer", output_path)
+        del rig.nameParent.nameChildren[rig.name]
+    skin = layer.GetPrimAtPath(asset.skin_path)
+    if skin is not None:
+        names = [name for name in skin.properties.keys() if name.startswith("autorig:")]
+        if sidecar is not None:
+            over = Sdf.CreatePrimInLayer(sidecar, asset.skin_path)
+            over.specifier = Sdf.SpecifierOver
+            for name in names:
+                Sdf.CopySpec(layer, asset.skin_path.AppendProperty(name), sidecar, asset.skin_path.AppendProperty(name))
+            over.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=[schema.RIG_API]))
+        for name in names:
+            skin.RemoveProperty(skin.properties[name])
+        ops = skin.GetInfo("apiSchemas") if skin.HasInfo("apiSchemas") else None
+        if ops is not None:
+            kept = [a for a in ops.prependedItems if a != schema.RIG_API]
+            if kept or ops.explicitItems or ops.appendedItems:
+                skin.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=kept, appendedItems=list(ops.appendedItems)))
+            else:
+                skin.ClearInfo("apiSchemas")
+    if sidecar is None:
+        return None
+    return sidecar.ExportToString().encode("utf-8")
+
+
 # ---------------------------------------------------------------------------
 # saving
 # ---------------------------------------------------------------------------
@@ -417,6 +555,8 @@ def save_asset(asset: Asset, output_path: str | Path, *, extra: dict | None = No
                 made_dirs.append(sub)
             finals.append(folder / rel)
             payloads.append(data)
+    # no output (texture sidecars included) replaces a file the input read, or another output
+    check_outputs(finals + [Path(p) for p in (extra or {})] + [Path(p) for p in (late or {})], asset.head.files)
     try:
         _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra, late)
     except BaseException:
@@ -449,9 +589,17 @@ def _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra, 
                 for rel, data in asset.sidecars.items():
                     (work / rel).parent.mkdir(parents=True, exist_ok=True)
                     (work / rel).write_bytes(data)
-                # the source is referenced by an absolute path; keep it so the packager finds it
                 out2 = Sdf.Layer.CreateAnonymous(".usda")
                 out2.TransferContent(layer)
+                if asset.source_stage is not None:
+                    # a USD input goes in flattened from its checked layers: the package holds what
+                    # the rig composes, never a file the input names outside its folder
+                    source = os.path.abspath(asset.head.path)
+                    flat = f"source/{Path(source).stem}.usdc"
+                    (work / "source").mkdir()
+                    if not asset.source_stage.Flatten().Export(str(work / flat)):
+                        raise OutputError("the flattened source could not be written", output_path)
+                    UsdUtils.ModifyAssetPaths(out2, lambda p: str(work / flat) if p == source else p)
                 _relative_asset_paths(out2, work)
                 inner = work / (output_path.stem + ".usdc")
                 if not out2.Export(str(inner)):
