@@ -60,8 +60,27 @@ def test_csv_and_json_manifests_with_per_head_options(tmp_path):
     assert paths["report"] == tmp_path / "out" / "hero_usdz" / "hero_usdz_report.json"
 
 
+def test_profile_jaw_mouth_bag_and_units_columns(tmp_path):
+    _touch(tmp_path / "heads" / "a.obj")
+    _touch(tmp_path / "heads" / "b.obj")
+    (tmp_path / "cast.csv").write_text("input,profile,jaw,mouth_bag,units\n"
+                                       "heads/a.obj,arkit,joint,no,cm\n"
+                                       "heads/b.obj,,,,\n")
+    defaults = HeadJob(name="", input=Path(), profile="game", units="mm")
+    arkit, game = collect([tmp_path / "cast.csv"], defaults)
+    assert arkit == HeadJob("a", tmp_path / "heads" / "a.obj", profile="arkit", jaw="joint", mouth_bag=False,
+                            units="cm")
+    assert game == HeadJob("b", tmp_path / "heads" / "b.obj", profile="game", units="mm")
+    # the arkit profile writes a .usdz with its rig layer beside it; the others have no sidecar
+    paths = outputs(arkit, tmp_path / "out")
+    assert paths["usd"] == tmp_path / "out" / "a" / "a.usdz"
+    assert paths["rig_layer"] == tmp_path / "out" / "a" / "a_rig.usda"
+    assert outputs(game, tmp_path / "out")["rig_layer"] is None
+    assert outputs(game, tmp_path / "out")["usd"].suffix == ".usdc"
+
+
 @pytest.mark.parametrize("manifest, message", [
-    ("input,units\nheads/a.obj,cm\n", "unknown column(s) units"),
+    ("input,scale\nheads/a.obj,cm\n", "unknown column(s) scale"),
     ("input,name\n,x\n", "row 1: no input"),
     ("input,name\nheads/missing.obj,x\n", "no such head file"),
     ("input,name\nheads/a.obj,../up\n", "not a usable head name"),
@@ -81,6 +100,8 @@ def test_usage_errors_exit_2_before_any_work(tmp_path, capsys):
     _touch(tmp_path / "y" / "a.obj")
     (tmp_path / "m.json").write_text(json.dumps([{"input": str(a), "name": "a"}, {"input": str(a), "name": "A",
                                                                                    "gltf": True}]))
+    (tmp_path / "vr.json").write_text(json.dumps([{"input": str(a), "profile": "vr"}]))
+    (tmp_path / "jaw.json").write_text(json.dumps([{"input": str(a), "jaw": "hinge"}]))
     out = tmp_path / "out"
     for argv, message in ([[str(tmp_path / "nothing.obj")], "no such file or folder"],
                           [[str(tmp_path / "*.ply")], "matches no head file"],
@@ -88,7 +109,10 @@ def test_usage_errors_exit_2_before_any_work(tmp_path, capsys):
                           [[str(a), "--jobs", "0"], "--jobs must be at least 1"],
                           [[str(a), "--threads", "0"], "--threads must be at least 1"],
                           [[str(a), "--shapes", "jawOpen,noSuchShape"], "noSuchShape"],
-                          [[str(a), "--predictor", str(tmp_path / "gone.npz")], "no such predictor file"]):
+                          [[str(a), "--predictor", str(tmp_path / "gone.npz")], "no such predictor file"],
+                          [[str(a), "--units", "furlong"], "unknown unit"],
+                          [[str(tmp_path / "vr.json")], "--profile must be one of"],
+                          [[str(tmp_path / "jaw.json")], "--jaw must be one of"]):
         assert main(["batch", *argv, "-o", str(out)]) == 2
         assert message in capsys.readouterr().err
     assert not out.exists()

@@ -61,16 +61,30 @@ def test_report_records_input_hash_and_options(rigged, heads, tmp_path):
     """What made the rig (for ``batch --resume``): the input's content hash and the options."""
     import hashlib
 
-    from usd_autorig.errors import InputError
+    from usd_autorig.errors import InputError, UsageError
+    from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES
     from usd_autorig.pipeline import rig_options
 
     for name in SOURCES:
         report = rigged[name][2]
         assert report["input_sha256"] == hashlib.sha256(heads[name].read_bytes()).hexdigest()
-        assert report["options"] == {"shapes": report["shapes"]["names"], "predictor": "default"} == rig_options()
+        assert report["options"] == rig_options() == {
+            "shapes": report["shapes"]["names"], "predictor": "default", "profile": "full", "jaw": "blendshape",
+            "mouth_bag": True, "units": None, "strict": False, "max_triangles": DEFAULT_MAX_TRIANGLES}
     # aliases resolved, in the library's order: two spellings of one selection are the same options
-    assert rig_options("jawOpen,eyeBlink_L", "none") == rig_options("eyeBlinkLeft,jawOpen", "none") == \
-        {"shapes": ["eyeBlinkLeft", "jawOpen"], "predictor": "none"}
+    assert rig_options("jawOpen,eyeBlink_L", "none")["shapes"] == rig_options("eyeBlinkLeft,jawOpen", "none")["shapes"] \
+        == ["eyeBlinkLeft", "jawOpen"]
+    # a unit is recorded as metres per unit, however it is spelt
+    assert rig_options(units="cm")["units"] == rig_options(units="0.01")["units"] == 0.01
+    custom = rig_options(profile="game", jaw="joint", mouth_bag=False, strict=True, max_triangles=1000)
+    assert {k: custom[k] for k in ("profile", "jaw", "mouth_bag", "strict", "max_triangles")} == \
+        {"profile": "game", "jaw": "joint", "mouth_bag": False, "strict": True, "max_triangles": 1000}
+    for bad, message in (({"profile": "vr"}, "--profile must be one of"), ({"jaw": "hinge"}, "--jaw must be one of"),
+                         ({"shapes": "noSuchShape"}, "noSuchShape")):
+        with pytest.raises(UsageError, match=message):
+            rig_options(**bad)
+    with pytest.raises(InputError, match="unknown unit"):
+        rig_options(units="furlong")
     model = tmp_path / "p.npz"
     model.write_bytes(b"weights")
     assert rig_options("jawOpen", model)["predictor"] == {"path": str(model),
