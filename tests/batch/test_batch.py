@@ -31,11 +31,11 @@ def _without_timings(value):
 
 
 def assert_same_outputs(batch_folder: Path, reference_folder: Path) -> None:
-    """Every file of a head equal byte for byte to the single run's; the report equal but for its
+    """Every file of a head (its folders' too) equal byte for byte to the single run's; the report equal but for its
     timings (and the folder it names)."""
-    names = sorted(p.name for p in reference_folder.iterdir())
-    assert sorted(p.name for p in batch_folder.iterdir()) == names
-    for name in names:
+    names = sorted(str(p.relative_to(reference_folder)) for p in reference_folder.rglob("*") if p.is_file())
+    assert sorted(str(p.relative_to(batch_folder)) for p in batch_folder.rglob("*") if p.is_file()) == names
+    for name in names:  # the rig, glb, sheets, report and the textures folder beside the rig
         ours, theirs = batch_folder / name, reference_folder / name
         if name.endswith("_report.json"):
             text = theirs.read_text().replace(str(reference_folder.parent), str(batch_folder.parent))
@@ -125,7 +125,8 @@ def test_up_to_date_checks_hash_options_and_outputs(batch, cast, tmp_path):
     assert up_to_date(job(), result.outdir).status == "skipped"
     assert up_to_date(job(shapes="jawOpen,eyeBlink_L"), result.outdir) is not None  # the same names, aliased
     # other shapes, predictor or set of outputs: not up to date
-    for changes in ({"shapes": "jawOpen"}, {"predictor": "none"}, {"gltf": False}, {"hero": False}):
+    for changes in ({"shapes": "jawOpen"}, {"predictor": "none"}, {"gltf": False}, {"hero": False},
+                    {"profile": "game"}, {"jaw": "joint"}, {"mouth_bag": False}, {"units": "cm"}):
         assert up_to_date(job(**changes), result.outdir) is None, changes
     changed = tmp_path / Path(cast["makehuman"]).name
     changed.write_bytes(Path(cast["makehuman"]).read_bytes() + b"# touched\n")
@@ -137,6 +138,23 @@ def test_up_to_date_checks_hash_options_and_outputs(batch, cast, tmp_path):
     assert up_to_date(job(input=changed), copy) is None  # another input content
     (copy / name / f"{name}.glb").unlink()
     assert up_to_date(job(), copy) is None  # an output is missing
+
+
+def test_arkit_profile_sidecar_and_resume(client, cast, tmp_path):
+    """``--profile arkit``: the head's rig is a .usdz with its ``_rig.usda`` rig layer beside it, as
+    the report lists; --resume skips it only while that sidecar is there too."""
+    source = Path(cast["makehuman"])
+    name, out = source.stem, tmp_path / "out"
+    (head,) = rig_many([str(source)], out, client=client, shapes=SHAPES, preview=False, profile="arkit").heads
+    assert (head.status, set(head.files)) == ("ok", {"usd", "rig_layer", "report"})
+    assert Path(head.files["usd"]) == out / name / f"{name}.usdz"
+    assert Path(head.files["rig_layer"]) == out / name / f"{name}_rig.usda"
+    report = json.loads(Path(head.files["report"]).read_text())
+    assert report["outputs"]["rig_layer"] == head.files["rig_layer"] and report["options"]["profile"] == "arkit"
+    job = HeadJob(name, source, shapes=SHAPES, preview=False, profile="arkit")
+    assert up_to_date(job, out).status == "skipped"
+    Path(head.files["rig_layer"]).unlink()
+    assert up_to_date(job, out) is None  # the sidecar is one of the head's outputs
 
 
 def test_resume_after_an_interrupted_batch(client, cast, reference, tmp_path):
