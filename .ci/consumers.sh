@@ -4,7 +4,7 @@
 #   - tinygltf (Debian libtinygltf-dev + nlohmann-json3-dev) -> system headers and library
 #   - Khronos glTF-Validator (npm)            -> .tools/node/node_modules/gltf-validator
 #   - three.js (npm) in headless Chromium (Debian chromium) -> .tools/node/node_modules/three
-#   - chromedriver (Debian chromium-driver)  -> the viewer page's tests (Selenium)
+#   - chromedriver (Debian chromium-driver)  -> the viewer page's tests (Selenium) and the batch summary page (tests/batch)
 #   - Blender as a Python module (PyPI bpy)   -> .tools/bpy-venv (needs numpy<2, so its own venv)
 #   - usd-core with the ARKit compliance checker (UsdUtils.ComplianceChecker, gone from the
 #     usd-core the package uses)              -> .tools/usdcheck-venv (test-only)

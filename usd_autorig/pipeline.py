@@ -12,6 +12,7 @@ transaction at the end, so a failure anywhere leaves nothing behind.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import logging
@@ -25,10 +26,10 @@ import numpy as np
 from usd_autorig import __version__
 from usd_autorig.io.atomic import check_writable, write_text
 from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES, check_memory, check_outputs
-from usd_autorig.errors import OutputError, StageError, UsageError, failure_record
+from usd_autorig.errors import InputError, OutputError, StageError, UsageError, failure_record
 from usd_autorig.preload import enabled, preload
 
-__all__ = ["rig", "RigResult", "STAGES", "DEFAULT_SHAPES", "PROFILES", "JAW_MODES"]
+__all__ = ["rig", "rig_options", "input_digest", "RigResult", "STAGES", "DEFAULT_SHAPES", "PROFILES", "JAW_MODES"]
 
 log = logging.getLogger(__name__)
 
@@ -98,6 +99,67 @@ def _check_outputs(input_path: Path, output: Path, gltf, preview, report, hero=N
     check_outputs(finals, [input_path])
     for p in finals:
         check_writable(p)
+
+
+def input_digest(path: str | Path) -> str:
+    """SHA-256 of a file's bytes, as hex: the report's ``input_sha256``."""
+    with open(path, "rb") as handle:
+        return hashlib.file_digest(handle, "sha256").hexdigest()
+
+
+def rig_options(
+    shapes: str = DEFAULT_SHAPES,
+    predictor: str | Path | None = None,
+    *,
+    profile: str = "full",
+    jaw: str = "blendshape",
+    mouth_bag: bool = True,
+    units: str | float | None = None,
+    strict: bool = False,
+    max_triangles: int = DEFAULT_MAX_TRIANGLES,
+) -> dict:
+    """The options that shape a rig, checked, as the report's ``options`` records them.
+
+    Parameters
+    ----------
+    shapes, predictor, profile, jaw, mouth_bag, units, strict, max_triangles
+        As :func:`rig` takes them.
+
+    Returns
+    -------
+    dict
+        ``shapes``: the selected shape names in order (aliases resolved, so two spellings of one
+        selection compare equal); ``predictor``: ``"default"``, ``"none"`` or the file's
+        ``{"path", "sha256"}``; ``profile``, ``jaw``, ``mouth_bag``; ``units``: the metres per unit
+        asked for (None: the file's own, else a guess); ``strict``, ``max_triangles``.
+
+    Raises
+    ------
+    UsageError
+        An unknown profile, jaw mode or shape name.
+    InputError
+        A bad unit or a predictor file that is not there.
+    """
+    from usd_autorig.expressions.shape_names import UnknownNameError, parse_shapes
+    from usd_autorig.io.units import parse_units
+
+    if profile not in PROFILES:
+        raise UsageError(f"--profile must be one of {', '.join(PROFILES)}, not {profile!r}")
+    if jaw not in JAW_MODES:
+        raise UsageError(f"--jaw must be one of {', '.join(JAW_MODES)}, not {jaw!r}")
+    try:
+        selection = list(parse_shapes(shapes))
+    except UnknownNameError as error:
+        raise UsageError(f"--shapes: {error}") from None
+    key = "default" if predictor is None else str(predictor)
+    if key.lower() in ("default", "none"):
+        chosen = key.lower()
+    else:
+        if not Path(predictor).is_file():
+            raise InputError("no such predictor file", predictor)
+        chosen = {"path": str(predictor), "sha256": input_digest(predictor)}
+    return {"shapes": selection, "predictor": chosen, "profile": profile, "jaw": jaw, "mouth_bag": bool(mouth_bag),
+            "units": parse_units(units), "strict": bool(strict), "max_triangles": int(max_triangles)}
 
 
 class _WarningTrap(logging.Handler):
@@ -190,9 +252,6 @@ def rig(
         a failure report (``ok``, ``error``, ``exit_code``, ``stage``) is written
         there unless the report path itself is the problem.
     """
-    from usd_autorig.expressions.shape_names import UnknownNameError, parse_shapes
-    from usd_autorig.io.units import parse_units
-
     input_path = Path(input_path)
     output = Path(output).absolute()
     _check_outputs(input_path, output, gltf, preview, report, hero, profile, view)
@@ -201,20 +260,14 @@ def rig(
     root_logger = logging.getLogger("usd_autorig")
     root_logger.addHandler(trap)
     try:
-        if profile not in PROFILES:
-            raise UsageError(f"--profile must be one of {', '.join(PROFILES)}, not {profile!r}")
-        if jaw not in JAW_MODES:
-            raise UsageError(f"--jaw must be one of {', '.join(JAW_MODES)}, not {jaw!r}")
+        recorded = rig_options(shapes, predictor, profile=profile, jaw=jaw, mouth_bag=mouth_bag, units=units,
+                               strict=strict, max_triangles=max_triangles)  # a bad option is refused before any work
         if profile == "arkit" and output.suffix.lower() != ".usdz":
             raise UsageError(f"--profile arkit writes a .usdz package for AR Quick Look, not '{output.suffix}'", output)
-        try:
-            selection = parse_shapes(shapes)
-        except UnknownNameError as error:
-            raise UsageError(f"--shapes: {error}") from None
-        parse_units(units)  # a bad unit is refused before any work
-        options = _Options(profile=profile, jaw=jaw, mouth_bag=bool(mouth_bag), view=view, units=units)
-        return _run(input_path, output, gltf, preview, hero, report, selection, predictor, progress, trap, options,
-                    preload_modules=enabled(preload), strict=strict, max_triangles=max_triangles)
+        options = _Options(profile=profile, jaw=jaw, mouth_bag=bool(mouth_bag), view=view, units=units,
+                           recorded=recorded)
+        return _run(input_path, output, gltf, preview, hero, report, recorded["shapes"], predictor, progress, trap,
+                    options, preload_modules=enabled(preload), strict=strict, max_triangles=max_triangles)
     except BaseException as error:
         if getattr(error, "stage", None) is None and not isinstance(error, KeyboardInterrupt):
             try:
@@ -235,6 +288,7 @@ class _Options:
     mouth_bag: bool
     view: str | Path | None = None
     units: str | float | None = None
+    recorded: dict | None = None  # rig_options(): the report's ``options``
 
 
 def _write_failure_report(path, error: BaseException, input_path: Path, progress: _Progress, trap) -> None:
@@ -262,6 +316,7 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     head = load(input_path, strict=strict, max_triangles=max_triangles)
     check_outputs([output, gltf, preview, hero, report_path], head.files)
     check_memory(head, len(selection))
+    digest = input_digest(input_path)
     progress.done()
 
     progress.start("landmarks")
@@ -402,6 +457,8 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
         "error": None,
         "tool": f"usd_autorig {__version__}",
         "input": str(input_path),
+        "input_sha256": digest,
+        "options": options.recorded,
         "profile": options.profile,
         "outputs": {"usd": str(output), "rig_layer": None if rig_layer is None else str(rig_layer),
                     "gltf": None if gltf is None else str(gltf),

@@ -37,6 +37,7 @@ _COMMANDS = (
     "muscles",
     "expressions",
     "rig",
+    "batch",
     "view",
     "animate",
     "validate",
