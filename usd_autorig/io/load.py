@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from usd_autorig.errors import InputError, excerpt
+from usd_autorig.geometry.polygons import fan_triangles
 from usd_autorig.head import Head, SourceMesh
 from usd_autorig.io import gltf, obj, ply, usd
 from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES, Confinement, Limits
@@ -147,18 +148,11 @@ def fan_triangulate(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray
 
     Notes
     -----
-    The same rule numbers triangles for the skin anchors stored in USD (see
-    ``schemas/schema.usda``), so it must not change.
+    The corners are :func:`usd_autorig.geometry.polygons.fan_triangles`'s, the rule that numbers
+    triangles for the skin anchors stored in USD (see ``schemas/schema.usda``), so it must not change.
     """
-    counts = np.asarray(counts, dtype=np.int64)
     indices = np.asarray(indices, dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    n_tri = counts - 2
-    polygon = np.repeat(np.arange(len(counts), dtype=np.int64), n_tri)
-    # position of each triangle within its polygon: 0 .. k-3
-    within = np.arange(len(polygon), dtype=np.int64) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
-    base = starts[polygon]
-    corners = np.stack([base, base + within + 1, base + within + 2], axis=1)
+    corners, polygon = fan_triangles(counts, indices)  # the one fan rule (geometry.polygons)
     return indices[corners], polygon
 
 
