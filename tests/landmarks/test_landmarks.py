@@ -237,8 +237,8 @@ def _run_cli(argv):
 
 def test_cli_outputs(heads, tmp_path):
     out_json, out_png, out_usd = tmp_path / "lm.json", tmp_path / "lm.png", tmp_path / "lm.usda"
-    code = _run_cli(["landmarks", str(heads["makehuman"]), "--json", str(out_json), "--overlay", str(out_png),
-                     "--usd", str(out_usd), "--overlay-pixels", "512"])
+    code = _run_cli(["landmarks", str(heads["makehuman"]), "-o", str(out_json), "--overlay", str(out_png),
+                     "-o", str(out_usd), "--overlay-pixels", "512"])
     assert code == 0
     doc = json.loads(out_json.read_text())
     for key in ("named", "dense478", "face_index", "barycentric", "view", "refinement", "seconds"):
@@ -268,7 +268,7 @@ def test_cli_no_face_exit_code_and_no_output(tmp_path):
     obj = tmp_path / "ball.obj"
     trimesh.creation.icosphere(subdivisions=3).export(obj)
     out = tmp_path / "ball.json"
-    code = _run_cli(["landmarks", str(obj), "--json", str(out), "--overlay", str(tmp_path / "b.png"), "--no-search"])
+    code = _run_cli(["landmarks", str(obj), "-o", str(out), "--overlay", str(tmp_path / "b.png"), "--no-search"])
     assert code == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ball.obj"]
 

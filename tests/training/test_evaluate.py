@@ -143,7 +143,7 @@ def test_cli_train_and_evaluate_heldout(fake_dataset_reader, tmp_path, capsys):
     assert model.method == "cca" and model.muscle_names_ == list(MUSCLES)
     assert model.training_set_["n_heads"] == 20
     js, png = tmp_path / "e.json", tmp_path / "e.png"
-    assert main(["-q", "evaluate", str(test_dir), "--json", str(js), "--plot", str(png), "--predictor", str(out)]) == 0
+    assert main(["-q", "evaluate", str(test_dir), "--report", str(js), "--preview", str(png), "--predictor", str(out)]) == 0
     doc = json.loads(js.read_text())
     assert [r["method"] for r in doc["results"]] == ["cca", "landmarks478"]
     for r in doc["results"]:
@@ -160,7 +160,7 @@ def test_cli_evaluate_loo(fake_dataset_reader, tmp_path, monkeypatch):
     real = ev._predictor
     monkeypatch.setattr(ev, "_predictor", lambda method, **p: real(method, **{**FAST.get(method, {}), **p}))
     js = tmp_path / "loo.json"
-    assert main(["-q", "evaluate", str(tmp_path / "12_0"), "--json", str(js), "--sizes", "5,10"]) == 0
+    assert main(["-q", "evaluate", str(tmp_path / "12_0"), "--report", str(js), "--sizes", "5,10"]) == 0
     doc = json.loads(js.read_text())
     seen = {(r["method"], r["mode"], r["n_train"]) for r in doc["results"]}
     assert {("cca", "loo", 5), ("kcca", "loo", 10), ("mean", "loo", 10), ("landmarks478", "heldout", 0)} <= seen
@@ -174,7 +174,7 @@ def test_cli_errors(fake_dataset_reader, tmp_path):
     assert not out.exists()
     assert main(["-q", "train", str(tmp_path / "10_0"), "-o", str(tmp_path / "nofolder" / "p.npz")]) == 4
     js = tmp_path / "e.json"
-    assert main(["-q", "evaluate", str(tmp_path / "8_0"), "--json", str(js), "--predictor",
+    assert main(["-q", "evaluate", str(tmp_path / "8_0"), "--report", str(js), "--predictor",
                  str(tmp_path / "missing.npz")]) == 2
     assert not js.exists()
     assert main(["-q", "evaluate", str(tmp_path / "8_0"), "--methods", "pls"]) == 2
@@ -198,7 +198,7 @@ def test_train_and_evaluate_on_a_built_dataset(tmp_path, shared_data):
     model = MusclePredictor.load(out)
     assert model.training_set_["source"] == "ict" and model.training_set_["n_heads"] == 8
     assert model.muscle_names_ == list(dataset.MUSCLE_NAMES)
-    assert main(["-q", "evaluate", str(folder), "--json", str(js), "--predictor", str(out)]) == 0
+    assert main(["-q", "evaluate", str(folder), "--report", str(js), "--predictor", str(out)]) == 0
     doc = json.loads(js.read_text())
     assert doc["results"][0]["method"] == "cca" and doc["results"][0]["mean_re"] < 0.2
     assert all(set(r) == set(RESULT_KEYS) for r in doc["results"])

@@ -153,11 +153,8 @@ def validate_usd(path) -> Report:
 
 
 def _attr_def_type(prim_def, name):
-    if hasattr(prim_def, "GetAttributeDefinition"):
-        a = prim_def.GetAttributeDefinition(name)
-        return str(a.GetTypeName()) if a else None
-    spec = prim_def.GetSchemaAttributeSpec(name)
-    return str(spec.typeName) if spec else None
+    a = prim_def.GetAttributeDefinition(name)
+    return str(a.GetTypeName()) if a else None
 
 
 def _schema_problems(stage) -> list[str]:
@@ -177,8 +174,7 @@ def _schema_problems(stage) -> list[str]:
         if type_name.startswith("Autorig"):
             d = registry.FindConcretePrimDefinition(type_name)
             if d is None:
-                abstract = registry.FindAbstractPrimDefinition(type_name) if hasattr(
-                    registry, "FindAbstractPrimDefinition") else None
+                abstract = registry.FindAbstractPrimDefinition(type_name)
                 why = "an abstract type" if abstract else "unknown (is the Autorig schema plugin loaded?)"
                 problems.append(f"{prim.GetPath()}: prim type {type_name} is {why}")
             else:

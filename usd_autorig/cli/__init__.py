@@ -5,13 +5,18 @@ cli
 The ``usdautorig`` command: a thin argparse layer over the library.
 
 Each subcommand lives in its own module of this package and exposes
-``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``; heavy
-imports happen inside ``run`` so ``usdautorig --help`` stays fast.
-Results go to stdout, progress and diagnostics to stderr. Exit codes are those
-of :mod:`usd_autorig.errors` (0 ok, 1 failure, 2 bad input or usage, 3 no face,
-4 unwritable output). A command run with ``--json`` (the flag that prints its
-result on stdout) prints one JSON object on failure too: ``{"ok": false,
-"error", "exit_code", "stage"}``.
+``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int`` (and
+``EXTRA`` when it needs an optional extra of the package); heavy imports happen
+inside ``run`` so ``usdautorig --help`` stays fast.
+
+One convention for every command: results go to stdout (``--json``: as JSON),
+progress and diagnostics to stderr; files are named by ``-o``/``--output``,
+``--report``, ``--preview`` and ``--overlay``; seeds use one syntax
+(:mod:`usd_autorig.cli.seeds`); ``-v``/``-q`` go before or after the command.
+Exit codes are those of :mod:`usd_autorig.errors` (0 ok, 1 failure, 2 bad
+input or usage, 3 no face, 4 unwritable output). A command run with ``--json``
+prints one JSON object on failure too: ``{"ok": false, "error", "exit_code",
+"stage"}``.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ import sys
 from collections.abc import Sequence
 
 from usd_autorig import __version__
-from usd_autorig.errors import EXIT_BAD_INPUT, EXIT_FAILURE, AutorigError, excerpt, failure_record
+from usd_autorig.errors import EXIT_BAD_INPUT, EXIT_FAILURE, AutorigError, InputError, excerpt, failure_record
 
 __all__ = ["main"]
 
@@ -43,7 +48,27 @@ _COMMANDS = (
     "dataset",
     "train",
     "evaluate",
+    "calibrate",
 )
+
+#: the import names each optional extra brings (``pip install usd-autorig[EXTRA]``)
+_EXTRAS = {"train": ("sklearn", "cca_zoo")}
+
+
+def _logging_options(parser: argparse.ArgumentParser, default) -> None:
+    parser.add_argument("-v", "--verbose", action="store_true", default=default,
+                        help="debug logging and full tracebacks")
+    parser.add_argument("-q", "--quiet", action="store_true", default=default, help="only errors on stderr")
+
+
+def _missing_module(extra: str) -> str | None:
+    """The first module of ``extra`` that does not import, or None when the extra is installed."""
+    for name in _EXTRAS[extra]:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            return name
+    return None
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -56,14 +81,16 @@ def _build_parser() -> argparse.ArgumentParser:
         action="version",
         version=f"usdautorig {__version__} (Python {sys.version.split()[0]})",
     )
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging and full tracebacks")
-    parser.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
+    _logging_options(parser, default=False)
+    # the same flags after the command; SUPPRESS keeps the values given before it
+    after = argparse.ArgumentParser(add_help=False)
+    _logging_options(after, default=argparse.SUPPRESS)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMANDS:
         module = importlib.import_module(f"{__name__}.{name}")
-        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP, parents=[after])
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        p.set_defaults(_run=module.run, _extra=getattr(module, "EXTRA", None))
     return parser
 
 
@@ -86,6 +113,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     _configure_logging(args.verbose, args.quiet)
     try:
+        if args._extra is not None and (missing := _missing_module(args._extra)) is not None:
+            raise InputError(f"usdautorig {args.command} needs the {args._extra} extra (no module {missing!r}): "
+                             f"pip install usd-autorig[{args._extra}]")
         return int(args._run(args))
     except AutorigError as error:
         if args.verbose:

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import json
+import sys
+
+from usd_autorig.cli.seeds import parse_seed_range
 
 NAME = "dataset"
+#: needs the ``train`` extra
+EXTRA = "train"
 HELP = "write a training set (one rigged .usda per head) from the shared ICT-FaceKit or MakeHuman head generators"
 
 
@@ -14,23 +19,16 @@ def add_arguments(parser) -> None:
     parser.add_argument("-o", "--output", required=True, help="dataset folder (created; heads of the same names replaced)")
     parser.add_argument("--shared", help="the shared folder holding data/ and tools/ (default: found from ../shared)")
     parser.add_argument("--cache", help="landmark cache folder (default DIR/.landmark_cache)")
-
-
-def parse_seeds(text: str) -> range:
-    from usd_autorig.errors import InputError
-
-    try:
-        a, b = (int(x) for x in text.split(":"))
-    except ValueError:
-        raise InputError(f"--seeds {text!r}: expected A:B with integers A < B", text) from None
-    if a < 0 or b <= a:
-        raise InputError(f"--seeds {text!r}: expected 0 <= A < B", text)
-    return range(a, b)
+    parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
 
 def run(args) -> int:
     from usd_autorig.training.dataset import build_dataset
 
-    meta = build_dataset(args.source, parse_seeds(args.seeds), args.output, shared=args.shared, cache=args.cache)
-    print(json.dumps({"output": args.output, "heads": len(meta["heads"]), "seconds": meta["seconds"]}))
+    meta = build_dataset(args.source, parse_seed_range(args.seeds), args.output, shared=args.shared, cache=args.cache)
+    summary = {"output": args.output, "heads": len(meta["heads"]), "seconds": meta["seconds"]}
+    if args.json:
+        sys.stdout.write(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    else:
+        sys.stdout.write(f"{args.output}: {summary['heads']} heads in {sum(summary['seconds'].values()):.1f} s\n")
     return 0

@@ -1,4 +1,4 @@
-"""``usdautorig evaluate DATASET --json OUT.json --plot OUT.png [--predictor PATH|default]``."""
+"""``usdautorig evaluate DATASET [--report OUT.json] [--preview OUT.png] [--predictor PATH|default] [--json]``."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ import logging
 import sys
 
 NAME = "evaluate"
+#: needs the ``train`` extra
+EXTRA = "train"
 HELP = ("relative error of predicted muscles (Gao et al. Eqs. 7-9): leave-one-out CCA / KCCA curves and "
         "references, or a trained predictor held out")
 
@@ -15,8 +17,9 @@ log = logging.getLogger(__name__)
 
 def add_arguments(parser) -> None:
     parser.add_argument("dataset", help="dataset folder written by `usdautorig dataset`")
-    parser.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the results as JSON")
-    parser.add_argument("--plot", metavar="OUT.png", help="write a Fig. 7-style plot (PNG)")
+    parser.add_argument("--report", metavar="OUT.json", help="write the results as JSON")
+    parser.add_argument("--preview", metavar="OUT.png", help="write a Fig. 7-style plot of the results (PNG)")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON on stdout instead of a table")
     parser.add_argument("--predictor", metavar="PATH|default",
                         help="score this trained predictor on every head (held out); 'default' = the packaged one")
     parser.add_argument("--sizes", default=None,
@@ -47,7 +50,7 @@ def run(args) -> int:
     from usd_autorig.muscles.predictor import METHODS
     from usd_autorig.training.estimator import MusclePredictor
 
-    for out in (args.json_out, args.plot):
+    for out in (args.report, args.preview):
         if out is not None:
             check_writable(out)
     try:
@@ -80,10 +83,11 @@ def run(args) -> int:
         log.warning("reference 'landmarks478' missing: the dataset has no 478-point landmarks")
     document = {"dataset": data.description, "results": results,
                 "seconds": {f"{m}@{n}": t for (m, n), t in sorted(timings.items())}}
-    with staged_many([args.json_out, args.plot]) as (json_tmp, plot_tmp):
+    text = json.dumps(document, indent=2, sort_keys=True) + "\n"
+    with staged_many([args.report, args.preview]) as (json_tmp, plot_tmp):
         if json_tmp is not None:
-            json_tmp.write_text(json.dumps(document, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+            json_tmp.write_text(text, encoding="utf-8")
         if plot_tmp is not None:
             plot_results(results, plot_tmp, title=f"Relative error per muscle: {Path(args.dataset).name}")
-    sys.stdout.write(_table(results) + "\n")
+    sys.stdout.write(text if args.json else _table(results) + "\n")
     return 0

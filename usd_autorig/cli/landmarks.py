@@ -1,4 +1,9 @@
-"""``usdautorig landmarks INPUT --json OUT.json [--overlay OUT.png] [--usd OUT.usda]``: find the facial landmarks."""
+"""``usdautorig landmarks INPUT [-o OUT.json] [-o OUT.usda] [--overlay OUT.png] [--json]``: find the facial landmarks.
+
+``-o`` names an output by its suffix, once per kind: ``.json`` the landmarks
+document, ``.usda``/``.usdc``/``.usd``/``.usdz`` a USD asset with
+``AutorigLandmarks`` prims. ``--json`` prints the document on stdout.
+"""
 
 from __future__ import annotations
 
@@ -18,9 +23,11 @@ log = logging.getLogger(__name__)
 
 def add_arguments(parser) -> None:
     parser.add_argument("input", help="OBJ, PLY, glTF/GLB or USD/USDA/USDC/USDZ head file")
-    parser.add_argument("--json", type=Path, help="write the landmarks as JSON (input file coordinates and units)")
+    parser.add_argument("-o", "--output", type=Path, action="append", default=[], metavar="OUT",
+                        help="write the landmarks: OUT.json (input file coordinates and units) or a USD asset "
+                             "OUT.usda|.usdc|.usd|.usdz with AutorigLandmarks prims; give -o once per kind")
     parser.add_argument("--overlay", type=Path, help="write a PNG render of the head with the landmarks and names")
-    parser.add_argument("--usd", type=Path, help="write a USD asset (.usda/.usdc/.usdz) with AutorigLandmarks prims")
+    parser.add_argument("--json", action="store_true", help="print the landmarks JSON on stdout instead of a line")
     parser.add_argument("--no-refine", action="store_true", help="skip the curvature refinement (MediaPipe + ray cast only)")
     parser.add_argument("--iterations", type=int, default=2, help="cap on detect-cast-refine rounds (default 2)")
     parser.add_argument("--no-search", action="store_true",
@@ -33,6 +40,22 @@ def add_arguments(parser) -> None:
     parser.add_argument("--gl", choices=("egl", "osmesa"), default=None, help="OpenGL platform (default: EGL if present)")
 
 
+def _outputs(paths: list[Path]) -> tuple[Path | None, Path | None]:
+    """The JSON and the USD output among the ``-o`` paths, by suffix."""
+    from usd_autorig.errors import OutputError
+
+    found: dict[str, Path] = {}
+    for p in paths:
+        suffix = p.suffix.lower()
+        kind = "json" if suffix == ".json" else "usd" if suffix in (".usda", ".usdc", ".usd", ".usdz") else None
+        if kind is None:
+            raise OutputError(f"unsupported output type '{p.suffix}'; use .json, .usda, .usdc, .usd or .usdz", p)
+        if kind in found:
+            raise OutputError(f"a second {kind} output (the first is {found[kind]}); give -o once per kind", p)
+        found[kind] = p
+    return found.get("json"), found.get("usd")
+
+
 def run(args) -> int:
     from usd_autorig.io.atomic import check_writable, staged_many
     from usd_autorig.errors import InputError
@@ -42,14 +65,11 @@ def run(args) -> int:
     from usd_autorig.io.confine import check_outputs
     from usd_autorig.io.load import load
 
-    outputs = [p for p in (args.json, args.overlay, args.usd) if p is not None]
+    json_out, usd_out = _outputs(args.output)
+    outputs = [p for p in (json_out, args.overlay, usd_out) if p is not None]
     check_outputs(outputs, [args.input])
     for p in outputs:
         check_writable(p)
-    if args.usd is not None and args.usd.suffix.lower() not in (".usda", ".usdc", ".usd", ".usdz"):
-        from usd_autorig.errors import OutputError
-
-        raise OutputError(f"unsupported output type '{args.usd.suffix}'; use .usda, .usdc, .usd or .usdz", args.usd)
     if args.pixels < 128 or args.iterations < 1:
         raise InputError("--pixels must be at least 128 and --iterations at least 1", args.input)
 
@@ -60,31 +80,35 @@ def run(args) -> int:
         pixels=args.pixels, platform=args.gl,
     )
     payload: dict[Path, bytes] = {}
-    if args.json is not None:
-        doc = landmarks_json(lm, head)
-        if args.no_seconds:
-            doc.pop("seconds", None)
-        payload[args.json] = (json.dumps(doc, indent=1) + "\n").encode("utf-8")
+    doc = landmarks_json(lm, head)
+    if args.no_seconds:
+        doc.pop("seconds", None)
+    text = json.dumps(doc, indent=1) + "\n"
+    if json_out is not None:
+        payload[json_out] = text.encode("utf-8")
     if args.overlay is not None:
         buf = io.BytesIO()
         overlay_image(head, lm, pixels=args.overlay_pixels).save(buf, format="PNG")
         payload[args.overlay] = buf.getvalue()
-    if args.usd is not None:
+    if usd_out is not None:
         from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
 
-        asset = create_asset(head, args.usd)
+        asset = create_asset(head, usd_out)
         skin = head.meshes[asset.skin_index]
         paths = author_landmarks(
             lm, asset.stage, asset.rig_path, asset.file_to_local(),
             face_offset=skin.face_offset, face_count=int((head.face_mesh == asset.skin_index).sum()),
         )
         apply_rig_api(asset, landmarks=paths)
-        save_asset(asset, args.usd, extra={str(p): data for p, data in payload.items()})
+        save_asset(asset, usd_out, extra={str(p): data for p, data in payload.items()})
     else:
         items = sorted(payload.items())
         with staged_many([p for p, _ in items]) as temps:
             for tmp, (_, data) in zip(temps, items):
                 tmp.write_bytes(data)
+    if args.json:
+        sys.stdout.write(text)
+        return 0
     f = lm.frame()
     sys.stdout.write(
         f"{args.input}: 37 landmarks, {int((lm.dense_face_index >= 0).sum())}/478 dense points; "

@@ -50,16 +50,10 @@ def read_landmarks_json(path):
 
 
 def load_predictor(spec):
-    """A predictor from a path or ``"default"`` (``usd_autorig.training.estimator.MusclePredictor``)."""
-    from usd_autorig.errors import InputError
+    """A saved predictor (inference only, no scikit-learn) from a path or ``"default"`` (the shipped one)."""
+    from usd_autorig.muscles.predictor import default_predictor_path, read_predictor
 
-    try:
-        from usd_autorig.training.estimator import MusclePredictor
-    except ImportError as error:
-        raise InputError(f"the muscle predictor is not available in this build ({error})", spec) from error
-    if spec == "default":
-        return MusclePredictor.load_default()
-    return MusclePredictor.load(spec)
+    return read_predictor(default_predictor_path() if spec == "default" else spec)
 
 
 def run(args) -> int:

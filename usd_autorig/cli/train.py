@@ -7,6 +7,8 @@ import logging
 import sys
 
 NAME = "train"
+#: needs the ``train`` extra
+EXTRA = "train"
 HELP = "train a muscle predictor (CCA or kernel CCA) on rigged training heads"
 
 log = logging.getLogger(__name__)
@@ -18,7 +20,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("-o", "--output", required=True, help="predictor file to write (.npz)")
     parser.add_argument("--method", choices=("kcca", "cca"), default="kcca", help="learning method (default kcca)")
     parser.add_argument("--cv", type=int, default=5, help="cross-validation folds for the hyper-parameters")
-    parser.add_argument("--json", action="store_true", help="print a JSON summary instead of a line")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout instead of a line")
 
 
 def pool(datasets):

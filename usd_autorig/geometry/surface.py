@@ -113,8 +113,7 @@ class ClosestPoints:
             fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
             self._face_n = fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
             self._vert_n = igl.per_vertex_normals(v, f, igl.PerVertexNormalsWeightingType.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
-            tt = igl.triangle_triangle_adjacency(f)
-            self._across = np.asarray(tt[0] if isinstance(tt, tuple) else tt, dtype=np.int64)
+            self._across = np.asarray(igl.triangle_triangle_adjacency(f)[0], dtype=np.int64)
         p = np.atleast_2d(np.asarray(points, dtype=np.float64))
         f = self.faces[face]
         a, b, c = (self.vertices[f[:, k]] for k in range(3))

@@ -112,10 +112,7 @@ def overlay_image(head: Head, landmarks: Landmarks, pixels: int = 1024, labels: 
     view = View(lm.view_direction, lm.view_up, np.asarray(center), float(half), int(pixels), 1.5 * scene.diagonal)
     image = Image.fromarray(render(scene, view).color)
     draw = ImageDraw.Draw(image)
-    try:
-        font = ImageFont.load_default(size=max(10, pixels // 90))
-    except TypeError:  # Pillow < 10.1
-        font = ImageFont.load_default()
+    font = ImageFont.load_default(size=max(10, pixels // 90))
     r = max(2, pixels // 300)
     ok = np.isfinite(lm.dense).all(axis=1)
     for x, y, _ in view.project(lm.dense[ok]):

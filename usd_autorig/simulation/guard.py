@@ -110,8 +110,7 @@ class SkullGuard:
             if len(faces) == 0:
                 continue
             rim_v = np.zeros(len(sv), bool)
-            bf = igl.boundary_facets(faces)
-            rim_v[np.asarray(bf[0] if isinstance(bf, tuple) else bf).ravel()] = True
+            rim_v[np.asarray(igl.boundary_facets(faces)[0]).ravel()] = True
             rim = rim_v[faces].any(axis=1)
             cp = ClosestPoints(sv, faces)
             sd, _c, _face, _n = cp.signed(rest)

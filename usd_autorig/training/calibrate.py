@@ -18,17 +18,14 @@ that shape's step, from its best round). Activation bounds are physical: a muscl
 may move the skin over it by at most :data:`MAX_SKIN_TRAVEL` of its length.
 The fitted recipes are checked by solving them on held-out heads.
 
-Run ``python -m usd_autorig.training.calibrate --help`` for the driver that
-regenerates ``usd_autorig/_data/expressions.json``.
+``usdautorig calibrate`` (:func:`calibrate`) regenerates
+``usd_autorig/_data/expressions.json``.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
-import json
 import logging
-import sys
 import time
 from dataclasses import dataclass, replace
 
@@ -38,6 +35,7 @@ from scipy.linalg import cho_factor, solve_triangular
 from scipy.optimize import lsq_linear
 
 from usd_autorig.expressions.actuators import SPHINCTER_MODES, parse_token
+from usd_autorig.errors import InputError
 from usd_autorig.expressions.recipes import ARKIT_52, Recipe, default_recipes, recipes_to_json
 
 __all__ = [
@@ -45,11 +43,13 @@ __all__ = [
     "CalibrationHead",
     "MAX_SKIN_TRAVEL",
     "basis_terms",
-    "ict_reference_name",
+    "calibrate",
+    "evaluate",
     "fit_recipes",
     "fold_gains",
-    "evaluate",
+    "ict_reference_name",
     "lid_closure",
+    "load_muscle_factory",
 ]
 
 log = logging.getLogger(__name__)
@@ -558,54 +558,62 @@ def ict_heads(npz_path: str, seeds, muscle_factory=None) -> list[CalibrationHead
     return heads
 
 
-def _factory(spec: str):
-    """``module:function`` or ``path.py:function`` returning (muscles, controls) for (vertices, faces)."""
-    target, _, func = spec.rpartition(":")
-    if target.endswith(".py"):
-        import importlib.util
+def load_muscle_factory(spec: str):
+    """The ``module:function`` an importable module names, returning (muscles, controls) for a head.
 
-        s = importlib.util.spec_from_file_location("_muscle_factory", target)
-        mod = importlib.util.module_from_spec(s)
-        s.loader.exec_module(mod)
-    else:
-        mod = importlib.import_module(target)
-    return getattr(mod, func)
-
-
-def _seeds(text: str) -> list[int]:
-    out = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        out += list(range(int(a), int(b) + 1)) if b else [int(a)]
-    return out
+    Raises
+    ------
+    InputError
+        When ``spec`` is not ``module:function`` or the function cannot be found.
+    """
+    module, _, func = spec.rpartition(":")
+    if not module or not func or module.endswith(".py") or "/" in module:
+        raise InputError(f"--muscles {spec!r}: expected module:function (an importable module, not a file path)")
+    try:
+        return getattr(importlib.import_module(module), func)
+    except (ImportError, AttributeError) as error:
+        raise InputError(f"--muscles {spec!r}: {error}") from None
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m usd_autorig.training.calibrate", description=__doc__.split("\n\n")[0])
-    p.add_argument("--ict", required=True, help="ict_facekit_model.npz")
-    p.add_argument("--muscles", help="module:function or file.py:function giving (muscles, controls) for "
-                   "(vertices, faces, landmarks68); default: the ICT muscle template")
-    p.add_argument("--train", default="0-99", help="training seeds, e.g. 0-99")
-    p.add_argument("--test", default="900-909", help="held-out seeds (never used in the fit)")
-    p.add_argument("--refine", type=int, default=5, help="defect-correction rounds after the linear fit")
-    p.add_argument("--refine-heads", type=int, default=12, help="training heads solved for real in each round")
-    p.add_argument("-o", "--out", required=True, help="recipes JSON to write")
-    p.add_argument("--report", help="fit report JSON to write")
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    from usd_autorig.io.atomic import write_text
+def calibrate(ict, train_seeds, test_seeds, *, muscles: str | None = None, refine: int = 5,
+              refine_heads: int = 12, train_label: str = "", test_label: str = "") -> tuple[str, dict, dict]:
+    """Fit the ARKit recipes on ICT identities ``train_seeds`` and score them on ``test_seeds``.
 
-    train_seeds, test_seeds = _seeds(args.train), _seeds(args.test)
+    Parameters
+    ----------
+    ict : str or Path
+        ``ict_facekit_model.npz``.
+    train_seeds, test_seeds : sequence of int
+        Identity seeds of the fit and of the held-out check (disjoint).
+    muscles : str, optional
+        ``module:function`` giving (muscles, controls) for (vertices, faces,
+        landmarks68); default: the ICT muscle template.
+    refine, refine_heads : int
+        Defect-correction rounds after the linear fit, and training heads solved
+        for real in each.
+    train_label, test_label : str
+        How the seeds were given, recorded in the outputs.
+
+    Returns
+    -------
+    recipes_json : str
+        The library (fitted ARKit recipes, the others as they were), as
+        ``usd_autorig/_data/expressions.json`` holds it.
+    report : dict
+        Per shape scores on the held-out heads, gains, limits and seconds.
+    summary : dict of str to dict
+        Per shape median relative error and cosine (and lid closures).
+    """
     if set(train_seeds) & set(test_seeds):
-        p.error("training and held-out seeds overlap")
-    factory = _factory(args.muscles) if args.muscles else None
+        raise InputError("training and held-out seeds overlap")
+    factory = load_muscle_factory(muscles) if muscles else None
     t0 = time.perf_counter()
-    train = ict_heads(args.ict, train_seeds, factory)
-    recipes, info = fit_recipes(train, refine=args.refine, refine_heads=args.refine_heads)
+    train = ict_heads(ict, train_seeds, factory)
+    recipes, info = fit_recipes(train, refine=refine, refine_heads=refine_heads)
     t1 = time.perf_counter()
     del train
     gains, limits = info.pop("_gains"), info.pop("_limits")
-    test = ict_heads(args.ict, test_seeds, factory)
+    test = ict_heads(ict, test_seeds, factory)
     ev = evaluate(test, recipes, gains=gains)
     t2 = time.perf_counter()
     summary = {}
@@ -617,28 +625,17 @@ def main(argv=None) -> int:
                 summary[n]["median_" + k] = round(float(np.median(v[k])), 4)
     rel = [s["median_relative_error"] for s in summary.values()]
     cos = [s["median_cosine"] for s in summary.values()]
-    meta = {"fitted_on": f"ICT-FaceKit identities, seeds {args.train}", "held_out": f"seeds {args.test}",
-            "train_seeds": args.train, "test_seeds": args.test, "muscle_gains": gains, "activation_limits": limits,
-            "max_skin_travel": MAX_SKIN_TRAVEL, "refine_rounds": args.refine, "refine_heads": args.refine_heads,
+    meta = {"fitted_on": f"ICT-FaceKit identities, seeds {train_label}", "held_out": f"seeds {test_label}",
+            "train_seeds": train_label, "test_seeds": test_label, "muscle_gains": gains, "activation_limits": limits,
+            "max_skin_travel": MAX_SKIN_TRAVEL, "refine_rounds": refine, "refine_heads": refine_heads,
             "held_out_median_relative_error": round(float(np.median(rel)), 4),
             "held_out_median_cosine": round(float(np.median(cos)), 4),
-            "muscles": args.muscles or "usd_autorig.muscles.specs.ict_muscles",
+            "muscles": muscles or "usd_autorig.muscles.specs.ict_muscles",
             "method": "bounded least squares over solved unit fields (normal equations), defect-corrected"}
     fitted = {r.name for r in recipes}
     others = [r for r in default_recipes() if r.category == "arkit" and r.name not in fitted]
-    write_text(args.out, recipes_to_json(recipes + others, meta))
-    if args.report:
-        rep = {"names": summary, "muscle_gains": gains, "activation_limits": limits,
-               "seconds": {"fit": round(t1 - t0, 1), "evaluate": round(t2 - t1, 1)},
-               "median_relative_error": meta["held_out_median_relative_error"],
-               "median_cosine": meta["held_out_median_cosine"]}
-        write_text(args.report, json.dumps(rep, indent=1, sort_keys=True) + "\n")
-    for n, s in summary.items():
-        print(f"{n:22s} rel {s['median_relative_error']:.3f} cos {s['median_cosine']:.3f}")
-    print(f"median rel {meta['held_out_median_relative_error']:.3f} cos {meta['held_out_median_cosine']:.3f}; "
-          f"fit {t1 - t0:.0f}s, evaluation {t2 - t1:.0f}s")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    report = {"names": summary, "muscle_gains": gains, "activation_limits": limits,
+              "seconds": {"fit": round(t1 - t0, 1), "evaluate": round(t2 - t1, 1)},
+              "median_relative_error": meta["held_out_median_relative_error"],
+              "median_cosine": meta["held_out_median_cosine"]}
+    return recipes_to_json(recipes + others, meta), report, summary
