@@ -22,13 +22,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import usd_autorig  # noqa: E402,F401
-from _synth import bump_shapes, head_stage, make_head, _sphere, _grid, _texture, _rotation  # noqa: E402
-
+from _synth import _grid, _rotation, _sphere, _texture, bump_shapes, head_stage, make_head  # noqa: E402
 from usd_autorig.bake.gltf import bake_gltf  # noqa: E402
-from usd_autorig.bake.usd import bake_usd  # noqa: E402
-from usd_autorig.expressions.shape_names import ARKIT_52, EMOTIONS  # noqa: E402
 from usd_autorig.bake.sizes import dense_delta_bytes, size_report  # noqa: E402
+from usd_autorig.bake.usd import bake_usd  # noqa: E402
 from usd_autorig.bake.validate import validate  # noqa: E402
+from usd_autorig.expressions.shape_names import ARKIT_52, EMOTIONS  # noqa: E402
 
 
 def synthetic_head(n_vertices: int):

@@ -41,12 +41,12 @@ sys.path.insert(0, str(ROOT))
 
 import trimesh  # noqa: E402
 
-from usd_autorig.muscles.specs import ict_muscles  # noqa: E402
-from usd_autorig.training.calibrate import _seeds, evaluate, ict_heads  # noqa: E402
 from usd_autorig.expressions.controls import controls_from_multipie68  # noqa: E402
 from usd_autorig.expressions.recipes import ARKIT_52, library  # noqa: E402
 from usd_autorig.geometry.folds import inverted_triangles  # noqa: E402
+from usd_autorig.muscles.specs import ict_muscles  # noqa: E402
 from usd_autorig.simulation.model import build_model  # noqa: E402
+from usd_autorig.training.calibrate import _seeds, evaluate, ict_heads  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
 if not SHARED.is_dir():
@@ -83,8 +83,8 @@ SHARED_HEADS = {
 def _rig_inputs(path):
     """What ``usdautorig rig`` solves on: detected landmarks, predicted muscles, fitted skull, controls."""
     from usd_autorig.expressions.controls import controls_from_mediapipe
-    from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.io.load import load
+    from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.muscles.layer import build_muscles
     from usd_autorig.training.estimator import MusclePredictor
 

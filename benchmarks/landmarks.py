@@ -53,7 +53,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import usd_autorig  # noqa: E402
 from usd_autorig.errors import AutorigError  # noqa: E402
 from usd_autorig.landmarks.scheme import GAO37, landmark_index  # noqa: E402
 from usd_autorig.landmarks.stage import detect_landmarks
@@ -209,8 +208,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--no-timing", action="store_true")
     args = ap.parse_args(argv)
-    from usd_autorig.landmarks.detect import detector
     from usd_autorig.io.load import load
+    from usd_autorig.landmarks.detect import detector
 
     rng = np.random.default_rng(args.seed)
     result: dict = {"heads": args.heads, "variants": {}, "perturbed": {}, "timing": {}}

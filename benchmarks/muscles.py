@@ -69,9 +69,9 @@ def _skull_reference(folder: Path, data, count: int) -> dict | None:
     """RE of muscles placed from the 478 landmarks with origins projected onto the fitted skull."""
     import numpy as np
 
-    from usd_autorig.training.evaluate import relative_errors, summarise
     from usd_autorig.io.load import load
     from usd_autorig.muscles.layer import build_muscles
+    from usd_autorig.training.evaluate import relative_errors, summarise
 
     if data.dense_landmarks is None or count <= 0:
         return None

@@ -102,7 +102,8 @@ def main(argv=None) -> int:
             print(f"{r['case']:20} FAILED: {r['error']}")
             continue
         print(f"{r['case']:20} {r['triangles']:>8} " + " ".join(f"{r['seconds'].get(s, 0):>11.2f}" for s in stages)
-              + f" {r['factor_seconds']:>7.2f} {r['solve_seconds']:>7.2f} {r['total']:>8.2f} {r['peak_rss_mb']:>8.0f} {r['usdc_bytes'] / 1e6:>8.2f} {r['glb_bytes'] / 1e6:>7.2f}")
+              + f" {r['factor_seconds']:>7.2f} {r['solve_seconds']:>7.2f} {r['total']:>8.2f} {r['peak_rss_mb']:>8.0f}"
+              + f" {r['usdc_bytes'] / 1e6:>8.2f} {r['glb_bytes'] / 1e6:>7.2f}")
     if args.json:
         args.json.write_text(json.dumps({"benchmark": "rig", "results": rows}, indent=2) + "\n")
     return 0 if all("error" not in r for r in rows) else 1

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
+from usd_autorig.io.load import load
+from usd_autorig.muscles import skull as S
 from usd_autorig.muscles import specs as A
 from usd_autorig.training import dataset as D
-from usd_autorig.muscles import skull as S
-from usd_autorig.io.load import load
 
 
 def _range(text):

@@ -31,11 +31,11 @@ import numpy as np
 import trimesh
 
 import usd_autorig  # noqa: F401
+from usd_autorig.io.load import load
+from usd_autorig.landmarks.stage import detect_landmarks
+from usd_autorig.muscles import skull as S
 from usd_autorig.muscles import specs as A
 from usd_autorig.training import dataset as D
-from usd_autorig.muscles import skull as S
-from usd_autorig.landmarks.stage import detect_landmarks
-from usd_autorig.io.load import load
 
 log = logging.getLogger("build_muscle_templates")
 
@@ -99,19 +99,25 @@ def build_ict(V, F, units_per_mm=0.1):
     if len(missing):
         raise SystemExit(f"the landmark stage did not place MediaPipe points {missing.tolist()} on the ICT neutral")
     Q = symmetric(dense)
+    notes = [
+        "origins: skin anchor pushed inward along the local skin normal (normal_patch triangles) by depth_mm, "
+        "the soft-tissue depth of usd_autorig.muscles.skull.DEPTH_TABLE interpolated at the anchor",
+        "property_anchors: skin points whose distances to the muscle ends give its properties on any identity; "
+        "placed on the neutral from the default properties of usd_autorig.muscles.specs (linear: start/falloff "
+        "along the fibre, angle at the cone half-angle; sheet: zone_end, width_a/width_b across the insertion, "
+        "margin past it); left ones mirror the right ones",
+        "mediapipe478: where the detector put each of its 478 points on the neutral (symmetrised): "
+        "a fixed correspondence table for tests and references, not a detector",
+    ]
     out = {"format": "usd_autorig.muscle_template", "version": 1,
            "topology": {"name": "ict_facekit_head_skin", "n_vertices": int(len(V)), "n_faces": int(len(F)),
-                        "triangulation": "fan triangulation of polygons 0:11144 of ict_facekit_model.npz quads (as in the sampled OBJs)"},
+                        "triangulation": "fan triangulation of polygons 0:11144 of ict_facekit_model.npz quads "
+                                         "(as in the sampled OBJs)"},
            "units_per_mm": units_per_mm,
-           "source": f"{detector} on the ICT-FaceKit generic neutral head skin, made mirror-symmetric; MediaPipe anchors of MUSCLES.md s2",
+           "source": f"{detector} on the ICT-FaceKit generic neutral head skin, made mirror-symmetric; "
+                     "MediaPipe anchors of usd_autorig.muscles.specs.MUSCLE_SPECS (docs/muscles.md)",
            "notes": [
-               "origins: skin anchor pushed inward along the local skin normal (normal_patch triangles) by depth_mm, the soft-tissue "
-               "depth of usd_autorig.muscles.skull.DEPTH_TABLE interpolated at the anchor",
-               "property_anchors: skin points whose distances to the muscle ends give its properties on any identity; placed on the "
-               "neutral from the defaults of MUSCLES.md s6.3 (linear: start/falloff along the fibre, angle at the cone half-angle; "
-               "sheet: zone_end, width_a/width_b across the insertion, margin past it); left ones mirror the right ones",
-               "mediapipe478: where the detector put each of its 478 points on the neutral (symmetrised): a fixed correspondence "
-               "table for tests and references, not a detector",
+               *notes,
                "built by scripts/build_muscle_templates.py"],
            "muscles": [], "sphincters": {}}
     depth = {}
@@ -129,9 +135,9 @@ def build_ict(V, F, units_per_mm=0.1):
         nf = np.asarray(patch)
         n = np.cross(V[nf[:, 1]] - V[nf[:, 0]], V[nf[:, 2]] - V[nf[:, 0]]).sum(axis=0)
         n /= np.linalg.norm(n)
-        O = po - depth[spec.name] * units_per_mm * n
-        L = np.linalg.norm(pi - O)
-        u = (pi - O) / L
+        org = po - depth[spec.name] * units_per_mm * n
+        L = np.linalg.norm(pi - org)
+        u = (pi - org) / L
         pr = PROPS[A._base(spec.name)]
         rec = {"name": spec.name, "kind": spec.kind, "side": spec.side, "action_units": list(spec.action_units),
                "mp_origin": spec.mp_origin, "mp_insertion": spec.mp_insertion, "insertion": ai,
@@ -140,8 +146,8 @@ def build_ict(V, F, units_per_mm=0.1):
             om, rs, rf, k = pr
             across = np.cross(u, n)
             across /= np.linalg.norm(across)
-            keys = {"start": O + rs * L * u, "falloff": O + rf * L * u,
-                    "angle": O + L * (np.cos(np.radians(om)) * u + np.sin(np.radians(om)) * across)}
+            keys = {"start": org + rs * L * u, "falloff": org + rf * L * u,
+                    "angle": org + L * (np.cos(np.radians(om)) * u + np.sin(np.radians(om)) * across)}
         else:
             k, lz, w, lm = pr
             d = -u
@@ -230,14 +236,19 @@ def build_makehuman(ict_template, V, F, Q, shared, units_per_mm=0.01):
     if base_vertex is None or len(base_vertex) != len(VM):
         raise SystemExit(f"{head.path}: no head_vertex_to_base_vertex mapping beside the MakeHuman neutral")
     out["topology"] = {"name": "makehuman_hm08_head", "n_vertices": int(len(VM)), "n_faces": int(len(FM)),
-                       "triangulation": "fan triangulation of the polygons of the heads written by build_mh.py (hm08 head subset, fixed topology)",
+                       "triangulation": "fan triangulation of the polygons of the heads written by build_mh.py "
+                                        "(hm08 head subset, fixed topology)",
                        "base_vertex": base_vertex.tolist(),
-                       "base_mesh": "MakeHuman hm08 base mesh (base_hm08.obj, 19158 vertices); base_vertex[i] is the base vertex of template vertex i"}
-    out["source"] = ("ICT-FaceKit template carried onto the MakeHuman neutral head (samples_public/mh_head_seed0000_neutral): ICT "
+                       "base_mesh": "MakeHuman hm08 base mesh (base_hm08.obj, 19158 vertices); "
+                                    "base_vertex[i] is the base vertex of template vertex i"}
+    out["source"] = ("ICT-FaceKit template carried onto the MakeHuman neutral head "
+                     "(samples_public/mh_head_seed0000_neutral): ICT "
                      "neutral similarity-aligned by the two heads' detected MediaPipe points, registered with "
-                     f"trimesh.registration.nricp_amberg (MediaPipe points as constraints; mean residual {residual / units_per_mm:.1f} mm), "
+                     "trimesh.registration.nricp_amberg (MediaPipe points as constraints; "
+                     f"mean residual {residual / units_per_mm:.1f} mm), "
                      "every anchor moved to the closest MakeHuman surface point")
-    out["notes"] = ict_template["notes"] + ["origin depth_mm kept from the ICT template; normal_patch: MakeHuman triangles within 12 mm"]
+    out["notes"] = ict_template["notes"] + [
+        "origin depth_mm kept from the ICT template; normal_patch: MakeHuman triangles within 12 mm"]
     return out
 
 

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
-from usd_autorig.muscles import specs as A
-from usd_autorig.training import dataset as D
 from usd_autorig.muscles import skull as S
+from usd_autorig.muscles import specs as A
 from usd_autorig.muscles.overlay import draw_muscles
+from usd_autorig.training import dataset as D
 
 
 def _ict_neutral(shared: Path):

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
+from usd_autorig.io.load import load
 from usd_autorig.muscles import specs as A
 from usd_autorig.training import dataset as D
-from usd_autorig.io.load import load
 
 _MM_PER_UNIT = {"ict": 10.0, "makehuman": 100.0}
 
@@ -79,7 +79,8 @@ def main(argv=None) -> int:
     Path(a.output).write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
     for name, rec in table["muscles"].items():
         extra = f" angle {rec['influence_angle']:.1f}" if "influence_angle" in rec else ""
-        fits = " ".join(f"{p}={rec[p][0]:.2f}+{rec[p][1]:.3f}L(r2 {rec['r2'].get(p, float('nan')):.2f})" for p in A.REGRESSED[rec["kind"]])
+        fits = " ".join(f"{p}={rec[p][0]:.2f}+{rec[p][1]:.3f}L(r2 {rec['r2'].get(p, float('nan')):.2f})"
+                        for p in A.REGRESSED[rec["kind"]])
         print(f"{name:16s}{extra} {fits}")
     print(f"wrote {a.output} from {len(L)} rigs", file=sys.stderr)
     return 0

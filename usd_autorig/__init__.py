@@ -16,7 +16,8 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from usd_autorig.usd.schema import plugin_path, register as _register_schema
+from usd_autorig.usd.schema import plugin_path
+from usd_autorig.usd.schema import register as _register_schema
 
 _register_schema()
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pygltflib
 import pytest
-from _synth import bump_shapes, two_part_head
 
+from _synth import bump_shapes, two_part_head
 from usd_autorig.bake.gltf import bake_gltf, gltf_vertices, read_accessor
 from usd_autorig.expressions.shape_names import EMOTIONS
 
@@ -153,7 +153,6 @@ def _single(points, counts, idx, xf, uv=None, uvi=None, colors=None):
 
 def test_mirrored_transform_keeps_normals_outward_and_validates(tmp_path):
     from _synth import _sphere, require_gltf_validator
-
     from usd_autorig.bake.validate import validate_gltf
 
     pts, counts, idx, uv, uvi = _sphere(8, 10)

@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _synth import bump_shapes, head_stage, two_part_head
-
-import usd_autorig  # noqa: F401
 from pxr import Usd, UsdGeom, UsdSkel, Vt
 
-from usd_autorig.bake.usd import JOINT_NAMES, Joints, bake_usd
-from usd_autorig.bake.emotion_clip import emotion_clip
+import usd_autorig  # noqa: F401
+from _synth import bump_shapes, head_stage, two_part_head
 from usd_autorig.bake.deltas import shape_deltas, vertex_normals
+from usd_autorig.bake.emotion_clip import emotion_clip
+from usd_autorig.bake.usd import JOINT_NAMES, Joints, bake_usd
+from usd_autorig.bake.validate import validate_usd
 from usd_autorig.errors import StageError
 from usd_autorig.expressions.shape_names import EMOTIONS
-from usd_autorig.bake.validate import validate_usd
 
 SHAPES = ("jawOpen", "eyeBlinkLeft") + EMOTIONS
 
@@ -129,7 +128,7 @@ def test_emotion_clip_eases_and_plays_each():
     clip = emotion_clip(("jawOpen",) + EMOTIONS)
     assert clip.names == EMOTIONS and [lab[0] for lab in clip.labels] == list(EMOTIONS)
     assert np.all(clip.weights[0] == 0) and np.all(clip.weights[-1] == 0)
-    for k, (name, a, b) in enumerate(clip.labels):
+    for k, (_name, a, b) in enumerate(clip.labels):
         seg = clip.weights[a : b + 1, k]
         assert seg.max() == pytest.approx(1.0) and np.all(np.diff(seg[: len(seg) // 2]) >= 0)
     recipe = emotion_clip(("mouthSmileLeft", "mouthSmileRight"), {"joy": {"mouthSmileLeft": 1, "mouthSmileRight": 1}})
@@ -185,9 +184,8 @@ def test_bad_stage_inputs(head, shapes):
 
 
 def test_bake_onto_lead_asset_of_a_shared_head(heads, tmp_path):
-    from usd_autorig.usd.asset import create_asset, save_asset
-
     from usd_autorig.io.load import load
+    from usd_autorig.usd.asset import create_asset, save_asset
 
     head = load(heads["meshmonk_template"])
     asset = create_asset(head, tmp_path / "rig.usda")

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _synth import bump_shapes, head_stage, require_tool, two_part_head
 from scipy.spatial import cKDTree
 
+from _synth import bump_shapes, head_stage, require_tool, two_part_head
 from usd_autorig.bake.gltf import bake_gltf, mesh_groups
 from usd_autorig.bake.usd import bake_usd
 from usd_autorig.expressions.shape_names import EMOTIONS
@@ -122,8 +122,8 @@ def test_tinygltf_reads_every_target(rig, tmp_path):
 
 
 def test_blender_reads_a_real_textured_head(heads, tmp_path):
-    from usd_autorig.usd.asset import create_asset, save_asset
     from usd_autorig.io.load import load
+    from usd_autorig.usd.asset import create_asset, save_asset
 
     head = load(heads["lee_perry_smith"])
     size = float(np.ptp(head.vertices[:, 0]))

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _synth import _sphere, head_stage, make_head, require_tool
 from scipy.spatial import cKDTree
 
+from _synth import _sphere, head_stage, make_head, require_tool
 from usd_autorig.bake.gltf import bake_gltf
 from usd_autorig.bake.skeleton import EYE_LEFT, EYE_RIGHT, HEAD, JAW, rebase_shapes, skinning
 from usd_autorig.bake.usd import Joints, bake_usd

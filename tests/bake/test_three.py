@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _synth import require_tool
 from scipy.spatial import cKDTree
 from test_skeleton import baked, character  # noqa: F401  (the Z-up, metre test character and its bakes)
+
+from _synth import require_tool
 
 pytestmark = pytest.mark.consumer
 

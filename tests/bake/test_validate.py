@@ -12,18 +12,17 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 import pytest
-from _synth import bump_shapes, head_stage, require_gltf_validator, two_part_head
-
-import usd_autorig  # noqa: F401
 from pxr import Sdf, Vt
 
+import usd_autorig  # noqa: F401
+from _synth import bump_shapes, head_stage, require_gltf_validator, two_part_head
 from usd_autorig.bake import validate as validate_module
 from usd_autorig.bake.gltf import bake_gltf
 from usd_autorig.bake.usd import bake_usd
+from usd_autorig.bake.validate import validate, validate_gltf, validate_usd
 from usd_autorig.cli import main
 from usd_autorig.errors import InputError, ValidationError
 from usd_autorig.expressions.shape_names import EMOTIONS
-from usd_autorig.bake.validate import validate, validate_gltf, validate_usd
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -304,8 +303,8 @@ def test_unreadable_raises_input_error(tmp_path):
 
 @pytest.mark.parametrize("source", ["lee_perry_smith", "ict_facekit", "makehuman", "meshmonk_template"])
 def test_shared_heads_bake_and_validate(heads, source, tmp_path):
-    from usd_autorig.usd.asset import create_asset, save_asset
     from usd_autorig.io.load import load
+    from usd_autorig.usd.asset import create_asset, save_asset
 
     head = load(heads[source])
     size = float(np.ptp(head.vertices[:, 0]))

@@ -6,10 +6,9 @@ import json
 
 import pytest
 
+from meshes import quad_grid, write_obj
 from usd_autorig import __version__
 from usd_autorig.cli import main
-
-from meshes import quad_grid, write_obj
 
 
 def test_version(capsys):

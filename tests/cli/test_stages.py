@@ -19,8 +19,9 @@ def test_stage_by_stage_outputs_validate(tmp_path, capsys):
     capsys.readouterr()
     assert main(["-q", "validate", str(shapes)]) == 0, capsys.readouterr().out
     # the solved shapes are really in it: one AutorigExpression with offsets per recipe
-    import usd_autorig  # noqa: F401
     from pxr import Usd
+
+    import usd_autorig  # noqa: F401
 
     stage = Usd.Stage.Open(str(shapes))
     solved = [p for p in stage.Traverse() if p.GetTypeName() == "AutorigExpression"

@@ -5,11 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from pxr import Usd, UsdGeom, Vt
 
 import usd_autorig  # noqa: F401  (registers the schema before pxr stages are made)
-from pxr import Sdf, Usd, UsdGeom, Vt
-
-from usd_autorig.expressions.recipes import ARKIT_52, EMOTIONS, Recipe, default_recipes, library, mirror_recipe, recipes_from_json, recipes_to_json
+from usd_autorig.expressions.recipes import (
+    ARKIT_52,
+    EMOTIONS,
+    Recipe,
+    default_recipes,
+    library,
+    mirror_recipe,
+    recipes_from_json,
+    recipes_to_json,
+)
 from usd_autorig.usd.expressions import author_expressions, read_expressions
 
 

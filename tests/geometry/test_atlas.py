@@ -5,8 +5,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from _synth import _sphere, make_head
 
+from _synth import _sphere, make_head
 from usd_autorig.geometry.atlas import with_color_texture
 
 

@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 
 import usd_autorig
-from usd_autorig.usd.asset import create_asset, save_asset
+from meshes import quad_grid, write_glb, write_obj, write_ply
 from usd_autorig.errors import InputError
 from usd_autorig.io.load import fan_triangulate, load
-
-from meshes import quad_grid, write_glb, write_obj, write_ply
+from usd_autorig.usd.asset import create_asset, save_asset
 
 
 def test_fan_triangulate_mixed_arity():

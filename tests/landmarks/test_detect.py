@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import usd_autorig  # noqa: F401
-from usd_autorig.landmarks.detect import MODEL_SHA256, MODEL_SIZE, N_DENSE, detector, model_bytes, model_path
 from usd_autorig.errors import StageError
+from usd_autorig.landmarks.detect import MODEL_SHA256, MODEL_SIZE, N_DENSE, detector, model_bytes, model_path
 
 
 def test_model_is_shipped_with_licence_and_notice():

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import usd_autorig  # noqa: F401
+from usd_autorig.cli import main
 from usd_autorig.muscles import specs as A
 from usd_autorig.usd import schema
-from usd_autorig.cli import main
 
 
 def _landmarks_json(path, dense):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from usd_autorig.muscles import specs as A
-from usd_autorig.muscles import skull as S
 from usd_autorig.errors import InputError
+from usd_autorig.muscles import skull as S
+from usd_autorig.muscles import specs as A
 from usd_autorig.muscles.model import Skull
 
 

@@ -65,9 +65,9 @@ def test_ict_neutral_muscles_are_mirror_symmetric(shared_data):
             assert 0 < m.start_radius < m.falloff_radius
         else:
             assert m.zone_width > 0 and m.zone_length > 0
-    r, l = muscles["orb_oculi_R"], muscles["orb_oculi_L"]
-    assert np.linalg.norm(r.center - _mirror(l.center)) < 0.1
-    assert np.allclose(r.semi_axes, l.semi_axes, atol=0.05)
+    r, lt = muscles["orb_oculi_R"], muscles["orb_oculi_L"]
+    assert np.linalg.norm(r.center - _mirror(lt.center)) < 0.1
+    assert np.allclose(r.semi_axes, lt.semi_axes, atol=0.05)
 
 
 def test_ict_muscles_anatomical_layout(shared_data):
@@ -137,9 +137,9 @@ def test_orbicularis_oculi_per_eye():
     right = np.array([[-4.4, 3.3, 8.7], [-1.8, 3.2, 9.2], [-3.2, 4.0, 9.6], [-3.2, 3.0, 9.5]])
     left = right * np.array([-1, 1, 1])
     r = A.orbicularis_oculi(right, up, "R")
-    l = A.orbicularis_oculi(left, up, "L")
-    assert r.major_axis[0] > 0 and l.major_axis[0] > 0  # both run toward the subject's left
-    assert np.allclose(r.semi_axes, l.semi_axes)
+    lt = A.orbicularis_oculi(left, up, "L")
+    assert r.major_axis[0] > 0 and lt.major_axis[0] > 0  # both run toward the subject's left
+    assert np.allclose(r.semi_axes, lt.semi_axes)
     x = (right[1] - right[0]) / np.linalg.norm(right[1] - right[0])
     y = up - x * (up @ x)
     y /= np.linalg.norm(y)

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 import pytest
-from _synth import require_tool
 
+from _synth import require_tool
 from usd_autorig.bake.emotion_clip import emotion_clip
 from usd_autorig.bake.gltf import read_accessor
 from usd_autorig.bake.validate import validate
@@ -53,8 +53,9 @@ def test_arkit_package_passes_the_compliance_checker(runs):
     for path in (usd, sidecar, glb):
         r = validate(path)
         assert r.ok, (path, r.problems)
-    import usd_autorig  # noqa: F401
     from pxr import Usd, UsdSkel
+
+    import usd_autorig  # noqa: F401
 
     alone = Usd.Stage.Open(str(usd))
     assert not [p for p in alone.Traverse() if p.GetTypeName().startswith("Autorig")]
@@ -76,8 +77,9 @@ def test_checker_finds_the_rig_prims_of_a_full_package(runs, tmp_path):
 
 
 def test_game_profile_has_no_rig_prims_and_binds_the_jaw(runs):
-    import usd_autorig  # noqa: F401
     from pxr import Usd
+
+    import usd_autorig  # noqa: F401
 
     folder, out = runs
     usd, glb, report = out["game"]
@@ -116,8 +118,9 @@ def _skinned_points(stage, mesh_path, frame):
 def test_jaw_joint_pose_plus_rebased_shape_is_the_solved_shape(runs):
     # UsdSkel's own evaluation at the surprise peak (surprise opens the jaw 6 degrees): in joint mode the jaw
     # joint turns and the rebased shape plays on top; the result is the blendshape-only rig's surprise
-    import usd_autorig  # noqa: F401
     from pxr import Usd
+
+    import usd_autorig  # noqa: F401
 
     _, out = runs
     names = ["jawOpen", "eyeBlinkLeft", *EMOTIONS]

@@ -8,10 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from usd_autorig.cli import main
-from usd_autorig.bake.validate import validate
-
 from meshes import quad_grid, write_obj
+from usd_autorig.bake.validate import validate
+from usd_autorig.cli import main
 
 SOURCES = ["lee_perry_smith", "ict_facekit", "makehuman", "meshmonk_template"]
 

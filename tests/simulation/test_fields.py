@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from skin_scenes import sheet, waters_muscle
 
+from skin_scenes import sheet, waters_muscle
 from usd_autorig.expressions.actuators import muscle_field, vertex_normals
 
 

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 import trimesh
-from skin_scenes import mirror_map, sheet, sphere_head, waters_muscle
 
+from skin_scenes import mirror_map, sheet, sphere_head, waters_muscle
 from usd_autorig.expressions.controls import controls_from_multipie68
 from usd_autorig.expressions.recipes import Recipe, mirror_recipe
 from usd_autorig.geometry.folds import inverted_triangles
@@ -149,8 +149,8 @@ def test_every_library_shape_on_a_shared_head_has_no_fold_and_keeps_the_skin_off
 
     from usd_autorig.expressions.controls import controls_from_mediapipe, move_with_jaw
     from usd_autorig.expressions.recipes import library
-    from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.io.load import load
+    from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.muscles.layer import build_muscles
     from usd_autorig.training.estimator import MusclePredictor
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.sparse import csr_matrix
-from skin_scenes import sheet
 
+from skin_scenes import sheet
 from usd_autorig.simulation.region import LocalVertices, face_region
 
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from skin_scenes import sheet, waters_muscle
 
+from skin_scenes import sheet, waters_muscle
 from usd_autorig.geometry.folds import inverted_triangles
 from usd_autorig.simulation.model import build_model
 

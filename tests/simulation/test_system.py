@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from skin_scenes import sheet, waters_muscle
 
+from skin_scenes import sheet, waters_muscle
 from usd_autorig.simulation.model import build_model
 from usd_autorig.simulation.system import Cholesky
 

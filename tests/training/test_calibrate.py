@@ -9,6 +9,7 @@ from importlib import resources
 import numpy as np
 import pytest
 
+from usd_autorig.expressions.recipes import ARKIT_52, DEFAULT_MUSCLES, Recipe, default_recipes, recipes_to_json
 from usd_autorig.training.calibrate import (
     MAX_GAIN,
     CalibrationHead,
@@ -19,7 +20,6 @@ from usd_autorig.training.calibrate import (
     ict_reference_name,
     lid_closure,
 )
-from usd_autorig.expressions.recipes import ARKIT_52, DEFAULT_MUSCLES, Recipe, default_recipes, recipes_to_json
 
 SPHINCTERS = ("orb_oris", "orb_oculi_R", "orb_oculi_L")
 

@@ -7,11 +7,11 @@ import pytest
 
 import usd_autorig  # noqa: F401  (schema first)
 from usd_autorig.muscles import specs as A
+from usd_autorig.muscles.model import Muscle, Skull
 from usd_autorig.training import dataset as D
 from usd_autorig.usd import schema
 from usd_autorig.usd.landmarks import author_landmark_set
 from usd_autorig.usd.muscles import author_muscles, author_skull, read_muscles, read_skull
-from usd_autorig.muscles.model import Muscle, Skull
 
 
 def _muscles(rng, names=A.MUSCLE_NAMES):
@@ -44,7 +44,8 @@ def _write_rig(path, muscles, *, landmarks=True, n_landmarks=37, rng=None):
     lm_paths = []
     if landmarks:
         pts = (rng or np.random.default_rng(0)).normal(size=(n_landmarks, 3))
-        lm_paths.append(author_landmark_set(stage, "/H/Rig/Landmarks37", "gao37", [f"L{i}" for i in range(n_landmarks)], pts, np.eye(4)))
+        lm_paths.append(author_landmark_set(stage, "/H/Rig/Landmarks37", "gao37", [f"L{i}" for i in range(n_landmarks)],
+                                            pts, np.eye(4)))
     paths = author_muscles(stage, "/H/Rig/Muscles", muscles, np.eye(4))
     prim.GetRelationship("autorig:landmarks").SetTargets(lm_paths)
     prim.GetRelationship("autorig:muscles").SetTargets(paths)
@@ -187,8 +188,10 @@ def test_build_ict_dataset_writes_ground_truth(tmp_path, shared_data):
     assert [h["seed"] for h in d.heads] == [5, 6, 7] and {h["source"] for h in d.heads} == {"ict"}
     assert d.dense.shape == (3, 478, 3)
     # the endpoints are the template's muscles on the generated identity
-    import subprocess, sys
-    subprocess.run([sys.executable, str(shared_data.parent / "tools" / "sample_ict.py"), str(tmp_path / "raw"), "6", "1"], check=True,
+    import subprocess
+    import sys
+    subprocess.run([sys.executable, str(shared_data.parent / "tools" / "sample_ict.py"), str(tmp_path / "raw"), "6", "1"],
+                   check=True,
                    capture_output=True)
     head = load(tmp_path / "raw" / "ict_id_seed0006.obj")
     truth = A.ict_muscles(head.vertices)[:23]
@@ -222,8 +225,8 @@ def test_makehuman_dataset_uses_the_base_vertex_mapping(tmp_path, shared_data, m
     def generate(source, shared, seeds, work):
         assert source == "makehuman"
         obj = work / "mh_head_seed0000.obj"
-        lines = ["v %.6f %.6f %.6f" % tuple(p) for p in head.vertices[perm]]
-        lines += ["f %d %d %d" % tuple(t + 1) for t in inverse[head.faces]]
+        lines = ["v {:.6f} {:.6f} {:.6f}".format(*p) for p in head.vertices[perm]]
+        lines += ["f {} {} {}".format(*(t + 1)) for t in inverse[head.faces]]
         obj.write_text("\n".join(lines) + "\n")
         (work / "mh_head_seed0000.json").write_text(json.dumps({"head_vertex_to_base_vertex": base[perm].tolist()}))
         return [(0, obj)]

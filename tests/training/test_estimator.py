@@ -12,8 +12,8 @@ from scipy.spatial.transform import Rotation
 from sklearn.base import clone
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from usd_autorig.geometry.align import fit_similarity, generalized_procrustes
 from usd_autorig.errors import InputError
+from usd_autorig.geometry.align import fit_similarity, generalized_procrustes
 from usd_autorig.muscles.predictor import FORMAT_VERSION
 from usd_autorig.training.estimator import MusclePredictor
 

@@ -11,6 +11,7 @@ from PIL import Image
 from scipy.spatial.transform import Rotation
 
 from usd_autorig.cli import main
+from usd_autorig.training.estimator import MusclePredictor
 from usd_autorig.training.evaluate import (
     RESULT_KEYS,
     TrainingSet,
@@ -22,7 +23,6 @@ from usd_autorig.training.evaluate import (
     relative_errors,
     summarise,
 )
-from usd_autorig.training.estimator import MusclePredictor
 
 MUSCLES = tuple(f"muscle{i:02d}" for i in range(23))
 FAST = {"cca": {"landmark_variance": (0.999,), "shrinkage": (0.01, 0.3)},

@@ -7,13 +7,12 @@ import zipfile
 import numpy as np
 import pytest
 
+from meshes import quad_grid, write_obj, write_ply
+from usd_autorig.errors import OutputError
+from usd_autorig.io.atomic import staged_many
+from usd_autorig.io.load import load
 from usd_autorig.usd import schema
 from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
-from usd_autorig.io.atomic import staged_many
-from usd_autorig.errors import OutputError
-from usd_autorig.io.load import load
-
-from meshes import quad_grid, write_obj, write_ply
 
 
 def _validation_errors(path):

@@ -49,8 +49,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from usd_autorig import __version__
-from usd_autorig.bake.emotion_clip import Clip, emotion_clip
 from usd_autorig.bake.deltas import DEFAULT_NORMAL_TOLERANCE, DEFAULT_POINT_TOLERANCE, ShapeDeltas, shape_deltas
+from usd_autorig.bake.emotion_clip import Clip, emotion_clip
 from usd_autorig.bake.skeleton import JOINT_NAMES, JointClip, Skinning
 from usd_autorig.errors import StageError
 from usd_autorig.head import Head

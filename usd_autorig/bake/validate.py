@@ -133,8 +133,9 @@ def _open_stage(path: Path):
 
 def validate_usd(path) -> Report:
     """Validate a USD rig; see the module docstring."""
-    import usd_autorig  # noqa: F401  (schema registered before Usd is used)
     from pxr import Usd, UsdValidation
+
+    import usd_autorig  # noqa: F401  (schema registered before Usd is used)
 
     path = Path(path)
     stage = _open_stage(path)

@@ -38,8 +38,10 @@ def _table(results) -> str:
 def run(args) -> int:
     from pathlib import Path
 
-    from usd_autorig.io.atomic import check_writable, staged_many
     from usd_autorig.errors import InputError
+    from usd_autorig.io.atomic import check_writable, staged_many
+    from usd_autorig.muscles.predictor import METHODS
+    from usd_autorig.training.estimator import MusclePredictor
     from usd_autorig.training.evaluate import (
         evaluate_predictor,
         leave_one_out,
@@ -47,8 +49,6 @@ def run(args) -> int:
         plot_results,
         reference_landmarks478,
     )
-    from usd_autorig.muscles.predictor import METHODS
-    from usd_autorig.training.estimator import MusclePredictor
 
     for out in (args.report, args.preview):
         if out is not None:

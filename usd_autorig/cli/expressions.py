@@ -29,6 +29,7 @@ is only approximated or unsupported.
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 
 NAME = "expressions"
@@ -67,8 +68,8 @@ def _read_rig(stage, rig_prim):
     """Skin (file space), muscles, skull and controls of a rig prim."""
     import numpy as np
 
-    from usd_autorig.expressions.controls import controls_from_gao37, controls_from_mediapipe, controls_from_muscles
     from usd_autorig.errors import InputError
+    from usd_autorig.expressions.controls import controls_from_gao37, controls_from_mediapipe, controls_from_muscles
     from usd_autorig.usd.muscles import read_muscles, read_skull
 
     path = stage.GetRootLayer().identifier
@@ -126,16 +127,15 @@ def _read_rig(stage, rig_prim):
 
 def run(args) -> int:
     import numpy as np
-
-    import usd_autorig  # noqa: F401  (registers the schema)
     from pxr import Sdf, Usd, Vt
 
-    from usd_autorig.io.atomic import check_writable, staged_many
+    import usd_autorig  # noqa: F401  (registers the schema)
     from usd_autorig.errors import InputError
     from usd_autorig.expressions.recipes import library
+    from usd_autorig.io.atomic import check_writable, staged_many
+    from usd_autorig.simulation.model import simulate_expressions
     from usd_autorig.usd.expressions import author_expressions, read_expressions
     from usd_autorig.usd.schema import RIG_API
-    from usd_autorig.simulation.model import simulate_expressions
 
     src = Path(args.rig)
     if not src.is_file():
@@ -203,9 +203,11 @@ def run(args) -> int:
             from PIL import Image
 
             Image.fromarray(sheet).save(tmp_png, format="PNG")
-    print(f"{out}: {len(prims)} expressions ({report.region_vertices} skin vertices simulated)")
-    print(f"lips: {'separate surfaces (they part)' if report.lips_separate else 'fused in the input mesh (cannot part; the mouth only stretches)'}")
+    sys.stdout.write(f"{out}: {len(prims)} expressions ({report.region_vertices} skin vertices simulated)\n")
+    lips = ("separate surfaces (they part)" if report.lips_separate
+            else "fused in the input mesh (cannot part; the mouth only stretches)")
+    sys.stdout.write(f"lips: {lips}\n")
     for n in sorted(report.support):
         if report.support[n] != "full":
-            print(f"  {n}: {report.support[n]} - {report.notes[n]}")
+            sys.stdout.write(f"  {n}: {report.support[n]} - {report.notes[n]}\n")
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 import time
 from pathlib import Path
 
@@ -57,12 +58,11 @@ def load_predictor(spec):
 
 
 def run(args) -> int:
+    from usd_autorig.io.atomic import check_writable
     from usd_autorig.io.load import load
     from usd_autorig.muscles.layer import build_muscles
-    from usd_autorig.usd.rig import write_muscle_rig
     from usd_autorig.muscles.skull import skull_quality
-
-    from usd_autorig.io.atomic import check_writable
+    from usd_autorig.usd.rig import write_muscle_rig
 
     from usd_autorig.io.confine import check_outputs
 
@@ -104,9 +104,9 @@ def run(args) -> int:
         "seconds": {"load": round(t1 - t0, 3), "muscles": round(t2 - t1, 3), "write": round(t3 - t2, 3)},
     }
     if args.json:
-        print(json.dumps(summary, indent=1, default=float))
+        sys.stdout.write(json.dumps(summary, indent=1, default=float) + "\n")
     else:
-        print(f"{len(layer.muscles)} muscles ({layer.placement}), skull {len(layer.skull.vertices)} points, "
+        sys.stdout.write(f"{len(layer.muscles)} muscles ({layer.placement}), skull {len(layer.skull.vertices)} points, "
               f"min thickness {q.min_thickness_mm:.1f} mm, {q.self_intersections} self-intersections -> "
-              + ", ".join(str(p) for p in written))
+              + ", ".join(str(p) for p in written) + "\n")
     return 0

@@ -56,10 +56,10 @@ def pool(datasets):
 def run(args) -> int:
     import time
 
-    from usd_autorig.io.atomic import check_writable
     from usd_autorig.errors import InputError
-    from usd_autorig.training.evaluate import load_training_set
+    from usd_autorig.io.atomic import check_writable
     from usd_autorig.training.estimator import MIN_HEADS, MusclePredictor
+    from usd_autorig.training.evaluate import load_training_set
 
     check_writable(args.output)
     data = pool([(p, load_training_set(p)) for p in args.datasets])

@@ -38,7 +38,6 @@ from scipy.spatial import cKDTree
 
 from usd_autorig.expressions.controls import FaceControls, LipAnalysis, _smoothstep, rotate_about
 from usd_autorig.muscles.model import Muscle
-from usd_autorig.geometry.surface import vertex_normals
 
 __all__ = [
     "ActuatorField",

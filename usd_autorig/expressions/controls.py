@@ -290,7 +290,7 @@ def controls_from_muscles(muscles, *, oculi_width_factor: float = 1.6, oculi_hei
     up = _unit(up - (up @ mx) * mx)
     my = up if my is None else _unit(my)
     corners, lu, ll = [], [], []
-    for side, (c, x, y, a, b) in enumerate(eyes):
+    for _side, (c, x, y, a, b) in enumerate(eyes):
         y = up if y is None else _unit(y)
         hw, hh = a / oculi_width_factor, b / oculi_height_factor
         inward = x if (eye_mid - c) @ x > 0 else -x
@@ -325,7 +325,7 @@ def rotate_about(points: NDArray, pivot: NDArray, axis: NDArray, angle: NDArray)
     return pivot + p * c + kxp * s + k * kdp * (1 - c)
 
 
-def move_with_jaw(points: NDArray, controls: "FaceControls", recipe, weight=1.0, inverse: bool = False) -> NDArray:
+def move_with_jaw(points: NDArray, controls: FaceControls, recipe, weight=1.0, inverse: bool = False) -> NDArray:
     """Points (k, 3) moved by a recipe's jaw: turned by ``jaw_open`` degrees about the jaw-joint axis,
     then shifted by ``jaw_forward`` / ``jaw_sideways`` face widths, all scaled by ``weight`` (a scalar
     or (k,) skin weights). ``recipe``: anything with those three attributes (a Recipe). ``inverse``
@@ -557,9 +557,9 @@ def find_parts(vertices: NDArray, faces: NDArray, controls: FaceControls) -> Par
     ones around the mouth below the lip line move with the jaw; the rest
     (lashes, tear lines, upper teeth...) follow the closest point of the skin.
     """
-    from usd_autorig.geometry.surface import ClosestPoints
-
     from scipy.sparse import coo_matrix
+
+    from usd_autorig.geometry.surface import ClosestPoints
 
     v = np.asarray(vertices, float)
     f = np.asarray(faces, np.int64)

@@ -22,7 +22,6 @@ import logging
 from dataclasses import dataclass, field, replace
 from importlib import resources
 
-
 __all__ = [
     "Recipe",
     "ARKIT_52",
@@ -115,7 +114,7 @@ class Recipe:
             out[m] = out.get(m, 0.0) + float(a)
         return out
 
-    def plus(self, other: "Recipe", name: str | None = None) -> "Recipe":
+    def plus(self, other: Recipe, name: str | None = None) -> Recipe:
         """The two recipes at once: activations and controls added (named ``name``, default this one's)."""
         acts = self.activation_dict()
         for t, a in other.activation_dict().items():

@@ -38,8 +38,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.head import Head
 from usd_autorig.geometry.surface import vertex_normals
+from usd_autorig.head import Head
 
 __all__ = ["HK_TYPES", "Curvature", "classify", "curvatures", "refine"]
 

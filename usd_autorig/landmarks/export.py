@@ -11,11 +11,10 @@ import logging
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from usd_autorig.head import Head
 from usd_autorig.landmarks.result import Landmarks
-from usd_autorig.landmarks.scheme import GAO37, mediapipe_names
+from usd_autorig.landmarks.scheme import GAO37
 
 __all__ = ["landmarks_json", "overlay_image"]
 

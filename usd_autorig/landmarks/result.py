@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.landmarks.scheme import GAO37, GROUPS, NAMES, landmark_index
+from usd_autorig.landmarks.scheme import GAO37, GROUPS, landmark_index
 
 __all__ = ['FaceFrame', 'Landmarks', 'landmark_arrays']
 
@@ -196,8 +196,8 @@ def landmark_arrays(result) -> dict:
         out["gao37_names"] = tuple(named)
         out["gao37"] = np.asarray([named[k] for k in named], dtype=np.float64)
     else:
-        out["gao37_names"] = tuple(str(n) for n in getattr(result, "names"))
-        out["gao37"] = np.asarray(getattr(result, "points"), dtype=np.float64)
+        out["gao37_names"] = tuple(str(n) for n in result.names)
+        out["gao37"] = np.asarray(result.points, dtype=np.float64)
     for attrs, key in ((("face_index", "face_indices"), "gao37_faces"), (("barycentric", "barycentrics"), "gao37_barycentrics"),
                        (("confidence", "confidences"), "gao37_confidences"), (("dense", "dense478"), "dense478"),
                        (("dense_face_index",), "dense_faces"), (("dense_barycentric",), "dense_barycentrics"),

@@ -40,10 +40,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.landmarks.detect import Detection, detector
 from usd_autorig.errors import NoFaceError
 from usd_autorig.geometry.align import nearest_rotation
 from usd_autorig.head import Head
+from usd_autorig.landmarks.detect import Detection, detector
 from usd_autorig.render.offscreen import Scene, View, look_at, render
 
 __all__ = ["Caster", "Found", "Shot", "find_face", "frontal", "merge_shots", "plausible", "reframe"]

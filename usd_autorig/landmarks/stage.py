@@ -18,16 +18,12 @@ in ``_data/landmarks_gao37.json`` and are exposed here as :data:`GAO37`.
 
 from __future__ import annotations
 
-import json
 import logging
 import time
-from dataclasses import dataclass, field
-from importlib import resources
 
 import numpy as np
-from numpy.typing import NDArray
 
-from usd_autorig.errors import NoFaceError, StageError
+from usd_autorig.errors import StageError
 from usd_autorig.geometry.align import nearest_rotation
 from usd_autorig.head import Head
 from usd_autorig.landmarks.result import Landmarks

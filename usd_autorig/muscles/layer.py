@@ -12,16 +12,15 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.muscles import specs as anatomy
 from usd_autorig.errors import InputError
+from usd_autorig.geometry.surface import closest_points, vertex_normals
+from usd_autorig.muscles import specs as anatomy
 from usd_autorig.muscles.model import Muscle, Skull
 from usd_autorig.muscles.skull import fit_skull_mesh, units_per_mm
-from usd_autorig.geometry.surface import closest_points, vertex_normals
 
 __all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "place_endpoints", "anchor_on_skin", "gao37_from_dense"]
 
@@ -92,7 +91,8 @@ def place_endpoints(dense478, gao37=None, predictor=None) -> tuple[NDArray[np.fl
         pred = np.asarray(predictor.predict(np.asarray(lm, dtype=np.float64)[None]), dtype=np.float64)
         pred = pred.reshape(-1, len(anatomy.MUSCLE_NAMES), 2, 3)[0]
         method = getattr(predictor, "method", None)
-        name = getattr(predictor, "name", None) or (f"{type(predictor).__name__}({method})" if method else type(predictor).__name__)
+        name = getattr(predictor, "name", None) or (
+            f"{type(predictor).__name__}({method})" if method else type(predictor).__name__)
         return pred, f"predictor: {name}"
     return anatomy.mediapipe_endpoints(dense478), "mediapipe anchors"
 
@@ -165,7 +165,8 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
 
     origins, s_face, s_bary = project_onto_skull(skull, ends[:, 0], -normals)
     endpoints = np.stack([origins, ins], axis=1)
-    muscles = anatomy.muscle_properties(endpoints, units_per_mm=scale, insertion_faces=face_ids[ins_face], insertion_barycentrics=ins_bary,
+    muscles = anatomy.muscle_properties(endpoints, units_per_mm=scale, insertion_faces=face_ids[ins_face],
+                                        insertion_barycentrics=ins_bary,
                                         origin_faces=s_face, origin_barycentrics=s_bary)
     sph = anatomy.sphincters_from_mediapipe(dense)
     return MuscleLayer(muscles=tuple(muscles) + tuple(sph), skull=skull, placement=placement, units_per_mm=scale,

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from usd_autorig.errors import InputError
 from usd_autorig.geometry.align import fit_similarity
 from usd_autorig.muscles.canonical import apply_model
-from usd_autorig.errors import InputError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "METHODS", "FittedPredictor", "default_predictor_path", "infer",
            "read_predictor"]

@@ -25,8 +25,8 @@ from numpy.typing import NDArray
 from scipy.interpolate import RBFInterpolator
 
 from usd_autorig.errors import InputError
-from usd_autorig.muscles.model import Skull
 from usd_autorig.geometry.surface import ClosestPoints, closest_points, vertex_normals
+from usd_autorig.muscles.model import Skull
 
 __all__ = [
     "DEPTH_TABLE",

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import logging
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 from importlib import resources
 
 import numpy as np
@@ -134,7 +134,7 @@ def mirror_name(name: str) -> str:
 _TEMPLATE_FILES = {"ict": "muscle_template_ict.json", "makehuman": "muscle_template_makehuman.json"}
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_template(source: str = "ict") -> dict:
     """The muscle template shipped for a topology (``"ict"`` or ``"makehuman"``), as parsed JSON.
 
@@ -175,7 +175,8 @@ def template_muscles(vertices, template: dict, *, units_per_mm: float | None = N
     Insertions are the skin anchors; origins are their skin anchors pushed inward along
     the local skin normal by the anchored soft-tissue depth (the depth table of
     :mod:`usd_autorig.muscles.skull`, so they lie within a few mm of a skull fitted on that
-    head, which is further smoothed and thinned where space is short); properties are measured from the template's property anchors
+    head, which is further smoothed and thinned where space is short); properties are measured from the template's
+    property anchors
     (fall-off radii and cone angle of linear muscles, zone length, width and margin of
     sheets); sphincters come from their landmark anchors (Eq. 6).
 
@@ -316,7 +317,8 @@ def makehuman_muscles(vertices, *, base_vertex=None, faces=None, units_per_mm: f
     template = makehuman_template(base_vertex, faces)
     n = template["topology"]["n_vertices"]
     if v.ndim != 2 or v.shape != (n, 3):
-        hint = "" if base_vertex is not None else "; pass base_vertex (head_vertex_to_base_vertex) for another vertex order or cut"
+        hint = ("" if base_vertex is not None
+                else "; pass base_vertex (head_vertex_to_base_vertex) for another vertex order or cut")
         raise ValueError(f"vertices must be ({n}, 3) for the MakeHuman template, got {v.shape}{hint}")
     return template_muscles(v, template, units_per_mm=units_per_mm)
 
@@ -338,7 +340,8 @@ def _plane_axes(right: NDArray[np.float64], left: NDArray[np.float64], up) -> tu
     return x, y, np.cross(x, y)
 
 
-def orbicularis_oris(mouth, up, *, influence_scale: float = 1.6, stiffness=(1.0, 0.6, 0.3), contraction_limit: float = 0.5) -> Muscle:
+def orbicularis_oris(mouth, up, *, influence_scale: float = 1.6, stiffness=(1.0, 0.6, 0.3),
+                     contraction_limit: float = 0.5) -> Muscle:
     """Orbicularis oris as the ellipse of Gao et al. 2010, Eq. (6).
 
     Centre C = mean of the eight mouth landmarks; a = (|C - FP7| + |C - FP8|) / 2 (to the
@@ -570,7 +573,8 @@ def muscle_properties(endpoints, *, units_per_mm: float, table: dict | None = No
         out.append(Muscle(
             name=name, kind=spec.kind, side=spec.side, action_units=spec.action_units, origin=o.copy(), insertion=i.copy(),
             insertion_face=-1 if insertion_faces is None else int(insertion_faces[j]),
-            insertion_barycentric=None if insertion_barycentrics is None else np.asarray(insertion_barycentrics[j], dtype=np.float64),
+            insertion_barycentric=(None if insertion_barycentrics is None
+                                   else np.asarray(insertion_barycentrics[j], dtype=np.float64)),
             origin_face=-1 if origin_faces is None else int(origin_faces[j]),
             origin_barycentric=None if origin_barycentrics is None else np.asarray(origin_barycentrics[j], dtype=np.float64),
             contraction_limit=float(rec["contraction_limit"]), **kw,

@@ -34,8 +34,8 @@ from numpy.typing import NDArray
 from scipy.linalg import cho_factor, solve_triangular
 from scipy.optimize import lsq_linear
 
-from usd_autorig.expressions.actuators import SPHINCTER_MODES, parse_token
 from usd_autorig.errors import InputError
+from usd_autorig.expressions.actuators import SPHINCTER_MODES, parse_token
 from usd_autorig.expressions.recipes import ARKIT_52, Recipe, default_recipes, recipes_to_json
 
 __all__ = [
@@ -513,8 +513,8 @@ def evaluate(heads: list[CalibrationHead], recipes, settings=None, gains=None) -
 
 def ict_template(vertices, faces, landmarks68):
     """The ICT muscle template (:func:`usd_autorig.muscles.specs.ict_muscles`) and Multi-PIE-68 face controls."""
-    from usd_autorig.muscles.specs import ict_muscles
     from usd_autorig.expressions.controls import controls_from_multipie68
+    from usd_autorig.muscles.specs import ict_muscles
 
     return list(ict_muscles(vertices)), controls_from_multipie68(landmarks68)
 

@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.usd import schema
-from usd_autorig.muscles.specs import MUSCLE_NAMES
 from usd_autorig.errors import InputError, OutputError
 from usd_autorig.landmarks.result import landmark_arrays
+from usd_autorig.muscles.specs import MUSCLE_NAMES
+from usd_autorig.usd import schema
 from usd_autorig.usd.landmarks import author_landmark_set
 from usd_autorig.usd.muscles import author_muscles, read_muscles
 
@@ -191,8 +191,9 @@ def read_dataset(directory, *, min_heads: int = 3, muscle_names=None) -> Dataset
         Not a folder, too few heads, a head without a rig, ``gao37`` landmarks or some of
         the muscles, or heads whose muscle or landmark sets differ.
     """
-    import usd_autorig  # noqa: F401  (registers the schema before pxr.Usd is used)
     from pxr import Usd, UsdGeom
+
+    import usd_autorig  # noqa: F401  (registers the schema before pxr.Usd is used)
 
     folder = Path(directory)
     if not folder.is_dir():
@@ -247,7 +248,8 @@ def read_dataset(directory, *, min_heads: int = 3, muscle_names=None) -> Dataset
                 row[j, 3:] = (m.zone_length, m.zone_width, m.zone_margin)
         props.append(row)
         sph.append({n: np.asarray(muscles[n].semi_axes, dtype=np.float64) for n in these_sph})
-        skin = stage.GetPrimAtPath(rig.GetRelationship("autorig:skin").GetTargets()[0]) if rig.GetRelationship("autorig:skin").GetTargets() else rig
+        skin_targets = rig.GetRelationship("autorig:skin").GetTargets()
+        skin = stage.GetPrimAtPath(skin_targets[0]) if skin_targets else rig
         pts_attr = skin.GetAttribute("points").Get() if skin else None
         hm = per_head.get(f.name, {})
         heads.append({
@@ -410,10 +412,9 @@ def build_dataset(source: str, seeds: range, out_dir, *, shared=None, detect=Non
         The ``dataset.json`` content (heads, timings).
     """
     import usd_autorig  # noqa: F401
-
-    from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
     from usd_autorig.io.atomic import write_text
     from usd_autorig.io.load import load
+    from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
 
     if source not in SOURCES:
         raise InputError(f"{source}: unknown dataset source; expected one of {', '.join(SOURCES)}")

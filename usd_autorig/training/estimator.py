@@ -66,6 +66,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from usd_autorig import __version__
+from usd_autorig.errors import InputError
 from usd_autorig.geometry.align import fit_similarity, generalized_procrustes
 from usd_autorig.muscles.canonical import (
     _kcca_canonical,
@@ -77,7 +78,6 @@ from usd_autorig.muscles.canonical import (
     fit_mean,
     median_gamma,
 )
-from usd_autorig.errors import InputError
 from usd_autorig.muscles.predictor import FORMAT, FORMAT_VERSION, METHODS, default_predictor_path, infer, read_predictor
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "METHODS", "MusclePredictor", "default_predictor_path"]
@@ -269,7 +269,8 @@ class MusclePredictor(RegressorMixin, BaseEstimator):
         self.hyperparameters_, self.cv_error_ = self._select(xc, yc)
         # C-ordered float64 copies, as a saved file reads back: the same BLAS paths, so a loaded
         # predictor predicts bit for bit what the fitted one does
-        self.model_ = {k: np.array(v, dtype=np.float64, order="C") for k, v in self._fit_state(xc, yc, self.hyperparameters_).items()}
+        state = self._fit_state(xc, yc, self.hyperparameters_)
+        self.model_ = {k: np.array(v, dtype=np.float64, order="C") for k, v in state.items()}
         self.mean_shape_ = np.array(self.mean_shape_, dtype=np.float64, order="C")
         self.muscle_names_ = [str(s) for s in (muscle_names or [])]
         self.landmark_names_ = [str(s) for s in (landmark_names or [])]

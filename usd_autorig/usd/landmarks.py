@@ -57,7 +57,7 @@ def author_landmarks(
     tuple of pxr.Sdf.Path
         The gao37 prim and the mediapipe478 prim.
     """
-    from pxr import Sdf, Vt
+    from pxr import Sdf
 
     m = np.eye(4) if file_to_local is None else np.asarray(file_to_local, dtype=np.float64)
     if m.shape != (4, 4):

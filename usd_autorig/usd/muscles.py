@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.usd import schema
 from usd_autorig.muscles.model import Muscle, Skull
+from usd_autorig.usd import schema
 
 __all__ = ["author_muscles", "read_muscles", "author_skull", "read_skull", "KIND_TO_TYPE", "TYPE_TO_KIND"]
 

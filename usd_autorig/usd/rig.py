@@ -92,8 +92,8 @@ def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark
     import io
     from dataclasses import replace
 
-    from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
     from usd_autorig.io.atomic import check_writable
+    from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
     from usd_autorig.usd.landmarks import author_landmark_set
     from usd_autorig.usd.muscles import author_muscles, author_skull
 
@@ -111,7 +111,8 @@ def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark
         if face >= n_skin_tris:
             face = -1
         local_muscles.append(replace(m, insertion_face=int(face)))
-    skull = replace(layer.skull, skin_vertex=None if layer.skull.skin_vertex is None else layer.skull.skin_vertex - mesh.vertex_offset)
+    skin_vertex = layer.skull.skin_vertex
+    skull = replace(layer.skull, skin_vertex=None if skin_vertex is None else skin_vertex - mesh.vertex_offset)
     stage = asset.stage
     rig = asset.rig_path
     arrays = layer.extra.get("landmarks")
@@ -131,7 +132,8 @@ def write_muscle_rig(head, layer: MuscleLayer, output, *, overlay=None, landmark
     lm = [author_landmark_set(stage, rig.AppendChild("Landmarks37"), "gao37", list(arrays["gao37_names"]), arrays["gao37"], f2l,
                            faces=local_faces(arrays.get("gao37_faces")), barycentrics=arrays.get("gao37_barycentrics"),
                            confidences=arrays.get("gao37_confidences"), detector=detector),
-          author_landmark_set(stage, rig.AppendChild("Landmarks478"), "mediapipe478", [f"mp{i:03d}" for i in range(len(layer.dense))],
+          author_landmark_set(stage, rig.AppendChild("Landmarks478"), "mediapipe478",
+                              [f"mp{i:03d}" for i in range(len(layer.dense))],
                            layer.dense, f2l, faces=local_faces(arrays.get("dense_faces")),
                            barycentrics=arrays.get("dense_barycentrics"), confidences=arrays.get("dense_confidences"),
                            detector=detector)]
