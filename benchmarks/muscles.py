@@ -8,7 +8,7 @@ pipeline on its mesh), then measures the relative error of Gao et al. Eqs. 7-9:
 * leave-one-out on each source for CCA, kernel CCA and the mean template at
   n = 10, 30, 50 training heads (and all heads but one when there are more);
 * two references: the muscles placed straight from the 478 detected landmarks
-  with the MUSCLES.md §2 anchors, origins left on the skin
+  with the MediaPipe anchors of usd_autorig.muscles.specs.MUSCLE_SPECS, origins left on the skin
   (``usd_autorig.muscles.specs.mediapipe_endpoints``, method ``landmarks478``) and,
   as the rig pipeline does without a predictor, origins projected onto the
   fitted skull (``usd_autorig.muscles.layer.build_muscles``, method

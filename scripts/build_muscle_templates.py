@@ -4,11 +4,11 @@ usage: python scripts/build_muscle_templates.py [--shared ../shared] [--out usd_
 
 1. ICT-FaceKit: our landmark stage (usd_autorig.landmarks.stage.detect_landmarks) on the generic neutral
    head skin gives MediaPipe's 478 points on the ICT topology; they are made mirror-symmetric (the
-   neutral is symmetric about x = 0). Each muscle of MUSCLES.md s2 takes its insertion and the skin
+   neutral is symmetric about x = 0). Each muscle of docs/muscles.md (muscle set) takes its insertion and the skin
    anchor of its origin from its MediaPipe anchors; the origin is pushed inward along the local skin
    normal by the soft-tissue depth of usd_autorig.muscles.skull.DEPTH_TABLE interpolated at the anchor.
    Property anchors (skin points whose distances to the muscle ends give its fall-off radii, cone
-   angle, zone length/width/margin on any identity) are placed from the MUSCLES.md s6.3 defaults.
+   angle, zone length/width/margin on any identity) are placed from the default properties of usd_autorig.muscles.specs.
 2. MakeHuman: the ICT neutral is similarity-aligned to the MakeHuman neutral by the two heads'
    detected MediaPipe points, registered onto it with trimesh.registration.nricp_amberg (the
    points as landmark constraints), and every anchor is moved to the closest MakeHuman surface
@@ -39,7 +39,7 @@ from usd_autorig.training import dataset as D
 
 log = logging.getLogger("build_muscle_templates")
 
-# MUSCLES.md s6.3: (omega deg, Rs/L, Rf/L, K/L) linear; (K/L, Lz/L, W mm, Lm/L) sheet
+# default properties (docs/muscles.md): (omega deg, Rs/L, Rf/L, K/L) linear; (K/L, Lz/L, W mm, Lm/L) sheet
 PROPS = A._DEFAULTS
 MIRROR = np.array([-1.0, 1.0, 1.0])
 

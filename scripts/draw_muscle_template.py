@@ -3,7 +3,7 @@
 usage: python scripts/draw_muscle_template.py [--shared ../shared] [-o docs/muscle_template.png] [--makehuman OUT.png]
 
 Red: linear muscles (dot = origin on the skull, ring = insertion on the skin); blue: sheet muscles
-and their zone rectangles; green: sphincters (solid: ellipse of Eq. 6 / MUSCLES.md s1.3, dashed:
+and their zone rectangles; green: sphincters (solid: ellipse of Eq. 6 / ``docs/muscles.md``, sphincters, dashed:
 zone of influence); purple: outline of the fitted skull.
 """
 

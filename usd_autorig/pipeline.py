@@ -154,7 +154,7 @@ def rig(
     predictor : str or Path, optional
         A trained muscle predictor (``usdautorig train``), ``"default"`` (the
         shipped one, also when omitted) or ``"none"`` (muscles placed straight
-        from the MediaPipe anchors of MUSCLES.md §2).
+        from the MediaPipe anchors of usd_autorig.muscles.specs.MUSCLE_SPECS).
     on_stage : callable, optional
         Called as ``on_stage(name, index, count, seconds)`` after each stage.
     preload : bool

@@ -9,13 +9,13 @@ Each actuator is evaluated once on the rest mesh into a sparse field: the
 vertices it reaches, their weights and their displacement at full activation
 (``a = 1``). The quasi-static solver (:mod:`usd_autorig.simulation.model`) uses these
 fields as muscle targets; summing them times activations is the kinematic
-Waters model of ``MUSCLES.md`` §1.1-1.3.
+Waters model of ``docs/expressions.md`` (the model).
 
 Actuator tokens (the ``muscles`` of an ``AutorigExpression``) are a muscle
 name with optional qualifiers, ``name[:mode][:sector]``:
 
 * ``mode`` (sphincters): ``tighten``, ``press``, ``pucker``, ``funnel``
-  (presets of the sphincter's (kx, ky, kz), MUSCLES.md §4.1); ``orbital``
+  (presets of the sphincter's (kx, ky, kz), docs/expressions.md, recipes); ``orbital``
   keeps the muscle's own stiffness;
 * ``sector``: ``upper``, ``lower``, ``left``, ``right`` (subject's own), a
   smooth half of the zone.
@@ -52,7 +52,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: sphincter (kx, ky, kz) presets, MUSCLES.md §4.1
+#: sphincter (kx, ky, kz) presets, docs/expressions.md, recipes
 SPHINCTER_MODES: dict[str, tuple[float, float, float]] = {
     "tighten": (1.0, 0.6, 0.0),
     "press": (0.3, 1.0, 0.0),

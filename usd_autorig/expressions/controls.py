@@ -10,7 +10,7 @@ is built from a handful of explicit face points (:class:`FaceControls`), so
 it works from any landmark source: the project's landmark detector
 (:func:`controls_from_mediapipe`), the 68 Multi-PIE points of ICT-FaceKit
 (:func:`controls_from_multipie68`), or points given by hand
-(:func:`face_controls`). See ``MUSCLES.md`` §1.4.
+(:func:`face_controls`). See ``docs/expressions.md`` (the model: controls).
 """
 
 from __future__ import annotations
@@ -210,7 +210,7 @@ def controls_from_multipie68(points: NDArray) -> FaceControls:
 def controls_from_mediapipe(dense: NDArray) -> FaceControls:
     """:class:`FaceControls` from MediaPipe's 468/478 face-mesh points (file space).
 
-    Uses the indices of ``MUSCLES.md`` §3 (eyes 133/33, 362/263, lids
+    Uses the indices of ``usd_autorig/_data/landmarks_gao37.json`` (eyes 133/33, 362/263, lids
     159/145, 386/374, mouth corners 61/291, inner lips 13/14, menton 152,
     outline 234/454, cheeks 205/425).
     """
@@ -266,7 +266,7 @@ def controls_from_muscles(muscles, *, oculi_width_factor: float = 1.6, oculi_hei
     Mouth corners and lip line from ``orb_oris`` (ends of its major axis,
     ``b`` = half the lip height), eye corners and lid margins from
     ``orb_oculi_R``/``_L`` (semi-axes = half eye width / height times the
-    factors of ``MUSCLES.md`` §1.3), the chin below the ``mentalis``
+    factors of ``docs/muscles.md``, sphincters), the chin below the ``mentalis``
     insertion and the jaw joints behind the ``zyg_major`` origins.
     """
     by = {m.name: m for m in muscles}

@@ -9,7 +9,7 @@ six basic emotions, Apple's 52 ARKit shapes) and their USD form
 
 The calibrated library ships as ``usd_autorig/_data/expressions.json``
 (fitted on ICT-FaceKit identities, see :mod:`usd_autorig.training.calibrate`); the
-hand-written defaults of ``MUSCLES.md`` §4 are used for any name it lacks.
+hand-written defaults of ``docs/expressions.md`` (recipes) are used for any name it lacks.
 Muscle tokens may carry qualifiers (``orb_oris:pucker``,
 ``orb_oculi_L:lower``) and pseudo-actuators (``pseudo:puff_L``), see
 :mod:`usd_autorig.expressions.actuators`.
@@ -171,13 +171,13 @@ _NO_EYES = "no separate eyeball meshes: only the eyelids follow the gaze (MUSCLE
 
 
 def default_recipes(muscle_names=None) -> list[Recipe]:
-    """The hand-written library of ``MUSCLES.md`` §4: ARKit 52, then the six emotions, then one per muscle.
+    """The hand-written library of ``docs/expressions.md`` (recipes): ARKit 52, then the six emotions, then one per muscle.
 
     Parameters
     ----------
     muscle_names : iterable of str, optional
         Muscles of the rig, for the one-shape-per-muscle part (default: the
-        26 actuators of ``MUSCLES.md`` §2).
+        26 actuators of ``docs/muscles.md`` (muscle set)).
     """
     out: list[Recipe] = []
     for side_word, sfx in _SIDES.items():

@@ -7,8 +7,8 @@ Shape names: the canonical ARKit 52 identifiers we write, the aliases we read.
 Every blendshape and morph target the tool writes is named with Apple's
 ``ARFaceAnchor.BlendShapeLocation`` constant names (camelCase, ``Left``/``Right``
 meaning the *subject's* left/right), the six basic emotions with plain English
-names, or a muscle actuator's id (``zyg_major_L``; ``../shared/docs/MUSCLES.md``
-§2). Wherever the tool *reads* a name (``--shapes``, expression tables, imported
+names, or a muscle actuator's id (``zyg_major_L``; ``docs/muscles.md``,
+the muscle set). Wherever the tool *reads* a name (``--shapes``, expression tables, imported
 rigs) it accepts the spellings other tools use and maps them to one canonical
 name with :func:`canonical_name`.
 
@@ -103,7 +103,7 @@ ARKIT_52: tuple[str, ...] = tuple(n for group in ARKIT_GROUPS.values() for n in 
 #: the six basic emotions the rig bakes and the preview animation plays, in clip order
 EMOTIONS: tuple[str, ...] = ("anger", "fear", "surprise", "sadness", "joy", "disgust")
 
-#: one shape per muscle actuator (MUSCLES.md §2: 11 pairs + mentalis + 3 sphincters), right before left
+#: one shape per muscle actuator (docs/muscles.md: 11 pairs + mentalis + 3 sphincters), right before left
 MUSCLE_SHAPES: tuple[str, ...] = (
     "frontalis_med_R", "frontalis_med_L",
     "frontalis_lat_R", "frontalis_lat_L",

@@ -125,7 +125,7 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
         MediaPipe's points on the head's skin (file space), or a result of the landmark stage;
         None runs :func:`usd_autorig.landmarks.stage.detect_landmarks`.
     predictor : object with ``predict((1, 37, 3)) -> (1, 23, 2, 3)``, optional
-        A trained muscle predictor; None places muscles from MediaPipe anchors (``MUSCLES.md`` §2).
+        A trained muscle predictor; None places muscles from MediaPipe anchors (``docs/muscles.md`` (muscle set)).
     skin_mesh : int, optional
         The mesh of ``head.meshes`` that is the skin (default :func:`skin_mesh_index`): the skull
         is fitted and insertions are anchored on it only. Anchors index ``head.faces``; the

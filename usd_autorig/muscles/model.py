@@ -21,7 +21,7 @@ MUSCLE_KINDS = ("linear", "sheet", "sphincter")
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Muscle:
-    """One muscle actuator (see ``../shared/docs/MUSCLES.md`` §1, §2, §6).
+    """One muscle actuator (see ``docs/muscles.md``).
 
     Attributes
     ----------

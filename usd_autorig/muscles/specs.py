@@ -6,7 +6,7 @@ The muscle set of the rig: its fixed list, the muscle templates anchored on
 the ICT-FaceKit and MakeHuman topologies, placement from MediaPipe landmarks,
 the sphincter ellipses and the per-muscle properties.
 
-Muscles follow ``MUSCLES.md`` §2: 23 linear and sheet muscles (11 bilateral
+Muscles follow ``docs/muscles.md`` (muscle set): 23 linear and sheet muscles (11 bilateral
 pairs and the midline mentalis), plus the sphincters orbicularis oris and
 orbicularis oculi (right, left). Positions are in the space of the vertices
 given (file space for a :class:`~usd_autorig.head.Head`).
@@ -59,7 +59,7 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True, slots=True)
 class MuscleSpec:
-    """One linear or sheet muscle of the fixed set (``MUSCLES.md`` §2).
+    """One linear or sheet muscle of the fixed set (``docs/muscles.md`` (muscle set)).
 
     Attributes
     ----------
@@ -90,7 +90,7 @@ def _pair(base: str, kind: str, aus: tuple[int, ...], o_r: int, o_l: int, i_r: i
     ]
 
 
-#: the 23 linear and sheet muscles in their fixed order (MUSCLES.md §2 table)
+#: the 23 linear and sheet muscles in their fixed order (docs/muscles.md, muscle set)
 MUSCLE_SPECS: tuple[MuscleSpec, ...] = tuple(
     _pair("frontalis_med", "sheet", (1,), 109, 338, 107, 336)
     + _pair("frontalis_lat", "sheet", (2,), 103, 332, 63, 293)
@@ -374,7 +374,7 @@ def orbicularis_oris(mouth, up, *, influence_scale: float = 1.6, stiffness=(1.0,
 
 def orbicularis_oculi(eye, up, side: str, *, width_factor: float = 1.6, height_factor: float = 2.2,
                       influence_scale: float = 1.0, stiffness=(0.6, 1.0, 0.1), contraction_limit: float = 0.3) -> Muscle:
-    """Orbicularis oculi of one eye (``MUSCLES.md`` §1.3): a = half eye width x 1.6, b = half eye
+    """Orbicularis oculi of one eye (``docs/muscles.md``, sphincters): a = half eye width x 1.6, b = half eye
     height x 2.2, in the plane of the corner axis and the face's up vector. Width, height and centre
     (corner midpoint moved up to the lids' mid-height) are measured in that plane; the height is at
     least a quarter of the width (closed eyes).
@@ -432,13 +432,13 @@ def mediapipe_endpoints(dense478) -> NDArray[np.float64]:
 
 
 # --------------------------------------------------------------------------
-# Properties (Gao et al. 2010, "Sphincter Muscle and Skull Fitting"; MUSCLES.md s6)
+# Properties (Gao et al. 2010, "Sphincter Muscle and Skull Fitting"; docs/muscles.md, properties)
 # --------------------------------------------------------------------------
 
 #: properties regressed on muscle length, per kind
 REGRESSED = {"linear": ("start_radius", "falloff_radius"), "sheet": ("zone_length", "zone_width", "zone_margin")}
 
-# MUSCLES.md s6.3 defaults: (omega deg, Rs/L, Rf/L, K/L) linear; (K/L, Lz/L, W mm, Lm/L) sheet
+# default properties (docs/muscles.md, properties): (omega deg, Rs/L, Rf/L, K/L) linear; (K/L, Lz/L, W mm, Lm/L) sheet
 _DEFAULTS = {
     "corrugator": (30, 0.9, 1.5, 0.35), "llsan": (25, 0.9, 1.3, 0.25), "lls": (30, 0.9, 1.3, 0.25),
     "zyg_minor": (30, 0.9, 1.3, 0.20), "zyg_major": (40, 0.95, 1.4, 0.30), "risorius": (35, 0.95, 1.3, 0.20),
@@ -452,7 +452,7 @@ def _base(name: str) -> str:
 
 
 def default_properties() -> dict:
-    """The ``MUSCLES.md`` §6.3 defaults as a property table (see :func:`fit_properties`)."""
+    """The default properties (``docs/muscles.md``, properties) as a property table (see :func:`fit_properties`)."""
     table = {}
     for spec in MUSCLE_SPECS:
         d = _DEFAULTS[_base(spec.name)]
@@ -481,7 +481,7 @@ def fit_properties(lengths_mm, properties: dict, *, names=MUSCLE_NAMES, contract
     names : sequence of str
         The m muscle names.
     contraction : dict of str to float, optional
-        Contraction limits to record (default: the §6.3 defaults).
+        Contraction limits to record (default: those of the default property table).
 
     Returns
     -------
@@ -523,7 +523,7 @@ def load_properties() -> dict:
     res = resources.files("usd_autorig").joinpath("_data", "muscle_properties.json")
     if res.is_file():
         return json.loads(res.read_text())
-    log.warning("muscle_properties.json is missing from the package: using the MUSCLES.md s6.3 defaults")
+    log.warning("usd_autorig/_data/muscle_properties.json is missing from the package: using the default properties")
     return default_properties()
 
 

@@ -5,7 +5,7 @@ membrane.py
 The skin layer: a co-rotational membrane per triangle with a biphasic strain limit. Its operators
 (the deformation gradient of every triangle as a linear map of the vertex positions) go into the
 factored system; its local step projects every gradient onto the closest rotation blended with the
-closest strain-limited stretch (``MUSCLES.md`` §1.5).
+closest strain-limited stretch (``docs/expressions.md``, the model).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ model.py
 Muscle-driven deformation: a quasi-static multi-layer skin model solved by
 projective-dynamics local/global iterations with one sparse factorisation.
 
-Layers (``MUSCLES.md`` §1.5-1.6), each in its own module:
+Layers (``docs/expressions.md``, the model), each in its own module:
 
 * **skin** (:mod:`~usd_autorig.simulation.membrane`) — a co-rotational membrane per
   triangle with a biphasic strain limit: a soft as-rigid-as-possible term everywhere
