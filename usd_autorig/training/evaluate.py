@@ -272,7 +272,9 @@ def evaluate_predictor(model, data: TrainingSet, *, method: str | None = None) -
 
 
 def reference_landmarks478(data: TrainingSet, place: Callable | None = None) -> dict | None:
-    """The reference that places muscles straight from the 478 detected landmarks (the MediaPipe anchors of ``usd_autorig.muscles.specs.MUSCLE_SPECS``).
+    """The reference that places muscles straight from the 478 detected landmarks.
+
+    Muscles sit on the MediaPipe anchors of ``usd_autorig.muscles.specs.MUSCLE_SPECS``.
 
     Parameters
     ----------
