@@ -1,7 +1,10 @@
 # The two commands of the README:
 #   make demo   set up .venv and run the main job on the bundled sample (outputs in out/)
-#   make test   set up .venv, the external consumers (.tools/) and run the whole test suite
-# Both work on a fresh clone of this repository on a fresh machine of this kind.
+#   make test   set up .venv, the external consumers (.tools/), lint, and run the whole test suite
+# Both work on a fresh clone of this repository on a fresh machine of this kind. For development:
+#   make bench  run the benchmarks and print them against benchmarks/baseline.json
+#               (speeds as ratios to the baseline's tree, measured side by side in the same run;
+#               BENCH="rig skull" picks others)
 
 PYTHON ?= python3
 VENV   := .venv
@@ -13,14 +16,14 @@ SAMPLE := samples/meshmonk_face/face.ply
 FUZZ_SECONDS ?= 60
 FUZZ_FORMATS := obj ply gltf usd
 
-.PHONY: demo test setup consumers clean fuzz
+.PHONY: demo test setup consumers bench clean fuzz
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
 setup: $(PY)
-	$(PY) -m pip install --quiet ".[test]"
+	$(PY) -m pip install --quiet ".[test,train]"
 	$(PY) -m pip check
 
 consumers:
@@ -35,6 +38,7 @@ demo: setup
 	$(VENV)/bin/usdautorig validate out/face.glb
 
 test: setup consumers
+	$(VENV)/bin/ruff check .
 	PYTHONPATH=$(CURDIR) $(VENV)/bin/lint-imports
 	bash .ci/pytest.sh $(PY)
 
@@ -47,6 +51,11 @@ fuzz: $(PY)
 			-max_total_time=$(FUZZ_SECONDS) -timeout=30 -rss_limit_mb=3000 \
 			-artifact_prefix=fuzz/crashes/$$f- -print_final_stats=1; \
 	done
+
+BENCH ?=
+bench: setup
+	$(PY) -m pip install --quiet ".[bench]"
+	$(PY) benchmarks/harness.py $(BENCH)
 
 clean:
 	rm -rf $(VENV) out build *.egg-info

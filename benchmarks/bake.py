@@ -1,17 +1,17 @@
 """Bake speed and sizes: a synthetic head of N vertices (two meshes) with 52 sparse ARKit shapes + 6 emotions.
 
-usage: PYTHONPATH=. python benchmarks/bake.py [--vertices 50000] [--json OUT]
+usage: PYTHONPATH=. python benchmarks/bake.py [--vertices 50000] [--quick] [-o OUT.json]
 
 Prints a table: seconds to compute deltas and author the UsdSkel rig, to write
 .usda / .usdc, to build the .glb, to validate each; file sizes; blendshape and
 morph payloads sparse vs dense (dense = 52 x N x 24 bytes of float32 position
-+ normal deltas).
++ normal deltas). ``--quick``: 20,000 vertices. ``-o``: the results in the
+schema of ``benchmarks/harness.py``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from harness import Recorder, add_options
 
 import usd_autorig  # noqa: E402,F401
 from _synth import _grid, _rotation, _sphere, _texture, bump_shapes, head_stage, make_head  # noqa: E402
@@ -43,11 +45,11 @@ def synthetic_head(n_vertices: int):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--vertices", type=int, default=50_000)
+    ap.add_argument("--vertices", type=int, default=None, help="default 50,000 (--quick: 20,000)")
     ap.add_argument("--arkit-only", action="store_true", help="the 52 ARKit shapes without the 6 emotions")
-    ap.add_argument("--json", type=Path)
+    add_options(ap)
     args = ap.parse_args(argv)
-    head = synthetic_head(args.vertices)
+    head = synthetic_head(args.vertices or (20_000 if args.quick else 50_000))
     names = ARKIT_52 if args.arkit_only else ARKIT_52 + EMOTIONS
     # a face-sized bump per shape: radius 8% of the head, like a local expression
     shapes = bump_shapes(head, names, radius=0.08, amplitude=0.05)
@@ -92,8 +94,18 @@ def main(argv=None) -> int:
         print(f"  {key} deltas sparse/dense       {s['sparse_bytes'] / 1e6:.2f} / {s['dense_bytes'] / 1e6:.2f} MB"
               f" ({100 * s['ratio']:.1f} %)")
     print(f"  dense 52-shape pos+normal     {out['dense_deltas_bytes_52'] / 1e6:.2f} MB")
-    if args.json:
-        args.json.write_text(json.dumps(out, indent=2))
+    rec = Recorder("bake")
+    case = f"{head.n_vertices // 1000}k vertices, {len(names)} shapes"
+    for k, v in rows.items():
+        if isinstance(v, bool):
+            rec.add(case, k, v, "1")
+        else:
+            rec.add(case, k.removesuffix(" (s)"), v, "s")
+    for k, v in sizes["files"].items():
+        rec.add(case, k, v, "bytes")
+    for key in ("usd", "gltf"):
+        rec.add(case, f"{key} sparse/dense", sizes[key]["ratio"], "ratio")
+    rec.write(args.output)
     return 0
 
 

@@ -1,7 +1,7 @@
 """Expression library: agreement with ICT-FaceKit's artist shapes, quality on shared heads, speed.
 
 1. **Agreement** on ICT-FaceKit identities outside the fitting set (default
-   seeds 1000-1004; the shipped recipes were fitted on seeds from 0-999): per
+   seeds 1000:1005; the shipped recipes were fitted on seeds from 0-999): per
    ARKit name the relative error ``|ours - theirs| / |theirs|`` over the face
    (ICT vertices 0:9409) and the cosine between the two fields; medians over
    identities, then the median and the worst names.
@@ -23,30 +23,33 @@
    factorisation and 24-right-hand-side solve seconds.
 
     PYTHONPATH=. python benchmarks/expressions.py [--only agreement,quality,speed,repair,factor,reading]
-        [--seeds 1000-1004] [--json OUT.json] [--quick]
+        [--seeds 1000:1005] [-o OUT.json] [--quick]
+
+``-o``: the results in the schema of ``benchmarks/harness.py``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from harness import Recorder, add_options
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import trimesh  # noqa: E402
 
+from usd_autorig.cli.seeds import parse_seeds  # noqa: E402
 from usd_autorig.expressions.controls import controls_from_multipie68  # noqa: E402
 from usd_autorig.expressions.recipes import ARKIT_52, library  # noqa: E402
 from usd_autorig.geometry.folds import inverted_triangles  # noqa: E402
 from usd_autorig.muscles.specs import ict_muscles  # noqa: E402
 from usd_autorig.simulation.model import build_model  # noqa: E402
-from usd_autorig.training.calibrate import _seeds, evaluate, ict_heads  # noqa: E402
+from usd_autorig.training.calibrate import evaluate, ict_heads  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
 if not SHARED.is_dir():
@@ -328,13 +331,12 @@ def factor(quick: bool) -> list[dict]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", default="1000-1004", help="held-out ICT identity seeds")
-    ap.add_argument("--json", help="write the results here")
-    ap.add_argument("--quick", action="store_true", help="fewer shapes and sizes (a smoke run)")
+    ap.add_argument("--seeds", default="1000:1005", help="held-out ICT identity seeds (A:B or N, comma-separated)")
+    add_options(ap)
     ap.add_argument("--only", default="agreement,quality,speed,repair,factor", help="comma-separated sections to run")
     args = ap.parse_args(argv)
     parts = set(args.only.split(","))
-    seeds = _seeds(args.seeds)
+    seeds = list(parse_seeds(args.seeds))
     if args.quick:
         seeds = seeds[:1]
     res = {}
@@ -394,8 +396,28 @@ def main(argv=None) -> int:
         res["reading"] = reader.reading(seeds)
         print("\n## Reading: MediaPipe's blendshape head on renders of each shape (benchmarks/reading.py)")
         reader.print_table(res["reading"])
-    if args.json:
-        Path(args.json).write_text(json.dumps(res, indent=1, sort_keys=True) + "\n")
+    rec = Recorder("expressions")
+    if "agreement" in res:
+        a = res["agreement"]
+        rec.add("ict held out", "median relative error", a["median_relative_error"], "1")
+        rec.add("ict held out", "median cosine", a["median_cosine"], "1")
+    for name, q in res.get("quality", {}).items():
+        rec.add(name, "folded triangles", q["inverted_triangles"], "count")
+        rec.add(name, "pushed through skull", q["inside_skull"], "count")
+        rec.add(name, "largest displacement / face", q["largest_displacement_over_face_size"], "1")
+    for r in res.get("speed", []):
+        case = f"{r['head']} x{4 ** r['subdivisions']} ({r['triangles']} triangles)"
+        rec.add(case, "factor", r["factor_seconds"], "s")
+        rec.add(case, "solve", r["solve_seconds"], "s")
+    for r in res.get("repair", []):
+        case = f"repair {r['rounds']}x{r['sweeps']} ({r['triangles']} triangles)"
+        rec.add(case, "solve", r["solve_seconds"], "s")
+        rec.add(case, "folded triangles", r["folded"], "count")
+    for r in res.get("factor", []):
+        case = f"factor ({r['triangles']} triangles)"
+        for k in ("superlu_factor_seconds", "cholmod_factor_seconds", "superlu_solve_seconds", "cholmod_solve_seconds"):
+            rec.add(case, k.removesuffix("_seconds"), r[k], "s")
+    rec.write(args.output)
     return 0
 
 

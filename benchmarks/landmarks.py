@@ -34,7 +34,10 @@ beside a sphere, a box and a torus); errors are measured after mapping back.
 
 Usage::
 
-    PYTHONPATH=. python benchmarks/landmarks.py [--heads 10] [--json OUT.json]
+    PYTHONPATH=. python benchmarks/landmarks.py [--heads 10] [--quick] [-o OUT.json]
+
+``--quick``: 2 heads, 1 perturbed, timing at 10k triangles only. ``-o``: the results in the schema
+of ``benchmarks/harness.py``.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from harness import Recorder, add_options
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -205,9 +209,11 @@ def main(argv=None) -> int:
     ap.add_argument("--heads", type=int, default=10, help="ICT identities (the 10 public samples, then generated seeds)")
     ap.add_argument("--perturbed", type=int, default=None, help="heads used for perturbed inputs (default: all)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--no-timing", action="store_true")
+    add_options(ap)
     args = ap.parse_args(argv)
+    if args.quick:
+        args.heads, args.perturbed = min(args.heads, 2), 1
     from usd_autorig.io.load import load
     from usd_autorig.landmarks.detect import detector
 
@@ -271,7 +277,7 @@ def main(argv=None) -> int:
 
         if not args.no_timing:
             head = loaded[0][1]
-            for target in (10_000, 50_000, 200_000):
+            for target in (10_000,) if args.quick else (10_000, 50_000, 200_000):
                 h = at_triangles(head, target)
                 run(h, "full")  # warm
                 s = []
@@ -281,8 +287,18 @@ def main(argv=None) -> int:
                 result["timing"][f"{target // 1000}k"] = {"triangles": h.n_faces, "seconds": float(min(s)),
                                                            "steps": lm.seconds}
     print_table(result)
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=1, sort_keys=True))
+    rec = Recorder("landmarks")
+    for group, rows in (("", result["variants"]), ("full/", result["perturbed"])):
+        for name, s in rows.items():
+            for key, value in s.items():
+                unit = ("%" if key.endswith("_pct") else "mm" if key.endswith("_mm") else
+                        "s" if key.startswith("seconds") else "count")
+                rec.add(group + name, key, value, unit)
+    timing = dict(result["timing"])
+    rec.add("model", "load", timing.pop("model_load_s"), "s")
+    for size, t in timing.items():
+        rec.add(f"full {size} ({t['triangles']} triangles)", "seconds", t["seconds"], "s")
+    rec.write(args.output)
     return 0
 
 

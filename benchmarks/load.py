@@ -4,7 +4,10 @@ Each measurement runs ``usdautorig info --json`` in a fresh process (so peak mem
 own maximum resident set) and times it; the 2M-triangle head is the ICT-FaceKit neutral subdivided,
 written once as OBJ and as binary PLY into a temporary folder.
 
-    python benchmarks/load.py [--json OUT.json] [--data ../shared/data]
+    python benchmarks/load.py [-o OUT.json] [--data ../shared/data] [--quick]
+
+The bundled sample is measured too. ``--quick``: no 2M-triangle head. ``-o``: the results in the
+schema of ``benchmarks/harness.py``.
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from harness import Recorder, add_options, shared_data
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -70,11 +75,12 @@ def _big_head(data: Path, folder: Path) -> list[Path]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--json", type=Path, help="write the results here")
-    parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    parser.add_argument("--data", type=Path, default=shared_data())
+    add_options(parser)
     args = parser.parse_args(argv)
     heads = args.data / "heads"
     files = [
+        ROOT / "samples" / "meshmonk_face" / "face.ply",
         heads / "lee_perry_smith" / "LeePerrySmith_textured.glb",
         heads / "lee_perry_smith" / "obj" / "LeePerrySmith.obj",
         heads / "ict_facekit" / "samples_public" / "ict_id_seed0000.obj",
@@ -82,15 +88,22 @@ def main(argv=None) -> int:
         heads / "makehuman" / "samples_public" / "mh_head_seed0000_neutral.obj",
         heads / "meshmonk_template" / "template.ply",
     ]
-    rows = [_measure(f) for f in files]
-    with tempfile.TemporaryDirectory() as tmp:
-        rows += [_measure(f) for f in _big_head(args.data, Path(tmp))]
+    rows = [_measure(f) for f in files if f.is_file()]
+    if not args.quick and (heads / "ict_facekit" / "ict_facekit_model.npz").is_file():
+        with tempfile.TemporaryDirectory() as tmp:
+            rows += [_measure(f) for f in _big_head(args.data, Path(tmp))]
     print(f"{'file':48} {'triangles':>10} {'s (load+info)':>14} {'s wall':>8} {'peak MB':>8}")
     for r in rows:
         print(f"{os.path.basename(r['file']):48} {r['triangles']:>10} {r['seconds_in_process']:>14.2f} "
               f"{r['seconds_wall']:>8.2f} {r['peak_rss_mb']:>8.0f}")
-    if args.json:
-        args.json.write_text(json.dumps({"benchmark": "load", "results": rows}, indent=2) + "\n")
+    rec = Recorder("load")
+    for r in rows:
+        case = os.path.basename(r["file"])
+        rec.add(case, "load+info in process", r["seconds_in_process"], "s")
+        rec.add(case, "wall", r["seconds_wall"], "s")
+        rec.add(case, "peak_rss", r["peak_rss_mb"], "MB")
+        rec.add(case, "triangles", r["triangles"], "count")
+    rec.write(args.output)
     return 0
 
 

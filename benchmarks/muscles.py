@@ -22,15 +22,16 @@ Targets (issue 4): KCCA mean RE <= 0.10 at n = 50 on ICT leave-one-out, KCCA
 better than CCA, both better than the two references.
 
     python benchmarks/muscles.py [--ict DIR] [--makehuman DIR] [--seeds 0:61]
-                                 [--work DIR] [--json OUT.json] [--plot-dir DIR]
+                                 [--work DIR] [-o OUT.json] [--quick] [--plot-dir DIR]
                                  [--skull-heads 20] [--loo-json SOURCE=EVALUATE.json]
 
 ``--ict`` / ``--makehuman`` reuse dataset folders; otherwise they are built
 under ``--work`` (default ``.cache/datasets``, kept between runs).
 Cross-source and skull-reference results are kept under ``--work``/results
 and reused by later runs (delete them to recompute). ``--loo-json ict=FILE`` reuses the JSON of an earlier
-``usdautorig evaluate DIR --json FILE`` (leave-one-out, same dataset) instead
-of recomputing that source's leave-one-out runs.
+``usdautorig evaluate DIR --report FILE`` (leave-one-out, same dataset) instead
+of recomputing that source's leave-one-out runs. ``--quick``: seeds 0:12, two heads for the skull
+reference. ``-o``: the results in the schema of ``benchmarks/harness.py``.
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ import json
 import sys
 import time
 from pathlib import Path
+
+from harness import Recorder, add_options
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -59,10 +62,10 @@ TARGET_RE = 0.10
 def _dataset(source: str, given: str | None, seeds: str, work: Path) -> Path:
     if given:
         return Path(given)
-    from usd_autorig.cli.dataset import parse_seeds
+    from usd_autorig.cli.seeds import parse_seed_range
     from usd_autorig.training.dataset import cached_dataset
 
-    return cached_dataset(source, parse_seeds(seeds), work)
+    return cached_dataset(source, parse_seed_range(seeds), work)
 
 
 def _skull_reference(folder: Path, data, count: int) -> dict | None:
@@ -194,23 +197,37 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ict", help="an existing ICT dataset folder")
     parser.add_argument("--makehuman", help="an existing MakeHuman dataset folder")
-    parser.add_argument("--seeds", default="0:61", help="seeds A:B of the datasets to build (default 0:61)")
+    parser.add_argument("--seeds", default=None, help="seeds A:B of the datasets to build (default 0:61, --quick 0:12)")
     parser.add_argument("--work", default=str(ROOT / ".cache" / "datasets"),
                         help="where datasets are built and kept (shared with scripts/train_default_predictor.py)")
-    parser.add_argument("--json", help="write the results here")
     parser.add_argument("--plot-dir", help="write Fig. 7-style plots of the leave-one-out runs here")
     parser.add_argument("--no-loo", action="store_true", help="skip the leave-one-out runs")
-    parser.add_argument("--skull-heads", type=int, default=20,
-                        help="heads per source for the skull-projected placement reference (0: skip)")
+    parser.add_argument("--skull-heads", type=int, default=None,
+                        help="heads per source for the skull-projected placement reference "
+                             "(default 20, --quick 2; 0: skip)")
     parser.add_argument("--loo-json", action="append", default=[], metavar="SOURCE=FILE",
                         help="reuse the leave-one-out results of `usdautorig evaluate` for a source")
+    add_options(parser)
     args = parser.parse_args()
+    args.seeds = args.seeds or ("0:12" if args.quick else "0:61")
+    args.skull_heads = (2 if args.quick else 20) if args.skull_heads is None else args.skull_heads
     if args.plot_dir:
         Path(args.plot_dir).mkdir(parents=True, exist_ok=True)  # before the long runs, not after
     doc = run(args)
     _print(doc)
-    if args.json:
-        Path(args.json).write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    rec = Recorder("muscles")
+    for run_ in doc["runs"]:
+        for r in run_["results"]:
+            case = f"{run_['train']}->{run_['test']} {r['mode']} n={r['n_train']}"
+            rec.add(case, f"{r['method']} mean RE", r["mean_re"], "1")
+        for key, t in run_["seconds"].items():
+            case = f"{run_['train']}->{run_['test']} {key}"
+            if isinstance(t, dict):  # cross-source: one fit, predictions per head
+                rec.add(case, "fit", t.get("fit"), "s")
+                rec.add(case, "predict", t.get("predict"), "s")
+            else:  # leave-one-out: mean fit
+                rec.add(case, "fit", t, "s")
+    rec.write(args.output)
     return 0
 
 

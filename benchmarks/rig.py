@@ -1,12 +1,15 @@
 """``usdautorig rig`` end to end: seconds per stage, peak memory and output sizes.
 
-Runs on every shared head source and on about 10k, 50k and 200k-triangle versions of the ICT-FaceKit
-identity 0 head (Loop-subdivided and decimated with trimesh / fast-simplification when available), plus a
-50k version full of slivers (midpoint subdivision, then decimation) as a badly meshed case, each in a
-fresh process so the peak resident memory is that run's own. Target: <= 10 s total for a 50k-triangle
-head on 2 cores.
+Runs on the bundled sample, every shared head source (when ``../shared/data`` is there) and on
+about 10k, 50k and 200k-triangle versions of the ICT-FaceKit identity 0 head (Loop-subdivided and
+decimated with trimesh / fast-simplification when available), plus a 50k version full of slivers
+(midpoint subdivision, then decimation) as a badly meshed case, each in a fresh process so the peak
+resident memory is that run's own. Target: <= 10 s total for a 50k-triangle head on 2 cores.
 
-    python benchmarks/rig.py [--json OUT.json] [--data ../shared/data] [--quick]
+    python benchmarks/rig.py [-o OUT.json] [--data ../shared/data] [--quick]
+
+``--quick``: the sample and the shared heads only. ``-o``: the results in the schema of
+``benchmarks/harness.py``.
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from harness import Recorder, add_options, shared_data
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -66,21 +71,22 @@ def _resized(data: Path, folder: Path, target: int, midpoint: bool = False) -> P
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--json", type=Path)
-    parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
-    parser.add_argument("--quick", action="store_true", help="shared heads only, no resized heads")
+    parser.add_argument("--data", type=Path, default=shared_data())
+    add_options(parser)
     args = parser.parse_args(argv)
     heads = args.data / "heads"
     cases = {
+        "sample": ROOT / "samples" / "meshmonk_face" / "face.ply",
         "lee_perry_smith": heads / "lee_perry_smith" / "LeePerrySmith_textured.glb",
         "ict_facekit": heads / "ict_facekit" / "samples_public" / "ict_id_seed0000.obj",
         "makehuman": heads / "makehuman" / "samples_public" / "mh_head_seed0000_neutral.obj",
         "meshmonk_template": heads / "meshmonk_template" / "template.ply",
     }
+    cases = {name: path for name, path in cases.items() if path.is_file()}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        if not args.quick:
+        if not args.quick and (heads / "ict_facekit").is_dir():
             for target in (10_000, 50_000, 200_000):
                 cases[f"ict_{target // 1000}k"] = _resized(args.data, tmp, target)
             cases["ict_50k_slivers"] = _resized(args.data, tmp, 50_000, midpoint=True)
@@ -104,8 +110,19 @@ def main(argv=None) -> int:
         print(f"{r['case']:20} {r['triangles']:>8} " + " ".join(f"{r['seconds'].get(s, 0):>11.2f}" for s in stages)
               + f" {r['factor_seconds']:>7.2f} {r['solve_seconds']:>7.2f} {r['total']:>8.2f} {r['peak_rss_mb']:>8.0f}"
               + f" {r['usdc_bytes'] / 1e6:>8.2f} {r['glb_bytes'] / 1e6:>7.2f}")
-    if args.json:
-        args.json.write_text(json.dumps({"benchmark": "rig", "results": rows}, indent=2) + "\n")
+    rec = Recorder("rig")
+    for r in rows:
+        if "error" in r:
+            continue
+        for s in stages:
+            rec.add(r["case"], s, r["seconds"].get(s), "s")
+        for key in ("total", "factor_seconds", "solve_seconds"):
+            rec.add(r["case"], key.removesuffix("_seconds"), r[key], "s")
+        rec.add(r["case"], "peak_rss", r["peak_rss_mb"], "MB")
+        rec.add(r["case"], "usdc_bytes", r["usdc_bytes"], "bytes")
+        rec.add(r["case"], "glb_bytes", r["glb_bytes"], "bytes")
+        rec.add(r["case"], "shapes", r["shapes"], "count")
+    rec.write(args.output)
     return 0 if all("error" not in r for r in rows) else 1
 
 

@@ -1,44 +1,45 @@
 """Skull-fit quality on shared heads: self-intersections, thickness, smoothness, depth residual, seconds.
 
-usage: python benchmarks/skull.py [--ict 0:10] [--makehuman 0:10] [--json OUT.json]
+usage: python benchmarks/skull.py [--ict 0:10] [--makehuman 0:10] [--quick] [-o OUT.json]
 
 Landmarks: on ICT-FaceKit and MakeHuman heads the MediaPipe points come from the templates'
 fixed correspondence tables (usd_autorig.muscles.specs.template_mediapipe), so the figures measure the
-skull fit itself, not the detector. Heads are generated with ../shared/tools.
+skull fit itself, not the detector. Heads are generated with ../shared/tools. ``--quick``: seeds 0:2 of each. ``-o``: the
+results in the schema of ``benchmarks/harness.py``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from harness import Recorder, add_options
 
 import usd_autorig  # noqa: F401
+from usd_autorig.cli.seeds import parse_seed_range
 from usd_autorig.io.load import load
 from usd_autorig.muscles import skull as S
 from usd_autorig.muscles import specs as A
 from usd_autorig.training import dataset as D
 
 
-def _range(text):
-    a, b = (int(x) for x in text.split(":"))
-    return range(a, b)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--ict", default="0:10")
-    ap.add_argument("--makehuman", default="0:10")
+    ap.add_argument("--ict", default=None, help="ICT seeds A:B (default 0:10, --quick 0:2; none: skip)")
+    ap.add_argument("--makehuman", default=None, help="MakeHuman seeds A:B (default 0:10, --quick 0:2)")
     ap.add_argument("--shared", default=None)
-    ap.add_argument("--json", default=None)
+    add_options(ap)
     a = ap.parse_args(argv)
+    default = "0:2" if a.quick else "0:10"
     shared = D.shared_root(a.shared)
     rows = []
-    for source, seeds in (("ict", _range(a.ict)), ("makehuman", _range(a.makehuman))):
+    for source, text in (("ict", a.ict or default), ("makehuman", a.makehuman or default)):
+        seeds = range(0) if text == "none" else parse_seed_range(text)
         if len(seeds) == 0:
             continue
         template = A.load_template(source)
@@ -67,9 +68,14 @@ def main(argv=None) -> int:
         "mean_dihedral_deg": float(np.mean([r["mean_dihedral_deg"] for r in rows])),
         "mean_seconds": float(np.mean([r["seconds"] for r in rows])),
     }
-    print(json.dumps(summary, indent=1))
-    if a.json:
-        Path(a.json).write_text(json.dumps({"rows": rows, "summary": summary}, indent=1) + "\n")
+    sys.stdout.write(json.dumps(summary, indent=1) + "\n")
+    rec = Recorder("skull")
+    units = {"self_intersections_total": "count", "outside_total": "count", "min_thickness_mm": "mm",
+             "mean_depth_residual_mm": "mm", "max_dihedral_deg": "deg", "mean_dihedral_deg": "deg",
+             "mean_seconds": "s", "heads": "count"}
+    for k, v in summary.items():
+        rec.add("all heads", k, v, units[k])
+    rec.write(a.output)
     return 0
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
+from usd_autorig.cli.seeds import parse_seed_range
 from usd_autorig.io.load import load
 from usd_autorig.muscles import specs as A
 from usd_autorig.training import dataset as D
@@ -62,15 +63,15 @@ def main(argv=None) -> int:
         used.append(f"{folder} ({d.n_heads} heads)")
     shared = D.shared_root(a.shared) if a.generate else None
     for spec in a.generate:
-        source, lo, hi = spec.split(":")
-        seeds = range(int(lo), int(hi))
+        source, _, text = spec.partition(":")
+        seeds = parse_seed_range(text, "--generate")
         with tempfile.TemporaryDirectory() as work:
             for _seed, obj in D._generate(source, shared, seeds, Path(work)):
                 L, P = _rows_from_muscles(D.ground_truth_muscles(source, load(obj)), _MM_PER_UNIT[source])
                 lengths.append(L[None])
                 for p in D.PROPERTY_NAMES:
                     props[p].append(P[p][None])
-        used.append(f"{source} seeds {lo}:{hi} (ground-truth template rigs)")
+        used.append(f"{source} seeds {text} (ground-truth template rigs)")
     if not lengths:
         ap.error("give dataset folders or --generate ranges")
     L = np.concatenate(lengths)

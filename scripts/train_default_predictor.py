@@ -23,10 +23,10 @@ from usd_autorig.cli import main as cli_main  # noqa: E402
 
 
 def _build(source: str, seeds: str, work: Path) -> Path:
-    from usd_autorig.cli.dataset import parse_seeds
+    from usd_autorig.cli.seeds import parse_seed_range
     from usd_autorig.training.dataset import cached_dataset
 
-    return cached_dataset(source, parse_seeds(seeds), work)
+    return cached_dataset(source, parse_seed_range(seeds), work)
 
 
 def main() -> int:
