@@ -417,6 +417,8 @@ def main(argv=None) -> int:
         case = f"factor ({r['triangles']} triangles)"
         for k in ("superlu_factor_seconds", "cholmod_factor_seconds", "superlu_solve_seconds", "cholmod_solve_seconds"):
             rec.add(case, k.removesuffix("_seconds"), r[k], "s")
+    if "reading" in res:
+        reader.record(rec, res["reading"])
     rec.write(args.output)
     return 0
 

@@ -17,8 +17,11 @@ by the same table). The shared Lee Perry-Smith, MakeHuman and MeshMonk heads are
 artist reference there). This is a check, never a fitting objective: calibration fits the
 artists' geometry (``usdautorig calibrate``), and this benchmark only looks.
 
-    PYTHONPATH=. python benchmarks/expressions.py --only reading [--seeds 1000-1004] [--json OUT]
-    PYTHONPATH=. python benchmarks/reading.py [--seeds 1000-1004] [--no-shared] [--json OUT] [--images DIR]
+    PYTHONPATH=. python benchmarks/expressions.py --only reading [--seeds 1000:1005] [-o OUT.json]
+    PYTHONPATH=. python benchmarks/reading.py [--seeds 1000:1005] [--no-shared] [-o OUT.json] [--images DIR]
+
+``--quick``: one identity, no shared heads. ``-o``: the results in the schema of
+``benchmarks/harness.py`` (and ``--details OUT.json`` every head's readings).
 """
 
 from __future__ import annotations
@@ -32,15 +35,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+from harness import Recorder, add_options, shared_data
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from usd_autorig.cli.seeds import parse_seeds
+
 log = logging.getLogger("reading")
 
-SHARED = ROOT.parent / "shared" / "data"
-if not SHARED.is_dir():
-    SHARED = Path("/work/shared/data")
+SHARED = shared_data()
 NPZ = SHARED / "heads" / "ict_facekit" / "ict_facekit_model.npz"
 
 #: the ARKit channels the reader can see on a skin-only head (no tongue, no cheek puff by air,
@@ -79,11 +83,6 @@ SHARED_HEADS = {
 }
 
 PIXELS = 512
-
-
-def _seeds(text: str) -> list[int]:
-    a, _, b = text.partition("-")
-    return list(range(int(a), int(b or a) + 1))
 
 
 def write_ict_identity(seed: int, folder: Path) -> tuple[Path, np.ndarray]:
@@ -314,17 +313,33 @@ def print_table(out: dict) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", default="1000-1004", help="ICT identity seeds, A-B (held out from calibration)")
+    ap.add_argument("--seeds", default="1000:1005", help="ICT identity seeds, A:B or N, comma-separated "
+                    "(held out from calibration)")
     ap.add_argument("--no-shared", action="store_true", help="ICT identities only")
     ap.add_argument("--images", type=Path, help="save every rendered tile here (to look at them)")
-    ap.add_argument("--json", type=Path, help="write the results here")
+    ap.add_argument("--details", type=Path, help="also write every head's readings here (JSON)")
+    add_options(ap)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    out = reading(_seeds(args.seeds), shared=not args.no_shared, images=args.images)
+    seeds = list(parse_seeds(args.seeds))
+    out = reading(seeds[:1] if args.quick else seeds, shared=not (args.no_shared or args.quick), images=args.images)
     print_table(out)
-    if args.json:
-        args.json.write_text(json.dumps(out, indent=1))
+    if args.details:
+        args.details.write_text(json.dumps(out, indent=1))
+    rec = Recorder("reading")
+    record(rec, out)
+    rec.write(args.output)
     return 0
+
+
+def record(rec: Recorder, out: dict) -> None:
+    """The reading fractions of :func:`reading`'s result, in the harness schema."""
+    for who in ("ict_ours", "ict_artist", "shared_ours"):
+        s = out.get(who)
+        if s:
+            rec.add(who, "reading", s["reading"], "1")
+            rec.add(who, "emotion_reading", s["emotion_reading"], "1")
+            rec.add(who, "channels_on_3_of_5", s["channels_on_3_of_5"], "count")
 
 
 if __name__ == "__main__":

@@ -10,13 +10,15 @@ the machine is doing weighs on both alike:
 The other revision is checked out in a temporary git worktree and run with the same Python
 (``PYTHONPATH`` points each run at its tree).
 
-    PYTHONPATH=. python benchmarks/startup.py [--against REV] [--runs 5] [--json OUT]
+    PYTHONPATH=. python benchmarks/startup.py [--against REV] [--runs 5] [--quick] [-o OUT.json]
+
+``--quick``: 2 runs each. ``-o``: the results in the schema of ``benchmarks/harness.py`` (medians of
+both trees and their ratio).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
@@ -24,6 +26,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from harness import Recorder, add_options
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "samples" / "meshmonk_face" / "face.ply"
@@ -53,9 +57,10 @@ def measure(trees: dict[str, Path], runs: int) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--against", default="HEAD~1", help="the revision to compare with (default HEAD~1)")
-    ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--json", type=Path)
+    ap.add_argument("--runs", type=int, default=None, help="runs of each tree (default 5, --quick 2)")
+    add_options(ap)
     args = ap.parse_args(argv)
+    args.runs = args.runs or (2 if args.quick else 5)
     with tempfile.TemporaryDirectory(prefix="usd_autorig_rev_") as tmp:
         other = Path(tmp) / "tree"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(other), args.against], check=True)
@@ -69,9 +74,13 @@ def main(argv=None) -> int:
         a, b = res["this tree"][case]["median_s"], res[args.against][case]["median_s"]
         print(f"| {case} | {a:.2f} | {b:.2f} | {a / b:.2f} |")
     print(f"(median of {args.runs} runs each, alternating; load average at the end {load:.1f})")
-    if args.json:
-        args.json.write_text(json.dumps({"against": args.against, "runs": args.runs, "load_average": load,
-                                         "results": res}, indent=1))
+    rec = Recorder("startup")
+    for case in ("import", "rig"):
+        a, b = res["this tree"][case]["median_s"], res[args.against][case]["median_s"]
+        rec.add(case, "this tree", a, "s")
+        rec.add(case, "other revision", b, "s")
+        rec.add(case, "this / other", a / b, "ratio")
+    rec.write(args.output)
     return 0
 
 
