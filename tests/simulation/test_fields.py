@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from skin_scenes import sheet, waters_muscle
-from usd_autorig.expressions.actuators import muscle_field, vertex_normals
+from usd_autorig.expressions.actuators import muscle_field
+from usd_autorig.geometry.surface import vertex_normals
 
 
 def test_waters_field_profile_on_flat_sheet():
