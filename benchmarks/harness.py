@@ -152,8 +152,11 @@ def _run(tree: Path, name: str, out: Path, extra: list[str]) -> list[Result]:
     if not script.is_file():
         log.warning("%s: no benchmarks/%s.py in that tree", tree, name)
         return []
-    # both trees measure the same heads: those of this checkout
+    # both trees measure the same heads and use the same external tools: those of this checkout
     env = {**os.environ, "PYTHONPATH": str(tree), "USD_AUTORIG_SHARED_DATA": str(shared_data())}
+    validator = ROOT / ".tools" / "node" / "node_modules" / "gltf-validator"
+    if validator.is_dir():
+        env.setdefault("USD_AUTORIG_GLTF_VALIDATOR", str(validator))
     proc = subprocess.run([sys.executable, str(script), "--quick", "-o", str(out), *extra], cwd=tree, env=env,
                           capture_output=True, text=True)
     if proc.returncode != 0 or not out.is_file():
@@ -178,6 +181,8 @@ def _baseline_tree(folder: Path) -> tuple[Path | None, str | None]:
             return None, None
     with tarfile.open(archive) as tar:
         tar.extractall(folder / "tree", filter="data")
+    # compiled once up front, as this checkout's modules already are: no run pays the compilation
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(folder / "tree" / "usd_autorig")], check=False)
     return folder / "tree", commit
 
 
@@ -219,7 +224,8 @@ def table(now: dict, stored: dict, side: dict | None) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="run the benchmarks and compare them with benchmarks/baseline.json")
     parser.add_argument("names", nargs="*", default=list(MAKE_BENCH), help=f"benchmarks (default {' '.join(MAKE_BENCH)})")
-    parser.add_argument("--repeat", type=int, default=1, help="runs of each tree, alternating (speeds: the best)")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="runs of each tree, alternating (speeds: the best of them); more on a busy machine")
     parser.add_argument("--no-side-by-side", action="store_true", help="skip the baseline tree's runs")
     parser.add_argument("--write-baseline", action="store_true", help="store this checkout's results as the baseline")
     parser.add_argument("-o", "--output", type=Path, help="also write this checkout's results (schema) here")
@@ -232,11 +238,17 @@ def main(argv=None) -> int:
         if tree is not None:
             log.info("side by side with the baseline tree of %s", commit[:12])
         now_runs, side_runs = [], []
+        turn = 0
         for k in range(args.repeat):
             for name in args.names:
-                if tree is not None:
+                # the two trees take turns going first, so a drift of the machine's load weighs on both
+                first_base = turn % 2 == 0
+                turn += 1
+                if tree is not None and first_base:
                     side_runs.append(_run(tree, name, tmp / f"base_{name}_{k}.json", []))
                 now_runs.append(_run(ROOT, name, tmp / f"now_{name}_{k}.json", []))
+                if tree is not None and not first_base:
+                    side_runs.append(_run(tree, name, tmp / f"base_{name}_{k}.json", []))
     now = _best(now_runs)
     side = _best(side_runs) if tree is not None else None
     doc = {"schema": SCHEMA, "benchmark": "+".join(args.names), "machine": machine(),
