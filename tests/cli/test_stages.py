@@ -11,7 +11,7 @@ SAMPLE = Path(__file__).resolve().parents[2] / "samples" / "meshmonk_face" / "fa
 
 def test_stage_by_stage_outputs_validate(tmp_path, capsys):
     marks, rig, shapes = tmp_path / "marks.usda", tmp_path / "rig.usda", tmp_path / "shapes.usda"
-    assert main(["-q", "landmarks", str(SAMPLE), "--usd", str(marks)]) == 0
+    assert main(["-q", "landmarks", str(SAMPLE), "-o", str(marks)]) == 0
     assert main(["-q", "validate", str(marks)]) == 0, capsys.readouterr().out
     assert main(["-q", "muscles", str(SAMPLE), "-o", str(rig)]) == 0
     assert main(["-q", "validate", str(rig)]) == 0, capsys.readouterr().out

@@ -27,7 +27,8 @@ def sample_rig(tmp_path_factory):
                           "--gltf", str(glb), "--report", str(report)],
                          cwd=out, env=env, capture_output=True, text=True, timeout=900)
     assert run.returncode == 0, run.stderr
-    assert run.stdout.split() == [str(usd), str(glb), str(report)]  # the files written, one a line
+    written = run.stdout.split()  # the files written, one a line (textures the rig made among them)
+    assert {str(usd), str(glb), str(report)} <= set(written) and all(Path(p).is_file() for p in written)
     return usd, glb, json.loads(report.read_text())
 
 
@@ -37,8 +38,8 @@ def _shapes_and_landmarks(usd: Path):
 
     stage = Usd.Stage.Open(str(usd))
     meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and UsdSkel.BindingAPI(p).GetBlendShapesAttr().Get()]
-    assert len(meshes) == 1  # the sample is one mesh
-    mesh = meshes[0]
+    # the sample is one mesh (the rig may add a mouth bag behind the lips: the largest mesh is the face)
+    mesh = max(meshes, key=lambda p: len(UsdGeom.Mesh(p).GetPointsAttr().Get()))
     points = np.asarray(UsdGeom.Mesh(mesh).GetPointsAttr().Get(), dtype=np.float64)
     binding = UsdSkel.BindingAPI(mesh)
     names = list(binding.GetBlendShapesAttr().Get())
