@@ -12,7 +12,8 @@ head, one-euro smoothing, neutral calibration):
 Speed: seconds of reading (decode + landmarker) and cleaning per minute of video, at the render's
 resolution and rate, beside the rendering time of the same frames (one run, side by side).
 
-    python benchmarks/animate.py [--json OUT.json (default out/animate_benchmark.json)] [--data ../shared/data] [--quick] [--pixels 384]
+    python benchmarks/animate.py [--json OUT.json (default out/animate_benchmark.json)] [--data ../shared/data]
+        [--quick] [--pixels 384]
 """
 
 from __future__ import annotations
@@ -54,7 +55,6 @@ def main(argv=None) -> int:
     parser.add_argument("--pixels", type=int, default=384)
     args = parser.parse_args(argv)
 
-    import numpy as np
 
     from usd_autorig.bake.emotion_clip import emotion_clip
     from usd_autorig.performance.roundtrip import round_trip, synthetic_curves

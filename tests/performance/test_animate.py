@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _synth import require_tool
 from test_takes import ROTATIONS, pascal, timecodes, write_csv
 
+from _synth import require_tool
 from usd_autorig.cli import main
 from usd_autorig.expressions.shape_names import ARKIT_52
 from usd_autorig.performance.animate import animate

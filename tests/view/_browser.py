@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from _synth import require_tool
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"

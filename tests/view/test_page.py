@@ -15,8 +15,8 @@ from importlib import resources
 from pathlib import Path
 
 import pytest
-from _synth import bump_shapes, two_part_head
 
+from _synth import bump_shapes, two_part_head
 from usd_autorig.bake.gltf import bake_gltf
 from usd_autorig.cli import main
 from usd_autorig.errors import InputError
