@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from usd_autorig import __version__
+from usd_autorig.errors import OutputError, StageError, UsageError, failure_record
 from usd_autorig.io.atomic import check_writable, write_text
 from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES, check_memory, check_outputs
-from usd_autorig.errors import OutputError, StageError, UsageError, failure_record
 from usd_autorig.preload import enabled, preload
 
 __all__ = ["rig", "RigResult", "STAGES", "DEFAULT_SHAPES", "PROFILES", "JAW_MODES"]
@@ -243,8 +243,8 @@ def _write_failure_report(path, error: BaseException, input_path: Path, progress
 
 def _run(input_path, output, gltf, preview, hero, report_path, selection, predictor_path, progress, trap, options, *,
          preload_modules: bool, strict: bool, max_triangles: int) -> RigResult:
-    from usd_autorig.landmarks.stage import detect_landmarks
     from usd_autorig.io.load import load
+    from usd_autorig.landmarks.stage import detect_landmarks
 
     if preload_modules:
         preload()
@@ -259,17 +259,17 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     landmarks = detect_landmarks(head)
     progress.done()
 
-    from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
-    from usd_autorig.usd.rig import author_rig_prims
     from usd_autorig.bake.gltf import bake_gltf
+    from usd_autorig.bake.sizes import size_report
     from usd_autorig.bake.usd import Joints, bake_usd
     from usd_autorig.expressions.controls import controls_from_mediapipe
     from usd_autorig.expressions.recipes import library
-    from usd_autorig.usd.expressions import author_expressions
     from usd_autorig.muscles.layer import build_muscles
     from usd_autorig.muscles.predictor import default_predictor_path, read_predictor
     from usd_autorig.simulation.model import simulate_expressions
-    from usd_autorig.bake.sizes import size_report
+    from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
+    from usd_autorig.usd.expressions import author_expressions
+    from usd_autorig.usd.rig import author_rig_prims
 
     progress.start("muscles")
     if predictor_path is not None and str(predictor_path).lower() == "none":

@@ -57,13 +57,13 @@ def _outputs(paths: list[Path]) -> tuple[Path | None, Path | None]:
 
 
 def run(args) -> int:
-    from usd_autorig.io.atomic import check_writable, staged_many
     from usd_autorig.errors import InputError
-    from usd_autorig.landmarks.export import landmarks_json, overlay_image
-    from usd_autorig.usd.landmarks import author_landmarks
-    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.io.atomic import check_writable, staged_many
     from usd_autorig.io.confine import check_outputs
     from usd_autorig.io.load import load
+    from usd_autorig.landmarks.export import landmarks_json, overlay_image
+    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.usd.landmarks import author_landmarks
 
     json_out, usd_out = _outputs(args.output)
     outputs = [p for p in (json_out, args.overlay, usd_out) if p is not None]

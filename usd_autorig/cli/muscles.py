@@ -59,12 +59,11 @@ def load_predictor(spec):
 
 def run(args) -> int:
     from usd_autorig.io.atomic import check_writable
+    from usd_autorig.io.confine import check_outputs
     from usd_autorig.io.load import load
     from usd_autorig.muscles.layer import build_muscles
     from usd_autorig.muscles.skull import skull_quality
     from usd_autorig.usd.rig import write_muscle_rig
-
-    from usd_autorig.io.confine import check_outputs
 
     check_outputs([args.output, args.overlay], [args.input])
     check_writable(args.output)

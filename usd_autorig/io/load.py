@@ -32,7 +32,8 @@ Reader = Callable[[Path, ReadContext], tuple[list[RawMesh], "float | None", "str
 
 log = logging.getLogger(__name__)
 
-#: file extension (lower case) -> reader: ``read(path, ctx) -> (meshes, meters_per_unit, up_axis)`` with ``meshes`` a list of :class:`~usd_autorig.io.source.RawMesh` (see the format modules)
+#: file extension (lower case) -> reader: ``read(path, ctx) -> (meshes, meters_per_unit, up_axis)`` with
+#: ``meshes`` a list of :class:`~usd_autorig.io.source.RawMesh` (see the format modules)
 READERS: dict[str, Reader] = {
     ".obj": obj.read,
     ".ply": ply.read,

@@ -31,12 +31,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from usd_autorig import __version__
-from usd_autorig.usd import schema
+from usd_autorig.errors import OutputError
+from usd_autorig.head import Head
 from usd_autorig.io.atomic import check_writable, staged_many
 from usd_autorig.io.confine import Confinement, check_outputs
 from usd_autorig.io.usd import open_confined
-from usd_autorig.errors import OutputError
-from usd_autorig.head import Head
+from usd_autorig.usd import schema
 
 __all__ = ["Asset", "add_meshes", "create_asset", "save_asset", "apply_rig_api", "detach_rig", "rig_layer_name", "prim_name",
            "OUTPUT_EXTENSIONS"]
@@ -612,5 +612,5 @@ def _write_all(asset, layer, output_path, ext, folder, finals, payloads, extra, 
             if not out.Export(str(temps[0]), args={"format": fmt}):
                 raise OutputError("the USD layer could not be written", output_path)
         written = dict(zip(finals[:n_early], temps[:n_early]))
-        for (path, make), tmp in zip(late_items, temps[n_early:]):
+        for (_path, make), tmp in zip(late_items, temps[n_early:]):
             tmp.write_bytes(make(written))
