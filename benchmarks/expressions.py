@@ -47,9 +47,9 @@ from usd_autorig.cli.seeds import parse_seeds  # noqa: E402
 from usd_autorig.expressions.controls import controls_from_multipie68  # noqa: E402
 from usd_autorig.expressions.recipes import ARKIT_52, library  # noqa: E402
 from usd_autorig.geometry.folds import inverted_triangles  # noqa: E402
-from usd_autorig.muscles.specs import ict_muscles  # noqa: E402
 from usd_autorig.simulation.model import build_model  # noqa: E402
 from usd_autorig.training.calibrate import evaluate, ict_heads  # noqa: E402
+from usd_autorig.training.templates import ict_muscles  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
 if not SHARED.is_dir():

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from meshes import ict_skin_faces
 from usd_autorig.errors import InputError
 from usd_autorig.muscles import skull as S
-from usd_autorig.muscles import specs as A
 from usd_autorig.muscles.model import Skull
+from usd_autorig.training.templates import ict_muscles, load_template, template_mediapipe
 
 
 def _sphere(radius=1.0, subdivisions=4):
@@ -71,14 +72,8 @@ def _ict_head(shared_data, seed, scale=1.0, rotation=None):
     model = np.load(shared_data / "heads" / "ict_facekit" / "ict_facekit_model.npz")
     w = np.random.default_rng(seed).standard_normal(100).astype(np.float32)
     v = (model["neutral"] + np.tensordot(w, model["identity_modes"], 1))[:11248].astype(np.float64)
-    quads = model["quads"][:11144]
-    tris = []
-    for q in quads:
-        tris.append(q[:3])
-        if q[3] >= 0:
-            tris.append(q[[0, 2, 3]])
-    f = np.asarray(tris, dtype=np.int64)
-    dense = A.template_mediapipe(v, A.load_template("ict"))
+    f = ict_skin_faces(model)
+    dense = template_mediapipe(v, load_template("ict"))
     if rotation is not None:
         v = v @ rotation.T
         dense = dense @ rotation.T
@@ -93,7 +88,7 @@ def test_skull_inside_skin_with_positive_thickness(shared_data, seed):
     assert q.outside == 0
     assert q.self_intersections == 0
     assert q.min_thickness_mm > 0.3
-    assert 3.0 < q.mean_thickness / skull.extra["units_per_mm"] < 15.0
+    assert 3.0 < q.mean_thickness / skull.units_per_mm < 15.0
     assert q.max_dihedral_deg < 90.0
     # the face is covered: forehead, cheeks and chin are bone-backed
     region = set(skull.skin_vertex.tolist())
@@ -118,7 +113,7 @@ def test_skull_fit_is_invariant_to_rotation_and_scale(shared_data):
     err = np.linalg.norm(a.vertices @ rot.T * 10.0 - b.vertices, axis=1)
     # identical up to round-off, except where a borderline point is thinned differently (< 1 mm)
     assert np.median(err) < 1e-6 * 10.0 * np.ptp(v)
-    assert err.max() < 10.0 * 0.1 * a.extra["units_per_mm"] / 0.1
+    assert err.max() < 10.0 * 0.1 * a.units_per_mm / 0.1
 
 
 def test_muscle_origins_on_skull_insertions_on_skin(shared_data):
@@ -128,7 +123,7 @@ def test_muscle_origins_on_skull_insertions_on_skin(shared_data):
     from usd_autorig.muscles.layer import build_muscles
 
     head = load(shared_data / "heads" / "ict_facekit" / "samples_public" / "ict_id_seed0001.obj")
-    dense = A.template_mediapipe(head.vertices, A.load_template("ict"))
+    dense = template_mediapipe(head.vertices, load_template("ict"))
     layer = build_muscles(head, dense)
     skull = trimesh.Trimesh(layer.skull.vertices, layer.skull.faces, process=False)
     skin = trimesh.Trimesh(head.vertices, head.faces, process=False)
@@ -141,7 +136,7 @@ def test_muscle_origins_on_skull_insertions_on_skin(shared_data):
         assert np.allclose(m.origin_barycentric @ layer.skull.vertices[layer.skull.faces[m.origin_face]], m.origin, atol=1e-6)
         assert np.allclose(m.insertion_barycentric @ head.vertices[head.faces[m.insertion_face]], m.insertion, atol=1e-6)
     # the MediaPipe-anchor placement lands near the template ground truth on ICT
-    truth = A.ict_muscles(head.vertices)[:23]
+    truth = ict_muscles(head.vertices)[:23]
     re = [(np.linalg.norm(m.origin - t.origin) + np.linalg.norm(m.insertion - t.insertion)) / 2 / t.length
           for m, t in zip(linear, truth)]
     assert np.mean(re) < 0.1

@@ -61,9 +61,8 @@ def run(args) -> int:
     from usd_autorig.io.atomic import check_writable, staged_many
     from usd_autorig.io.confine import check_outputs
     from usd_autorig.io.load import load
+    from usd_autorig.landmarks.character import detect_character_landmarks
     from usd_autorig.landmarks.export import landmarks_json, overlay_image
-    from usd_autorig.landmarks.stage import detect_landmarks
-    from usd_autorig.usd.landmarks import author_landmarks
 
     json_out, usd_out = _outputs(args.output)
     outputs = [p for p in (json_out, args.overlay, usd_out) if p is not None]
@@ -75,10 +74,10 @@ def run(args) -> int:
 
     head = load(args.input, strict=args.strict, max_triangles=args.max_triangles)
     check_outputs(outputs, head.files)
-    lm = detect_landmarks(
+    lm = detect_character_landmarks(  # a head, or the head of a whole character
         head, refine=not args.no_refine, iterations=args.iterations, search=not args.no_search,
         pixels=args.pixels, platform=args.gl,
-    )
+    ).landmarks
     payload: dict[Path, bytes] = {}
     doc = landmarks_json(lm, head)
     if args.no_seconds:
@@ -91,15 +90,11 @@ def run(args) -> int:
         overlay_image(head, lm, pixels=args.overlay_pixels).save(buf, format="PNG")
         payload[args.overlay] = buf.getvalue()
     if usd_out is not None:
-        from usd_autorig.usd.asset import apply_rig_api, create_asset, save_asset
+        from usd_autorig.usd.asset import create_asset, save_asset
+        from usd_autorig.usd.rig import author_rig
 
         asset = create_asset(head, usd_out)
-        skin = head.meshes[asset.skin_index]
-        paths = author_landmarks(
-            lm, asset.stage, asset.rig_path, asset.file_to_local(),
-            face_offset=skin.face_offset, face_count=int((head.face_mesh == asset.skin_index).sum()),
-        )
-        apply_rig_api(asset, landmarks=paths)
+        author_rig(asset, lm)
         save_asset(asset, usd_out, extra={str(p): data for p, data in payload.items()})
     else:
         items = sorted(payload.items())

@@ -11,18 +11,22 @@ the sphincters and the per-muscle properties.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from usd_autorig.errors import InputError
-from usd_autorig.geometry.surface import closest_points, vertex_normals
-from usd_autorig.muscles import specs as anatomy
+from usd_autorig.geometry.surface import barycentric, closest_points, vertex_normals
+from usd_autorig.landmarks.result import Landmarks
+from usd_autorig.landmarks.scheme import gao37_from_dense
 from usd_autorig.muscles.model import Muscle, Skull
+from usd_autorig.muscles.properties import muscle_properties
 from usd_autorig.muscles.skull import fit_skull_mesh, units_per_mm
+from usd_autorig.muscles.specs import MUSCLE_NAMES, mediapipe_endpoints
+from usd_autorig.muscles.sphincters import sphincters_from_mediapipe
 
-__all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "place_endpoints", "anchor_on_skin", "gao37_from_dense"]
+__all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "place_endpoints", "anchor_on_skin"]
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +45,10 @@ class MuscleLayer:
         The face's measured scale.
     dense : (478, 3) float64
         The MediaPipe points used.
+    skin_mesh : int
+        The mesh of ``Head.meshes`` the skull was fitted to and the insertions anchored on.
+    skin_origins : (23, 3) float64
+        The origins' anchors on the skin, before their projection onto the skull.
     """
 
     muscles: tuple[Muscle, ...]
@@ -48,23 +56,8 @@ class MuscleLayer:
     placement: str
     units_per_mm: float
     dense: NDArray[np.float64]
-    extra: dict = field(default_factory=dict)
-
-
-def gao37_from_dense(dense478) -> NDArray[np.float64]:
-    """(37, 3) Gao landmarks read from MediaPipe's 478 points with the landmark stage's table
-    (:data:`usd_autorig.landmarks.stage.GAO37`; points not placed fall back on their listed means).
-    No curvature refinement: use :func:`usd_autorig.landmarks.stage.detect_landmarks` for that."""
-    from usd_autorig.landmarks.scheme import GAO37
-
-    p = np.asarray(dense478, dtype=np.float64)
-    out = np.full((len(GAO37), 3), np.nan)
-    for k, d in enumerate(GAO37):
-        if d.mediapipe < len(p) and np.all(np.isfinite(p[d.mediapipe])):
-            out[k] = p[d.mediapipe]
-        elif d.fallback:
-            out[k] = p[list(d.fallback)].mean(axis=0)
-    return out
+    skin_mesh: int = 0
+    skin_origins: NDArray[np.float64] | None = None
 
 
 def anchor_on_skin(vertices, faces, points):
@@ -76,10 +69,8 @@ def anchor_on_skin(vertices, faces, points):
     keep = np.flatnonzero(trimesh.Trimesh(vertices, faces, process=False, validate=False).area_faces > 0)
     mesh = trimesh.Trimesh(vertices, faces[keep], process=False, validate=False)
     c, _d, t = closest_points(mesh.vertices, mesh.faces, points)
-    b = trimesh.triangles.points_to_barycentric(mesh.triangles[t], c)
+    b = barycentric(c, mesh.triangles[t], clip=True)
     t = keep[t]
-    b = np.clip(b, 0.0, 1.0)
-    b /= b.sum(axis=1, keepdims=True)
     tris = np.asarray(vertices, dtype=np.float64)[faces[t]]
     return np.einsum("ij,ijk->ik", b, tris), t.astype(np.int64), b
 
@@ -89,25 +80,21 @@ def place_endpoints(dense478, gao37=None, predictor=None) -> tuple[NDArray[np.fl
     if predictor is not None:
         lm = gao37 if gao37 is not None else gao37_from_dense(dense478)
         pred = np.asarray(predictor.predict(np.asarray(lm, dtype=np.float64)[None]), dtype=np.float64)
-        pred = pred.reshape(-1, len(anatomy.MUSCLE_NAMES), 2, 3)[0]
+        pred = pred.reshape(-1, len(MUSCLE_NAMES), 2, 3)[0]
         method = getattr(predictor, "method", None)
         name = getattr(predictor, "name", None) or (
             f"{type(predictor).__name__}({method})" if method else type(predictor).__name__)
         return pred, f"predictor: {name}"
-    return anatomy.mediapipe_endpoints(dense478), "mediapipe anchors"
+    return mediapipe_endpoints(dense478), "mediapipe anchors"
 
 
 def _dense(landmarks) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    if landmarks is None:
-        return None, None
-    if isinstance(landmarks, np.ndarray):
-        return np.asarray(landmarks, dtype=np.float64), None
-    from usd_autorig.landmarks.result import landmark_arrays
-
-    arrays = landmark_arrays(landmarks)
-    if "dense478" not in arrays:
-        raise InputError("<landmarks>: the muscle layer needs MediaPipe's 478 points")
-    return np.asarray(arrays["dense478"], dtype=np.float64), arrays
+    """(MediaPipe points, the 37 landmarks or None) of an array or a :class:`Landmarks`."""
+    if isinstance(landmarks, Landmarks):
+        if landmarks.dense is None:
+            raise InputError(f"{landmarks.path or '<landmarks>'}: the muscle layer needs MediaPipe's 478 points")
+        return np.asarray(landmarks.dense, dtype=np.float64), np.asarray(landmarks.points, dtype=np.float64)
+    return np.asarray(landmarks, dtype=np.float64), None
 
 
 def skin_mesh_index(head) -> int:
@@ -121,8 +108,9 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
     Parameters
     ----------
     head : Head
-    landmarks : (478, 3) float, landmark result, or None
-        MediaPipe's points on the head's skin (file space), or a result of the landmark stage;
+    landmarks : (478, 3) float, Landmarks, or None
+        MediaPipe's points on the head's skin (file space), or :class:`~usd_autorig.landmarks.result.Landmarks`
+        with them (their 37 points feed the predictor);
         None runs :func:`usd_autorig.landmarks.stage.detect_landmarks`.
     predictor : object with ``predict((1, 37, 3)) -> (1, 23, 2, 3)``, optional
         A trained muscle predictor; None places muscles from MediaPipe anchors (``docs/muscles.md`` (muscle set)).
@@ -141,8 +129,7 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
         except ImportError as error:
             raise InputError(f"{head.path}: no landmarks given and the landmark stage is not available ({error})") from error
         landmarks = detect_landmarks(head)
-    dense, arrays = _dense(landmarks)
-    gao37 = None if arrays is None else np.asarray(arrays["gao37"], dtype=np.float64)
+    dense, gao37 = _dense(landmarks)
     if dense.shape[0] < 468 or dense.shape[1] != 3:
         raise InputError(f"{head.path}: expected (478, 3) MediaPipe points, got {dense.shape}")
     v = head.vertices
@@ -165,11 +152,10 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
 
     origins, s_face, s_bary = project_onto_skull(skull, ends[:, 0], -normals)
     endpoints = np.stack([origins, ins], axis=1)
-    muscles = anatomy.muscle_properties(endpoints, units_per_mm=scale, insertion_faces=face_ids[ins_face],
-                                        insertion_barycentrics=ins_bary,
-                                        origin_faces=s_face, origin_barycentrics=s_bary)
-    sph = anatomy.sphincters_from_mediapipe(dense)
+    muscles = muscle_properties(endpoints, units_per_mm=scale, insertion_faces=face_ids[ins_face],
+                                insertion_barycentrics=ins_bary, origin_faces=s_face, origin_barycentrics=s_bary)
+    sph = sphincters_from_mediapipe(dense)
     return MuscleLayer(muscles=tuple(muscles) + tuple(sph), skull=skull, placement=placement, units_per_mm=scale,
-                       dense=dense, extra={"skin_origins": skin_o, "skin_mesh": skin, "landmarks": arrays})
+                       dense=dense, skin_mesh=skin, skin_origins=skin_o)
 
 
