@@ -62,4 +62,3 @@ def test_orbicularis_oculi_per_eye():
     assert np.allclose(orbicularis_oculi(sunk, up, "R").semi_axes, r.semi_axes)
     with pytest.raises(ValueError):
         orbicularis_oculi(right, right[0] - right[1], "R")  # up parallel to the major axis
-
