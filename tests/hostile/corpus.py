@@ -285,12 +285,12 @@ def _c_rig_gltf_is_input(r):
 
 def _c_landmarks_json_is_input(r):
     path = _obj(r)
-    return ["landmarks", str(path), "--json", str(path)]
+    return ["landmarks", str(path), "-o", str(path)]
 
 
 def _c_landmarks_usd_is_input(r):
     path = _usda(r)
-    return ["landmarks", str(path), "--usd", str(path)]
+    return ["landmarks", str(path), "-o", str(path)]
 
 
 def _c_preview_is_texture(r):
@@ -299,21 +299,21 @@ def _c_preview_is_texture(r):
 
 
 def _c_two_outputs_one_path(r):
-    return ["landmarks", str(_obj(r)), "--json", _out(r, "a.png"), "--overlay", _out(r, "a.png")]
+    return ["landmarks", str(_obj(r)), "-o", _out(r, "a.json"), "--overlay", _out(r, "a.json")]
 
 
 def _c_output_hardlink(r):
     path = _obj(r)
     (r / "out").mkdir(exist_ok=True)
     os.link(path, r / "out" / "h.json")
-    return ["landmarks", str(path), "--json", _out(r, "h.json")]
+    return ["landmarks", str(path), "-o", _out(r, "h.json")]
 
 
 def _c_output_symlink(r):
     path = _obj(r)
     (r / "out").mkdir(exist_ok=True)
     os.symlink(path, r / "out" / "l.json")
-    return ["landmarks", str(path), "--json", _out(r, "l.json")]
+    return ["landmarks", str(path), "-o", _out(r, "l.json")]
 
 
 def _c_gltf_accessor_50m(r):
@@ -366,7 +366,7 @@ def _c_soup(r):
     points, tris = _grid()
     soup = points[tris].reshape(-1, 3)
     return ["landmarks", str(_file(r, "soup.obj", obj_text(soup, np.arange(len(soup)).reshape(-1, 3)).encode())),
-            "--json", _out(r, "l.json")]
+            "-o", _out(r, "l.json")]
 
 
 def _c_empty(r):
@@ -401,7 +401,7 @@ def _c_torus(r):
 
     torus = trimesh.creation.torus(major_radius=1.0, minor_radius=0.35, major_sections=96, minor_sections=48)
     path = _file(r, "torus.obj", obj_text(np.asarray(torus.vertices), np.asarray(torus.faces)).encode())
-    return ["landmarks", str(path), "--json", _out(r, "l.json")]
+    return ["landmarks", str(path), "-o", _out(r, "l.json")]
 
 
 CASES = [
@@ -421,8 +421,8 @@ CASES = [
     Case("rig usd -> usdz, foreign files not packed", _c_rig_usdz_outside, 0, "outside", slow=True),
     Case("rig -o the input", _c_rig_output_is_input, 4, "overwrite the input"),
     Case("rig --gltf the input", _c_rig_gltf_is_input, 4, "overwrite the input"),
-    Case("landmarks --json the input", _c_landmarks_json_is_input, 4, "overwrite the input"),
-    Case("landmarks --usd the input", _c_landmarks_usd_is_input, 4, "overwrite the input"),
+    Case("landmarks -o the input (OBJ, not an output type)", _c_landmarks_json_is_input, 4, "unsupported output type"),
+    Case("landmarks -o the input (USD)", _c_landmarks_usd_is_input, 4, "overwrite the input"),
     Case("rig --preview the input's texture", _c_preview_is_texture, 4, "a file the input reads"),
     Case("two outputs on one path", _c_two_outputs_one_path, 4, "two outputs are one file"),
     Case("output is a hard link of the input", _c_output_hardlink, 4, "overwrite the input"),

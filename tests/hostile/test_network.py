@@ -39,7 +39,7 @@ def test_detection_opens_no_network_socket_and_spawns_no_compiler(strace, tmp_pa
     (tmp_path / "home").mkdir()
     result = subprocess.run(
         [strace, "-f", "-qq", "-e", "trace=network,execve", "-o", str(trace), sys.executable, "-c", code,
-         "landmarks", str(SAMPLE), "--json", str(tmp_path / "l.json")],
+         "landmarks", str(SAMPLE), "-o", str(tmp_path / "l.json")],
         capture_output=True, text=True, env=env, timeout=600, check=False)
     assert result.returncode == 0, result.stderr[-2000:]
     text = trace.read_text(errors="replace")
