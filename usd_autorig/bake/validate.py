@@ -371,14 +371,11 @@ def install_gltf_validator() -> Path:
 
 
 def _install_hint(node_missing: bool = False) -> str:
-    head = ("Node.js is not installed (no `node` on PATH, or set USD_AUTORIG_NODE): install it, e.g. "
-            "`apt-get install nodejs npm`; then " if node_missing else "")
-    return (
-        head + f"the Khronos glTF-Validator {VALIDATOR_VERSION} is installed on first use from the npm registry "
-        f"into {validator_cache()} (needs `npm`), by `bash .ci/consumers.sh` in a usd_autorig checkout, or "
-        "point USD_AUTORIG_GLTF_VALIDATOR at an installed gltf-validator package folder "
-        "(use --no-khronos to run only our own checks)"
-    )
+    """How to get the Khronos validator, in one line short enough to be shown whole (messages are
+    cut at 300 characters)."""
+    head = "Node.js is not installed (`apt-get install nodejs npm`, or set USD_AUTORIG_NODE); " if node_missing else ""
+    return (head + f"gltf-validator {VALIDATOR_VERSION} installs from the npm registry into {validator_cache()} on "
+            "first use, or by `bash .ci/consumers.sh`, or set USD_AUTORIG_GLTF_VALIDATOR (--no-khronos: our checks only)")
 
 
 def _khronos_problems(path: Path) -> list[str]:
