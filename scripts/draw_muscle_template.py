@@ -3,7 +3,7 @@
 usage: python scripts/draw_muscle_template.py [--shared ../shared] [-o docs/muscle_template.png] [--makehuman OUT.png]
 
 Red: linear muscles (dot = origin on the skull, ring = insertion on the skin); blue: sheet muscles
-and their zone rectangles; green: sphincters (solid: ellipse of Eq. 6 / MUSCLES.md s1.3, dashed:
+and their zone rectangles; green: sphincters (solid: ellipse of Eq. 6 / ``docs/muscles.md``, sphincters, dashed:
 zone of influence); purple: outline of the fitted skull.
 """
 
@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
-from usd_autorig.training.makehuman import makehuman_muscles
-from usd_autorig.training.templates import ict_muscles, load_template, template_mediapipe
-from usd_autorig.training import dataset as D
 from usd_autorig.muscles import skull as S
 from usd_autorig.muscles.overlay import draw_muscles
+from usd_autorig.training import dataset as D
+from usd_autorig.training.makehuman import makehuman_muscles
+from usd_autorig.training.templates import ict_muscles, load_template, template_mediapipe
 
 
 def _ict_neutral(shared: Path):

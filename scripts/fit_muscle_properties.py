@@ -22,9 +22,10 @@ from pathlib import Path
 import numpy as np
 
 import usd_autorig  # noqa: F401
-from usd_autorig.muscles.properties import fit_properties, REGRESSED
-from usd_autorig.training import dataset as D
+from usd_autorig.cli.seeds import parse_seed_range
 from usd_autorig.io.load import load
+from usd_autorig.muscles.properties import REGRESSED, fit_properties
+from usd_autorig.training import dataset as D
 
 _MM_PER_UNIT = {"ict": 10.0, "makehuman": 100.0}
 
@@ -62,15 +63,15 @@ def main(argv=None) -> int:
         used.append(f"{folder} ({d.n_heads} heads)")
     shared = D.shared_root(a.shared) if a.generate else None
     for spec in a.generate:
-        source, lo, hi = spec.split(":")
-        seeds = range(int(lo), int(hi))
+        source, _, text = spec.partition(":")
+        seeds = parse_seed_range(text, "--generate")
         with tempfile.TemporaryDirectory() as work:
             for _seed, obj in D._generate(source, shared, seeds, Path(work)):
                 L, P = _rows_from_muscles(D.ground_truth_muscles(source, load(obj)), _MM_PER_UNIT[source])
                 lengths.append(L[None])
                 for p in D.PROPERTY_NAMES:
                     props[p].append(P[p][None])
-        used.append(f"{source} seeds {lo}:{hi} (ground-truth template rigs)")
+        used.append(f"{source} seeds {text} (ground-truth template rigs)")
     if not lengths:
         ap.error("give dataset folders or --generate ranges")
     L = np.concatenate(lengths)
@@ -79,7 +80,8 @@ def main(argv=None) -> int:
     Path(a.output).write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
     for name, rec in table["muscles"].items():
         extra = f" angle {rec['influence_angle']:.1f}" if "influence_angle" in rec else ""
-        fits = " ".join(f"{p}={rec[p][0]:.2f}+{rec[p][1]:.3f}L(r2 {rec['r2'].get(p, float('nan')):.2f})" for p in REGRESSED[rec["kind"]])
+        fits = " ".join(f"{p}={rec[p][0]:.2f}+{rec[p][1]:.3f}L(r2 {rec['r2'].get(p, float('nan')):.2f})"
+                        for p in REGRESSED[rec["kind"]])
         print(f"{name:16s}{extra} {fits}")
     print(f"wrote {a.output} from {len(L)} rigs", file=sys.stderr)
     return 0

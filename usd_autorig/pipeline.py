@@ -217,7 +217,7 @@ def rig(
     predictor : str or Path, optional
         A trained muscle predictor (``usdautorig train``), ``"default"`` (the
         shipped one, also when omitted) or ``"none"`` (muscles placed straight
-        from the MediaPipe anchors of MUSCLES.md §2).
+        from the MediaPipe anchors of usd_autorig.muscles.specs.MUSCLE_SPECS).
     on_stage : callable, optional
         Called as ``on_stage(name, index, count, seconds)`` after each stage.
     preload : bool
@@ -305,9 +305,9 @@ def _write_failure_report(path, error: BaseException, input_path: Path, progress
 
 def _run(input_path, output, gltf, preview, hero, report_path, selection, predictor_path, progress, trap, options, *,
          preload_modules: bool, strict: bool, max_triangles: int) -> RigResult:
-    from usd_autorig.landmarks.character import detect_character_landmarks, neck_weights
     from usd_autorig.io.load import load
     from usd_autorig.io.units import decide_units
+    from usd_autorig.landmarks.character import detect_character_landmarks, neck_weights
 
     if preload_modules:
         preload()
@@ -325,16 +325,16 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
     decided = decide_units(head, landmarks.frame().scale, options.units)
     progress.done()
 
-    from usd_autorig.usd.asset import create_asset, save_asset
-    from usd_autorig.usd.rig import author_rig
     from usd_autorig.bake.gltf import bake_gltf
+    from usd_autorig.bake.sizes import size_report
     from usd_autorig.bake.usd import Joints, bake_usd
     from usd_autorig.expressions.controls import controls_from_mediapipe
     from usd_autorig.expressions.recipes import library
     from usd_autorig.muscles.layer import build_muscles
     from usd_autorig.muscles.predictor import default_predictor_path, read_predictor
     from usd_autorig.simulation.model import simulate_expressions
-    from usd_autorig.bake.sizes import size_report
+    from usd_autorig.usd.asset import create_asset, save_asset
+    from usd_autorig.usd.rig import author_rig
 
     progress.start("muscles")
     if predictor_path is not None and str(predictor_path).lower() == "none":

@@ -11,7 +11,7 @@ SAMPLE = Path(__file__).resolve().parents[2] / "samples" / "meshmonk_face" / "fa
 
 def test_stage_by_stage_outputs_validate(tmp_path, capsys):
     marks, rig, shapes = tmp_path / "marks.usda", tmp_path / "rig.usda", tmp_path / "shapes.usda"
-    assert main(["-q", "landmarks", str(SAMPLE), "--usd", str(marks)]) == 0
+    assert main(["-q", "landmarks", str(SAMPLE), "-o", str(marks)]) == 0
     assert main(["-q", "validate", str(marks)]) == 0, capsys.readouterr().out
     assert main(["-q", "muscles", str(SAMPLE), "-o", str(rig)]) == 0
     assert main(["-q", "validate", str(rig)]) == 0, capsys.readouterr().out
@@ -19,8 +19,9 @@ def test_stage_by_stage_outputs_validate(tmp_path, capsys):
     capsys.readouterr()
     assert main(["-q", "validate", str(shapes)]) == 0, capsys.readouterr().out
     # the solved shapes are really in it: one AutorigExpression with offsets per recipe
-    import usd_autorig  # noqa: F401
     from pxr import Usd
+
+    import usd_autorig  # noqa: F401
 
     stage = Usd.Stage.Open(str(shapes))
     solved = [p for p in stage.Traverse() if p.GetTypeName() == "AutorigExpression"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from _synth import _sphere
+from meshes import quad_grid
 from usd_autorig.geometry import polygons
 from usd_autorig.geometry.surface import (
     barycentric,
@@ -13,9 +15,6 @@ from usd_autorig.geometry.surface import (
     vertex_components,
     vertex_normals,
 )
-
-from _synth import _sphere
-from meshes import quad_grid
 
 
 def _triangles(counts, indices):

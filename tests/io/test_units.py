@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import usd_autorig  # noqa: F401  (registers the schema before pxr.Usd)
+from meshes import quad_grid, write_glb, write_obj, write_ply
 from usd_autorig.errors import InputError
 from usd_autorig.io.crop import crop
 from usd_autorig.io.joints import head_joint, is_head_joint
 from usd_autorig.io.load import load
 from usd_autorig.io.units import UNITS, decide_units, parse_units
-from meshes import quad_grid, write_glb, write_obj, write_ply
 
 
 def _box_mesh(size=0.2):
@@ -140,8 +140,8 @@ def test_bad_units_are_refused():
 
 
 def _grid_head():
-    from usd_autorig.io.load import fan_triangulate
     from usd_autorig.head import Head, SourceMesh
+    from usd_autorig.io.load import fan_triangulate
 
     points, counts, indices = quad_grid(4, 3)
     tri, poly = fan_triangulate(counts, indices)
@@ -206,7 +206,7 @@ def test_head_joint_from_gltf_nodes(tmp_path):
 
 
 def test_head_joint_from_usd_skeleton(tmp_path):
-    from pxr import Gf, UsdSkel, Usd
+    from pxr import Gf, Usd, UsdSkel
 
     points, counts, indices = _box_mesh(1.0)
     path = _usda(tmp_path / "body.usda", points, counts, indices, 1.0)

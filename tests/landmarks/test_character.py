@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 import usd_autorig  # noqa: F401
+from characters import makehuman_character, makehuman_neck, obj_polygons, on_body, read_obj_groups, rotation
 from usd_autorig.head import Head, SourceMesh
+from usd_autorig.io.crop import crop
 from usd_autorig.io.load import load
 from usd_autorig.io.units import decide_units
 from usd_autorig.landmarks.character import (
@@ -19,8 +21,6 @@ from usd_autorig.landmarks.character import (
     neck_weights,
     skin_only,
 )
-from usd_autorig.io.crop import crop
-from characters import makehuman_character, makehuman_neck, obj_polygons, on_body, read_obj_groups, rotation
 
 
 def _head_of(parts, up_axis=None) -> Head:

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import usd_autorig  # noqa: F401
+from usd_autorig.cli import main
 from usd_autorig.muscles.specs import MUSCLE_NAMES, SPHINCTER_NAMES
 from usd_autorig.training.templates import ict_muscles, load_template, template_mediapipe
 from usd_autorig.usd import schema
-from usd_autorig.cli import main
 
 
 def _landmarks_json(path, dense):

@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from usd_autorig.training.templates import ict_muscles, load_template, template_mediapipe
-from usd_autorig.muscles import skull as S
-from usd_autorig.errors import InputError
-from usd_autorig.muscles.model import Skull
-
 from meshes import ict_skin_faces
+from usd_autorig.errors import InputError
+from usd_autorig.muscles import skull as S
+from usd_autorig.muscles.model import Skull
+from usd_autorig.training.templates import ict_muscles, load_template, template_mediapipe
 
 
 def _sphere(radius=1.0, subdivisions=4):

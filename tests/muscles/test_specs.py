@@ -47,9 +47,9 @@ def test_orbicularis_oculi_per_eye():
     right = np.array([[-4.4, 3.3, 8.7], [-1.8, 3.2, 9.2], [-3.2, 4.0, 9.6], [-3.2, 3.0, 9.5]])
     left = right * np.array([-1, 1, 1])
     r = orbicularis_oculi(right, up, "R")
-    l = orbicularis_oculi(left, up, "L")
-    assert r.major_axis[0] > 0 and l.major_axis[0] > 0  # both run toward the subject's left
-    assert np.allclose(r.semi_axes, l.semi_axes)
+    lt = orbicularis_oculi(left, up, "L")
+    assert r.major_axis[0] > 0 and lt.major_axis[0] > 0  # both run toward the subject's left
+    assert np.allclose(r.semi_axes, lt.semi_axes)
     x = (right[1] - right[0]) / np.linalg.norm(right[1] - right[0])
     y = up - x * (up @ x)
     y /= np.linalg.norm(y)
@@ -62,4 +62,3 @@ def test_orbicularis_oculi_per_eye():
     assert np.allclose(orbicularis_oculi(sunk, up, "R").semi_axes, r.semi_axes)
     with pytest.raises(ValueError):
         orbicularis_oculi(right, right[0] - right[1], "R")  # up parallel to the major axis
-

@@ -7,9 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from usd_autorig.cli import main
-
 from characters import makehuman_character, makehuman_neck, read_obj_groups, write_objects
+from usd_autorig.cli import main
 
 
 def _usd_moved(path):

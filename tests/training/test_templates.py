@@ -5,11 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from meshes import ict_skin_faces
 from usd_autorig.muscles.specs import MUSCLE_NAMES, SPHINCTER_NAMES, mirror_name
 from usd_autorig.training.makehuman import makehuman_muscles, read_base_vertex
 from usd_autorig.training.templates import ict_muscles, load_template
-
-from meshes import ict_skin_faces
 
 ICT_SKIN = 11248
 
@@ -50,9 +49,9 @@ def test_ict_neutral_muscles_are_mirror_symmetric(shared_data):
             assert 0 < m.start_radius < m.falloff_radius
         else:
             assert m.zone_width > 0 and m.zone_length > 0
-    r, l = muscles["orb_oculi_R"], muscles["orb_oculi_L"]
-    assert np.linalg.norm(r.center - _mirror(l.center)) < 0.1
-    assert np.allclose(r.semi_axes, l.semi_axes, atol=0.05)
+    r, lt = muscles["orb_oculi_R"], muscles["orb_oculi_L"]
+    assert np.linalg.norm(r.center - _mirror(lt.center)) < 0.1
+    assert np.allclose(r.semi_axes, lt.semi_axes, atol=0.05)
 
 
 def test_ict_muscles_anatomical_layout(shared_data):

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import usd_autorig  # noqa: F401  (schema first)
+from _synth import _grid, _rotation, _sphere, make_head
 from usd_autorig.errors import InputError
 from usd_autorig.expressions.recipes import library
 from usd_autorig.landmarks.result import Landmarks
@@ -16,8 +17,6 @@ from usd_autorig.muscles.model import Muscle
 from usd_autorig.usd.anchors import SkinSpace, skin_space
 from usd_autorig.usd.asset import create_asset, save_asset
 from usd_autorig.usd.rig import author_rig, find_rig_prim, read_rig
-
-from _synth import _grid, _rotation, _sphere, make_head
 
 
 def _head():

@@ -29,6 +29,7 @@ is only approximated or unsupported.
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 
 NAME = "expressions"
@@ -69,17 +70,16 @@ def _controls(rig):
 
 def run(args) -> int:
     import numpy as np
-
-    import usd_autorig  # noqa: F401  (registers the schema)
     from pxr import Sdf, Usd, Vt
 
-    from usd_autorig.io.atomic import check_writable, staged_many
+    import usd_autorig  # noqa: F401  (registers the schema)
     from usd_autorig.errors import InputError
     from usd_autorig.expressions.recipes import library
+    from usd_autorig.io.atomic import check_writable, staged_many
+    from usd_autorig.simulation.model import simulate_expressions
     from usd_autorig.usd.expressions import author_expressions
     from usd_autorig.usd.rig import find_rig_prim, read_rig
     from usd_autorig.usd.schema import RIG_API
-    from usd_autorig.simulation.model import simulate_expressions
 
     src = Path(args.rig)
     if not src.is_file():
@@ -143,9 +143,11 @@ def run(args) -> int:
             from PIL import Image
 
             Image.fromarray(sheet).save(tmp_png, format="PNG")
-    print(f"{out}: {len(prims)} expressions ({report.region_vertices} skin vertices simulated)")
-    print(f"lips: {'separate surfaces (they part)' if report.lips_separate else 'fused in the input mesh (cannot part; the mouth only stretches)'}")
+    sys.stdout.write(f"{out}: {len(prims)} expressions ({report.region_vertices} skin vertices simulated)\n")
+    lips = ("separate surfaces (they part)" if report.lips_separate
+            else "fused in the input mesh (cannot part; the mouth only stretches)")
+    sys.stdout.write(f"lips: {lips}\n")
     for n in sorted(report.support):
         if report.support[n] != "full":
-            print(f"  {n}: {report.support[n]} - {report.notes[n]}")
+            sys.stdout.write(f"  {n}: {report.support[n]} - {report.notes[n]}\n")
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 import time
 
 from usd_autorig.cli.inputs import add_input_arguments
@@ -22,32 +23,25 @@ def add_arguments(parser) -> None:
     parser.add_argument("--predictor", help="a trained predictor (.npz from `usdautorig train`), 'default' (the packaged "
                         "one, also used when this is omitted and it is installed) or 'none' (place muscles from "
                         "MediaPipe anchors)")
-    parser.add_argument("--landmarks", help="reuse landmarks from `usdautorig landmarks --json` instead of detecting them")
+    parser.add_argument("--landmarks", help="reuse landmarks from `usdautorig landmarks -o OUT.json` instead of detecting them")
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
 
 def load_predictor(spec):
-    """A predictor from a path or ``"default"`` (``usd_autorig.training.estimator.MusclePredictor``)."""
-    from usd_autorig.errors import InputError
+    """A saved predictor (inference only, no scikit-learn) from a path or ``"default"`` (the shipped one)."""
+    from usd_autorig.muscles.predictor import default_predictor_path, read_predictor
 
-    try:
-        from usd_autorig.training.estimator import MusclePredictor
-    except ImportError as error:
-        raise InputError(f"the muscle predictor is not available in this build ({error})", spec) from error
-    if spec == "default":
-        return MusclePredictor.load_default()
-    return MusclePredictor.load(spec)
+    return read_predictor(default_predictor_path() if spec == "default" else spec)
 
 
 def run(args) -> int:
     from usd_autorig.io.atomic import check_writable
+    from usd_autorig.io.confine import check_outputs
     from usd_autorig.io.load import load
     from usd_autorig.landmarks.export import read_landmarks_json
     from usd_autorig.muscles.layer import build_muscles
     from usd_autorig.muscles.skull import skull_quality
     from usd_autorig.usd.rig import write_rig
-
-    from usd_autorig.io.confine import check_outputs
 
     check_outputs([args.output, args.overlay], [args.input])
     check_writable(args.output)
@@ -87,9 +81,9 @@ def run(args) -> int:
         "seconds": {"load": round(t1 - t0, 3), "muscles": round(t2 - t1, 3), "write": round(t3 - t2, 3)},
     }
     if args.json:
-        print(json.dumps(summary, indent=1, default=float))
+        sys.stdout.write(json.dumps(summary, indent=1, default=float) + "\n")
     else:
-        print(f"{len(layer.muscles)} muscles ({layer.placement}), skull {len(layer.skull.vertices)} points, "
+        sys.stdout.write(f"{len(layer.muscles)} muscles ({layer.placement}), skull {len(layer.skull.vertices)} points, "
               f"min thickness {q.min_thickness_mm:.1f} mm, {q.self_intersections} self-intersections -> "
-              + ", ".join(str(p) for p in written))
+              + ", ".join(str(p) for p in written) + "\n")
     return 0

@@ -12,7 +12,7 @@ is built from a handful of explicit face points (:class:`FaceControls`), so
 it works from any landmark source: the project's landmark detector
 (:func:`controls_from_mediapipe`), the 68 Multi-PIE points of ICT-FaceKit
 (:func:`controls_from_multipie68`), or points given by hand
-(:func:`face_controls`). See ``MUSCLES.md`` §1.4.
+(:func:`face_controls`). See ``docs/expressions.md`` (the model: controls).
 """
 
 from __future__ import annotations
@@ -214,7 +214,7 @@ def controls_from_multipie68(points: NDArray) -> FaceControls:
 def controls_from_mediapipe(dense: NDArray) -> FaceControls:
     """:class:`FaceControls` from MediaPipe's 468/478 face-mesh points (file space).
 
-    Uses the indices of ``MUSCLES.md`` §3 (eyes 133/33, 362/263, lids
+    Uses the indices of ``usd_autorig/_data/landmarks_gao37.json`` (eyes 133/33, 362/263, lids
     159/145, 386/374, mouth corners 61/291, inner lips 13/14, menton 152,
     outline 234/454, cheeks 205/425).
     """
@@ -270,7 +270,7 @@ def controls_from_muscles(muscles, *, oculi_width_factor: float = 1.6, oculi_hei
     Mouth corners and lip line from ``orb_oris`` (ends of its major axis,
     ``b`` = half the lip height), eye corners and lid margins from
     ``orb_oculi_R``/``_L`` (semi-axes = half eye width / height times the
-    factors of ``MUSCLES.md`` §1.3), the chin below the ``mentalis``
+    factors of ``docs/muscles.md``, sphincters), the chin below the ``mentalis``
     insertion and the jaw joints behind the ``zyg_major`` origins.
     """
     by = {m.name: m for m in muscles}
@@ -294,7 +294,7 @@ def controls_from_muscles(muscles, *, oculi_width_factor: float = 1.6, oculi_hei
     up = _unit(up - (up @ mx) * mx)
     my = up if my is None else _unit(my)
     corners, lu, ll = [], [], []
-    for side, (c, x, y, a, b) in enumerate(eyes):
+    for _side, (c, x, y, a, b) in enumerate(eyes):
         y = up if y is None else _unit(y)
         hw, hh = a / oculi_width_factor, b / oculi_height_factor
         inward = x if (eye_mid - c) @ x > 0 else -x
@@ -329,7 +329,7 @@ def rotate_about(points: NDArray, pivot: NDArray, axis: NDArray, angle: NDArray)
     return pivot + p * c + kxp * s + k * kdp * (1 - c)
 
 
-def move_with_jaw(points: NDArray, controls: "FaceControls", recipe, weight=1.0, inverse: bool = False) -> NDArray:
+def move_with_jaw(points: NDArray, controls: FaceControls, recipe, weight=1.0, inverse: bool = False) -> NDArray:
     """Points (k, 3) moved by a recipe's jaw: turned by ``jaw_open`` degrees about the jaw-joint axis,
     then shifted by ``jaw_forward`` / ``jaw_sideways`` face widths, all scaled by ``weight`` (a scalar
     or (k,) skin weights). ``recipe``: anything with those three attributes (a Recipe). ``inverse``

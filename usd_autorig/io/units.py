@@ -86,7 +86,7 @@ def parse_units(text: str | float | None) -> float | None:
         try:
             value = float(text)
         except ValueError:
-            raise InputError(f"--units: unknown unit {text!r}; use one of {', '.join(UNITS)} or metres per unit")
+            raise InputError(f"--units: unknown unit {text!r}; use one of {', '.join(UNITS)} or metres per unit") from None
     if not (np.isfinite(value) and value > 0):
         raise InputError(f"--units: metres per unit must be a positive number, not {text!r}")
     return value

@@ -15,7 +15,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from usd_autorig.errors import InputError
 from usd_autorig.head import Head
@@ -117,10 +116,7 @@ def overlay_image(head: Head, landmarks: Landmarks, pixels: int = 1024, labels: 
     view = View(lm.view_direction, lm.view_up, np.asarray(center), float(half), int(pixels), 1.5 * scene.diagonal)
     image = Image.fromarray(render(scene, view).color)
     draw = ImageDraw.Draw(image)
-    try:
-        font = ImageFont.load_default(size=max(10, pixels // 90))
-    except TypeError:  # Pillow < 10.1
-        font = ImageFont.load_default()
+    font = ImageFont.load_default(size=max(10, pixels // 90))
     r = max(2, pixels // 300)
     ok = np.isfinite(lm.dense).all(axis=1)
     for x, y, _ in view.project(lm.dense[ok]):
@@ -142,7 +138,7 @@ def overlay_image(head: Head, landmarks: Landmarks, pixels: int = 1024, labels: 
 
 
 def read_landmarks_json(path) -> Landmarks:
-    """Landmarks from a :func:`landmarks_json` file (``usdautorig landmarks --json``): MediaPipe's points
+    """Landmarks from a :func:`landmarks_json` file (``usdautorig landmarks -o OUT.json``): MediaPipe's points
     (``dense478``), the 37 named ones when the file has all of them (else read off the dense ones,
     :meth:`Landmarks.from_dense`) and the detector; no anchors.
 
@@ -164,5 +160,5 @@ def read_landmarks_json(path) -> Landmarks:
     named = data.get("named") or {}
     if len(named) != 37:
         return Landmarks.from_dense(pts, path=source, detector=detector)
-    return Landmarks(path=source, names=tuple(named), points=np.array([[np.nan] * 3 if named[k] is None else named[k] for k in named], dtype=np.float64),
-                     dense=pts, detector=detector)
+    points = np.array([[np.nan] * 3 if named[k] is None else named[k] for k in named], dtype=np.float64)
+    return Landmarks(path=source, names=tuple(named), points=points, dense=pts, detector=detector)

@@ -60,7 +60,7 @@ class Landmarks:
     Landmarks read back hold what their source stores, the rest left at its default (None,
     empty or zero): from a rig (:func:`usd_autorig.usd.rig.read_rig`) the points, anchors,
     confidences and detector of both schemes, anchors then indexing the triangles of the rig's
-    skin meshes; from a ``usdautorig landmarks --json`` file
+    skin meshes; from a ``usdautorig landmarks -o OUT.json`` file
     (:func:`usd_autorig.landmarks.export.read_landmarks_json`) the points and the detector;
     built from MediaPipe's points alone (:meth:`from_dense`) the 37 read off them.
 

@@ -16,15 +16,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.muscles.properties import muscle_properties
-from usd_autorig.muscles.specs import MUSCLE_NAMES, mediapipe_endpoints
-from usd_autorig.muscles.sphincters import sphincters_from_mediapipe
 from usd_autorig.errors import InputError
+from usd_autorig.geometry.surface import barycentric, closest_points, vertex_normals
 from usd_autorig.landmarks.result import Landmarks
 from usd_autorig.landmarks.scheme import gao37_from_dense
 from usd_autorig.muscles.model import Muscle, Skull
+from usd_autorig.muscles.properties import muscle_properties
 from usd_autorig.muscles.skull import fit_skull_mesh, units_per_mm
-from usd_autorig.geometry.surface import barycentric, closest_points, vertex_normals
+from usd_autorig.muscles.specs import MUSCLE_NAMES, mediapipe_endpoints
+from usd_autorig.muscles.sphincters import sphincters_from_mediapipe
 
 __all__ = ["MuscleLayer", "build_muscles", "skin_mesh_index", "place_endpoints", "anchor_on_skin"]
 
@@ -82,7 +82,8 @@ def place_endpoints(dense478, gao37=None, predictor=None) -> tuple[NDArray[np.fl
         pred = np.asarray(predictor.predict(np.asarray(lm, dtype=np.float64)[None]), dtype=np.float64)
         pred = pred.reshape(-1, len(MUSCLE_NAMES), 2, 3)[0]
         method = getattr(predictor, "method", None)
-        name = getattr(predictor, "name", None) or (f"{type(predictor).__name__}({method})" if method else type(predictor).__name__)
+        name = getattr(predictor, "name", None) or (
+            f"{type(predictor).__name__}({method})" if method else type(predictor).__name__)
         return pred, f"predictor: {name}"
     return mediapipe_endpoints(dense478), "mediapipe anchors"
 
@@ -112,7 +113,7 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
         with them (their 37 points feed the predictor);
         None runs :func:`usd_autorig.landmarks.stage.detect_landmarks`.
     predictor : object with ``predict((1, 37, 3)) -> (1, 23, 2, 3)``, optional
-        A trained muscle predictor; None places muscles from MediaPipe anchors (``MUSCLES.md`` §2).
+        A trained muscle predictor; None places muscles from MediaPipe anchors (``docs/muscles.md`` (muscle set)).
     skin_mesh : int, optional
         The mesh of ``head.meshes`` that is the skin (default :func:`skin_mesh_index`): the skull
         is fitted and insertions are anchored on it only. Anchors index ``head.faces``; the
@@ -151,8 +152,8 @@ def build_muscles(head, landmarks=None, predictor=None, *, skin_mesh: int | None
 
     origins, s_face, s_bary = project_onto_skull(skull, ends[:, 0], -normals)
     endpoints = np.stack([origins, ins], axis=1)
-    muscles = muscle_properties(endpoints, units_per_mm=scale, insertion_faces=face_ids[ins_face], insertion_barycentrics=ins_bary,
-                                        origin_faces=s_face, origin_barycentrics=s_bary)
+    muscles = muscle_properties(endpoints, units_per_mm=scale, insertion_faces=face_ids[ins_face],
+                                insertion_barycentrics=ins_bary, origin_faces=s_face, origin_barycentrics=s_bary)
     sph = sphincters_from_mediapipe(dense)
     return MuscleLayer(muscles=tuple(muscles) + tuple(sph), skull=skull, placement=placement, units_per_mm=scale,
                        dense=dense, skin_mesh=skin, skin_origins=skin_o)

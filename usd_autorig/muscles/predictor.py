@@ -27,8 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.distance import cdist
 
-from usd_autorig.geometry.align import fit_similarity
 from usd_autorig.errors import InputError
+from usd_autorig.geometry.align import fit_similarity
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "METHODS", "FittedPredictor", "apply_model", "default_predictor_path", "infer",
            "rbf", "read_predictor"]

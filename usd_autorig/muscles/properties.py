@@ -3,7 +3,7 @@ properties.py
 -------------
 
 The per-muscle properties (Gao et al. 2010, "Sphincter Muscle and Skull Fitting";
-``MUSCLES.md`` §6): influence angles and the length-regressed radii and zone sizes, as a
+``docs/muscles.md``, properties): influence angles and the length-regressed radii and zone sizes, as a
 table fitted on training rigs (:func:`fit_properties`), shipped in the package
 (:func:`load_properties`) and applied to placed endpoints (:func:`muscle_properties`).
 """
@@ -27,7 +27,7 @@ log = logging.getLogger(__name__)
 #: properties regressed on muscle length, per kind
 REGRESSED = {"linear": ("start_radius", "falloff_radius"), "sheet": ("zone_length", "zone_width", "zone_margin")}
 
-# MUSCLES.md s6.3 defaults: (omega deg, Rs/L, Rf/L, K/L) linear; (K/L, Lz/L, W mm, Lm/L) sheet
+# default properties (docs/muscles.md, properties): (omega deg, Rs/L, Rf/L, K/L) linear; (K/L, Lz/L, W mm, Lm/L) sheet
 _DEFAULTS = {
     "corrugator": (30, 0.9, 1.5, 0.35), "llsan": (25, 0.9, 1.3, 0.25), "lls": (30, 0.9, 1.3, 0.25),
     "zyg_minor": (30, 0.9, 1.3, 0.20), "zyg_major": (40, 0.95, 1.4, 0.30), "risorius": (35, 0.95, 1.3, 0.20),
@@ -41,7 +41,7 @@ def _base(name: str) -> str:
 
 
 def default_properties() -> dict:
-    """The ``MUSCLES.md`` §6.3 defaults as a property table (see :func:`fit_properties`)."""
+    """The default properties (``docs/muscles.md``, properties) as a property table (see :func:`fit_properties`)."""
     table = {}
     for spec in MUSCLE_SPECS:
         d = _DEFAULTS[_base(spec.name)]
@@ -70,7 +70,7 @@ def fit_properties(lengths_mm, properties: dict, *, names=MUSCLE_NAMES, contract
     names : sequence of str
         The m muscle names.
     contraction : dict of str to float, optional
-        Contraction limits to record (default: the §6.3 defaults).
+        Contraction limits to record (default: those of the default property table).
 
     Returns
     -------
@@ -112,7 +112,7 @@ def load_properties() -> dict:
     res = resources.files("usd_autorig").joinpath("_data", "muscle_properties.json")
     if res.is_file():
         return json.loads(res.read_text())
-    log.warning("muscle_properties.json is missing from the package: using the MUSCLES.md s6.3 defaults")
+    log.warning("usd_autorig/_data/muscle_properties.json is missing from the package: using the default properties")
     return default_properties()
 
 
@@ -162,7 +162,8 @@ def muscle_properties(endpoints, *, units_per_mm: float, table: dict | None = No
         out.append(Muscle(
             name=name, kind=spec.kind, side=spec.side, action_units=spec.action_units, origin=o.copy(), insertion=i.copy(),
             insertion_face=-1 if insertion_faces is None else int(insertion_faces[j]),
-            insertion_barycentric=None if insertion_barycentrics is None else np.asarray(insertion_barycentrics[j], dtype=np.float64),
+            insertion_barycentric=(None if insertion_barycentrics is None
+                                   else np.asarray(insertion_barycentrics[j], dtype=np.float64)),
             origin_face=-1 if origin_faces is None else int(origin_faces[j]),
             origin_barycentric=None if origin_barycentrics is None else np.asarray(origin_barycentrics[j], dtype=np.float64),
             contraction_limit=float(rec["contraction_limit"]), **kw,

@@ -24,7 +24,6 @@ from numpy.typing import NDArray
 from scipy.interpolate import RBFInterpolator
 
 from usd_autorig.errors import InputError
-from usd_autorig.muscles.model import Skull
 from usd_autorig.geometry.surface import (
     ClosestPoints,
     barycentric,
@@ -35,6 +34,7 @@ from usd_autorig.geometry.surface import (
     vertex_components,
     vertex_normals,
 )
+from usd_autorig.muscles.model import Skull
 
 __all__ = [
     "DEPTH_TABLE",
@@ -336,7 +336,8 @@ def _largest_component(faces: NDArray[np.int64], keep: NDArray[np.bool_]) -> NDA
 
 def _offset_and_smooth(v, normals, depth, avg, used, iterations):
     """Offset skin points inward by depth, then Taubin-smooth (lambda 0.5, mu -0.53) over the region;
-    ``avg`` is the region's neighbour-mean operator (:func:`usd_autorig.geometry.surface.neighbour_mean` of the adjacency among ``used``)."""
+    ``avg`` is the region's neighbour-mean operator (:func:`usd_autorig.geometry.surface.neighbour_mean`
+    of the adjacency among ``used``)."""
     pts = (v - depth[:, None] * normals)[used]
     for _ in range(iterations):
         pts = pts + 0.5 * (avg @ pts - pts)

@@ -6,7 +6,7 @@ The muscle set of the rig: its fixed list of 23 linear and sheet muscles with th
 anchors, the three sphincters' names and the MediaPipe points they are measured from, and
 placement of the muscles straight from MediaPipe points.
 
-Muscles follow ``MUSCLES.md`` §2: 23 linear and sheet muscles (11 bilateral pairs and the
+Muscles follow ``docs/muscles.md`` (muscle set): 23 linear and sheet muscles (11 bilateral pairs and the
 midline mentalis), plus the sphincters orbicularis oris and orbicularis oculi (right, left;
 :mod:`usd_autorig.muscles.sphincters`); their per-muscle properties are in
 :mod:`usd_autorig.muscles.properties`. Positions are in the space of the points given (file space
@@ -34,7 +34,7 @@ __all__ = [
 
 @dataclass(frozen=True, slots=True)
 class MuscleSpec:
-    """One linear or sheet muscle of the fixed set (``MUSCLES.md`` §2).
+    """One linear or sheet muscle of the fixed set (``docs/muscles.md`` (muscle set)).
 
     Attributes
     ----------
@@ -65,7 +65,7 @@ def _pair(base: str, kind: str, aus: tuple[int, ...], o_r: int, o_l: int, i_r: i
     ]
 
 
-#: the 23 linear and sheet muscles in their fixed order (MUSCLES.md §2 table)
+#: the 23 linear and sheet muscles in their fixed order (docs/muscles.md, muscle set)
 MUSCLE_SPECS: tuple[MuscleSpec, ...] = tuple(
     _pair("frontalis_med", "sheet", (1,), 109, 338, 107, 336)
     + _pair("frontalis_lat", "sheet", (2,), 103, 332, 63, 293)

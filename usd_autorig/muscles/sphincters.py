@@ -2,7 +2,7 @@
 sphincters.py
 -------------
 
-The three sphincters as ellipses (Gao et al. 2010, Eq. 6; ``MUSCLES.md`` §1.3): orbicularis oris
+The three sphincters as ellipses (Gao et al. 2010, Eq. 6; ``docs/muscles.md``, sphincters): orbicularis oris
 and orbicularis oculi of each eye, measured from mouth and eye landmarks.
 """
 
@@ -32,7 +32,8 @@ def _plane_axes(right: NDArray[np.float64], left: NDArray[np.float64], up) -> tu
     return x, y, np.cross(x, y)
 
 
-def orbicularis_oris(mouth, up, *, influence_scale: float = 1.6, stiffness=(1.0, 0.6, 0.3), contraction_limit: float = 0.5) -> Muscle:
+def orbicularis_oris(mouth, up, *, influence_scale: float = 1.6, stiffness=(1.0, 0.6, 0.3),
+                     contraction_limit: float = 0.5) -> Muscle:
     """Orbicularis oris as the ellipse of Gao et al. 2010, Eq. (6).
 
     Centre C = mean of the eight mouth landmarks; a = (|C - FP7| + |C - FP8|) / 2 (to the
@@ -65,7 +66,7 @@ def orbicularis_oris(mouth, up, *, influence_scale: float = 1.6, stiffness=(1.0,
 
 def orbicularis_oculi(eye, up, side: str, *, width_factor: float = 1.6, height_factor: float = 2.2,
                       influence_scale: float = 1.0, stiffness=(0.6, 1.0, 0.1), contraction_limit: float = 0.3) -> Muscle:
-    """Orbicularis oculi of one eye (``MUSCLES.md`` §1.3): a = half eye width x 1.6, b = half eye
+    """Orbicularis oculi of one eye (``docs/muscles.md``, sphincters): a = half eye width x 1.6, b = half eye
     height x 2.2, in the plane of the corner axis and the face's up vector. Width, height and centre
     (corner midpoint moved up to the lids' mid-height) are measured in that plane; the height is at
     least a quarter of the width (closed eyes).

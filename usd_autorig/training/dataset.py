@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.muscles.specs import MUSCLE_NAMES
 from usd_autorig.errors import InputError, OutputError
 from usd_autorig.landmarks.result import Landmarks
+from usd_autorig.muscles.specs import MUSCLE_NAMES
 from usd_autorig.usd.rig import author_rig, read_rig
 
 __all__ = [
@@ -241,8 +241,9 @@ def read_dataset(directory, *, min_heads: int = 3, muscle_names=None) -> Dataset
         Not a folder, too few heads, a head without a rig, ``gao37`` landmarks or some of
         the muscles, or heads whose muscle or landmark sets differ.
     """
-    import usd_autorig  # noqa: F401  (registers the schema before pxr.Usd is used)
     from pxr import Usd, UsdGeom
+
+    import usd_autorig  # noqa: F401  (registers the schema before pxr.Usd is used)
 
     folder = Path(directory)
     if not folder.is_dir():
@@ -462,10 +463,9 @@ def build_dataset(source: str, seeds: range, out_dir, *, shared=None, detect=Non
         The ``dataset.json`` content (heads, timings).
     """
     import usd_autorig  # noqa: F401
-
-    from usd_autorig.usd.asset import create_asset, save_asset
     from usd_autorig.io.atomic import write_text
     from usd_autorig.io.load import load
+    from usd_autorig.usd.asset import create_asset, save_asset
 
     if source not in SOURCES:
         raise InputError(f"{source}: unknown dataset source; expected one of {', '.join(SOURCES)}")

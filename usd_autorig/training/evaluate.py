@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from pathlib import Path
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -197,7 +198,9 @@ def evaluate_predictor(model, data: Dataset, *, method: str | None = None) -> di
 
 
 def reference_landmarks478(data: Dataset, place: Callable | None = None) -> dict | None:
-    """The reference that places muscles straight from the 478 detected landmarks (MUSCLES.md §2 anchors).
+    """The reference that places muscles straight from the 478 detected landmarks.
+
+    Muscles sit on the MediaPipe anchors of ``usd_autorig.muscles.specs.MUSCLE_SPECS``.
 
     Parameters
     ----------

@@ -198,6 +198,7 @@ def makehuman_muscles(vertices, *, base_vertex=None, faces=None, units_per_mm: f
     template = makehuman_template(base_vertex, faces)
     n = template["topology"]["n_vertices"]
     if v.ndim != 2 or v.shape != (n, 3):
-        hint = "" if base_vertex is not None else "; pass base_vertex (head_vertex_to_base_vertex) for another vertex order or cut"
+        hint = ("" if base_vertex is not None
+                else "; pass base_vertex (head_vertex_to_base_vertex) for another vertex order or cut")
         raise ValueError(f"vertices must be ({n}, 3) for the MakeHuman template, got {v.shape}{hint}")
     return template_muscles(v, template, units_per_mm=units_per_mm)

@@ -11,7 +11,7 @@ MakeHuman heads of other vertex orders or cuts are matched in :mod:`usd_autorig.
 from __future__ import annotations
 
 import json
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 
 import numpy as np
@@ -25,7 +25,7 @@ __all__ = ["load_template", "template_muscles", "template_mediapipe", "ict_muscl
 _TEMPLATE_FILES = {"ict": "muscle_template_ict.json", "makehuman": "muscle_template_makehuman.json"}
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_template(source: str = "ict") -> dict:
     """The muscle template shipped for a topology (``"ict"`` or ``"makehuman"``), as parsed JSON.
 
@@ -66,7 +66,8 @@ def template_muscles(vertices, template: dict, *, units_per_mm: float | None = N
     Insertions are the skin anchors; origins are their skin anchors pushed inward along
     the local skin normal by the anchored soft-tissue depth (the depth table of
     :mod:`usd_autorig.muscles.skull`, so they lie within a few mm of a skull fitted on that
-    head, which is further smoothed and thinned where space is short); properties are measured from the template's property anchors
+    head, which is further smoothed and thinned where space is short); properties are measured from the template's
+    property anchors
     (fall-off radii and cone angle of linear muscles, zone length, width and margin of
     sheets); sphincters come from their landmark anchors (Eq. 6).
 
@@ -82,7 +83,8 @@ def template_muscles(vertices, template: dict, *, units_per_mm: float | None = N
     Returns
     -------
     tuple of Muscle
-        The 23 muscles in :data:`usd_autorig.muscles.specs.MUSCLE_NAMES` order, then :data:`usd_autorig.muscles.specs.SPHINCTER_NAMES`.
+        The 23 muscles in :data:`usd_autorig.muscles.specs.MUSCLE_NAMES` order, then
+        :data:`usd_autorig.muscles.specs.SPHINCTER_NAMES`.
     """
     v = np.asarray(vertices, dtype=np.float64)
     n_expected = template["topology"]["n_vertices"]
@@ -154,7 +156,7 @@ def ict_muscles(vertices, *, units_per_mm: float = 0.1) -> tuple[Muscle, ...]:
     Returns
     -------
     tuple of Muscle
-        :data:`usd_autorig.muscles.specs.MUSCLE_NAMES` then :data:`usd_autorig.muscles.specs.SPHINCTER_NAMES`; insertion faces index the fan
-        triangulation of the head-skin polygons (as :class:`~usd_autorig.head.Head` builds it).
+        :data:`usd_autorig.muscles.specs.MUSCLE_NAMES` then :data:`usd_autorig.muscles.specs.SPHINCTER_NAMES`;
+        insertion faces index the fan triangulation of the head-skin polygons (as :class:`~usd_autorig.head.Head` builds it).
     """
     return template_muscles(vertices, load_template("ict"), units_per_mm=units_per_mm)
