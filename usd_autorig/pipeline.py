@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from usd_autorig import __version__
+from usd_autorig.errors import InputError, OutputError, StageError, UsageError, failure_record
 from usd_autorig.io.atomic import check_writable, write_text
 from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES, check_memory, check_outputs
-from usd_autorig.errors import InputError, OutputError, StageError, UsageError, failure_record
 from usd_autorig.preload import enabled, preload
 
 __all__ = ["rig", "rig_options", "input_digest", "RigResult", "STAGES", "DEFAULT_SHAPES", "PROFILES", "JAW_MODES"]

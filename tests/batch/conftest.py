@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 
 import pytest
+
 from meshes import quad_grid, write_obj
 
 distributed = pytest.importorskip("distributed", reason="the batch extra (dask[distributed]) is not installed")
@@ -72,7 +73,8 @@ def reference(heads, tmp_path_factory) -> Path:
         folder.mkdir()
         stem = folder / src.stem
         assert main(["-q", "rig", str(src), "-o", f"{stem}.usdc", "--gltf", f"{stem}.glb",
-                     "--preview", f"{stem}_sheet.png", "--hero", f"{stem}_hero.png", "--report", f"{stem}_report.json", "--shapes", SHAPES]) == 0
+                     "--preview", f"{stem}_sheet.png", "--hero", f"{stem}_hero.png",
+                     "--report", f"{stem}_report.json", "--shapes", SHAPES]) == 0
     return out
 
 

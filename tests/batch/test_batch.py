@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 
 from conftest import SHAPES
-
 from usd_autorig.batch import rig_many
 from usd_autorig.batch.inputs import HeadJob
 from usd_autorig.batch.run import up_to_date

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import distributed
 import pytest
-from conftest import SHAPES
 from test_batch import assert_same_outputs
+
+from conftest import SHAPES
 
 ROOT = Path(__file__).resolve().parents[2]
 DASK = Path(sys.executable).with_name("dask")

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from usd_autorig.batch.inputs import HeadJob, collect, outputs
-from usd_autorig.errors import UsageError
 from usd_autorig.cli import main
+from usd_autorig.errors import UsageError
 
 
 def _touch(path: Path) -> Path:

@@ -7,8 +7,9 @@ import json
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
-from conftest import chromium_driver
 from selenium.webdriver.common.by import By
+
+from conftest import chromium_driver
 
 
 def test_summary_page_in_chromium(batch):

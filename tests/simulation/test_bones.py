@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from skin_scenes import sheet, sphere_head, waters_muscle
 
+from skin_scenes import sheet, sphere_head, waters_muscle
 from usd_autorig.expressions.recipes import Recipe
 from usd_autorig.muscles.model import Skull
 from usd_autorig.simulation.model import build_model

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import TextIO
 
@@ -47,7 +47,7 @@ class Progress:
         """Count a finished (or skipped) head and log its line."""
         self.counts[result.status] = self.counts.get(result.status, 0) + 1
         if self._log is not None:
-            when = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+            when = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
             peak = "" if result.peak_rss_mb is None else f"{result.peak_rss_mb:.0f}MiB"
             fields = (when, result.name, result.status, f"exit={result.exit_code}", f"stage={result.stage or '-'}",
                       f"{result.wall:.2f}s", peak, result.worker, result.message.replace("\n", " "))

@@ -168,7 +168,8 @@ class SkinModel:
 
         Recipes are solved in batches of ``chunk`` (one multi-right-hand-side
         solve per iteration); batches run on ``workers`` threads (default: the
-        machine's cores, at most 4, or ``USD_AUTORIG_THREADS``: :mod:`usd_autorig.threads`). Every batch is independent, so the result
+        machine's cores, at most 4, or ``USD_AUTORIG_THREADS``: :mod:`usd_autorig.threads`).
+        Every batch is independent, so the result
         does not depend on the number of workers. (Forked processes were tried:
         on two cores the memory-bound solve gained 1.33x, no more than threads,
         and a fork inside a process with other threads can deadlock.)
