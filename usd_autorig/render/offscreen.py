@@ -24,6 +24,7 @@ direction: :meth:`View.rays` gives the rays, :meth:`View.project` the inverse.
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import logging
 import os
@@ -430,6 +431,9 @@ def offscreen_renderer(width: int, height: int | None = None):
 
     if _RENDERER is None:
         _RENDERER = pyrender.OffscreenRenderer(width, height)
+        # torn down at exit while every module is still there: left to the interpreter's final
+        # clean-up, PyOpenGL can print its handler table to stdout, which pipelines read
+        atexit.register(_drop_renderer)
     elif (_RENDERER.viewport_width, _RENDERER.viewport_height) != (width, height):
         _RENDERER.viewport_width = width
         _RENDERER.viewport_height = height
