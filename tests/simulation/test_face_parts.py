@@ -36,14 +36,14 @@ def _mouth_sheet(kind: str):
 
 
 def test_lip_analysis_tells_separate_from_fused():
-    from usd_autorig.expressions.actuators import edge_graph
-    from usd_autorig.expressions.controls import analyse_lips
+    from usd_autorig.expressions.lips import analyse_lips
+    from usd_autorig.geometry.surface import edge_lengths
 
     up = np.array([0.0, 1.0, 0.0])
     for kind, expect in (("slit", True), ("hole", True), ("fused", False)):
         v, f, centre = _mouth_sheet(kind)
         gap = np.array([0.0, 0.12 if kind == "hole" else 0.0, 0.0])
-        lips = analyse_lips(v, f, edge_graph(v, f), centre + gap, centre - gap, 1.0, 0.8, up=up)
+        lips = analyse_lips(v, f, edge_lengths(v, f), centre + gap, centre - gap, 1.0, 0.8, up=up)
         assert lips.separate is expect, kind
         assert np.isscalar(lips.geodesic_ratio)
         if kind == "slit":
@@ -54,7 +54,7 @@ def test_lip_analysis_tells_separate_from_fused():
 
 
 def test_follower_parts_move_with_the_closest_skin_point():
-    from usd_autorig.expressions.controls import find_parts
+    from usd_autorig.expressions.parts import find_parts
 
     v, f, ms, c = sphere_head()
     # a small strip (a lash line) hovering just off the forehead: a follower part

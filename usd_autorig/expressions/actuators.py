@@ -38,6 +38,7 @@ from scipy.spatial import cKDTree
 
 from usd_autorig.expressions.controls import FaceControls, rotate_about
 from usd_autorig.expressions.lips import LipAnalysis, smoothstep
+from usd_autorig.geometry.surface import edge_lengths
 from usd_autorig.muscles.model import Muscle
 
 __all__ = [
@@ -46,7 +47,6 @@ __all__ = [
     "SECTORS",
     "PSEUDO_ACTUATORS",
     "parse_token",
-    "edge_graph",
     "muscle_field",
     "pseudo_field",
 ]
@@ -120,22 +120,6 @@ def parse_token(token: str) -> tuple[str, str | None, str | None]:
         else:
             raise ValueError(f"actuator token {token!r}: unknown qualifier {q!r}")
     return name, mode, sector
-
-
-def edge_graph(vertices: NDArray, faces: NDArray):
-    """Sparse symmetric (n, n) csr matrix of mesh edge lengths."""
-    from scipy.sparse import coo_matrix
-
-    f = np.asarray(faces, dtype=np.int64)
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    e = np.sort(e, axis=1)
-    n = len(vertices)
-    key = np.unique(e[:, 0] * n + e[:, 1])  # unique undirected edges, sorted (1-d: far faster than axis=0)
-    e = np.stack([key // n, key % n], axis=1)
-    length = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
-    length = np.maximum(length, 1e-12)
-    g = coo_matrix((np.r_[length, length], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n))
-    return g.tocsr()
 
 
 def _tangent(d: NDArray, normals: NDArray, keep_length: bool = True) -> NDArray:
@@ -318,7 +302,7 @@ def muscle_field(
     tree : cKDTree, optional
         KD-tree over ``vertices`` (built when missing).
     graph : sparse (n, n), optional
-        Edge-length graph (:func:`edge_graph`); needs ``faces`` when missing.
+        Edge-length graph (:func:`~usd_autorig.geometry.surface.edge_lengths`); needs ``faces`` when missing.
 
     Returns
     -------
@@ -333,7 +317,7 @@ def muscle_field(
     if graph is None and muscle.kind != "sphincter":
         if faces is None:
             raise ValueError("muscle_field needs faces or graph for linear and sheet muscles")
-        graph = edge_graph(v, faces)
+        graph = edge_lengths(v, faces)
     if muscle.kind == "linear":
         idx, w, disp = _linear(muscle, v, nrm, tree, graph)
     elif muscle.kind == "sheet":

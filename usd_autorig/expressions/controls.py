@@ -23,25 +23,19 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.expressions.lips import LipAnalysis, analyse_lips, smoothstep
-from usd_autorig.expressions.parts import Parts, find_parts
+from usd_autorig.expressions.lips import LipAnalysis, smoothstep
 from usd_autorig.geometry.surface import edge_adjacency, laplacian_smooth
 
-#: re-exported: ``simulation/model.py`` imports the lip analysis and the parts from here
 __all__ = [
     "FaceControls",
     "move_with_jaw",
-    "LipAnalysis",
-    "Parts",
     "face_controls",
     "controls_from_multipie68",
     "controls_from_mediapipe",
     "controls_from_gao37",
     "controls_from_muscles",
-    "analyse_lips",
     "jaw_weights",
     "eyelid_weights",
-    "find_parts",
     "rotate_about",
 ]
 

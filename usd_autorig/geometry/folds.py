@@ -18,7 +18,7 @@ from scipy.sparse import coo_matrix, csgraph, csr_matrix
 
 from usd_autorig.geometry.align import kabsch_rotations
 from usd_autorig.geometry.polygons import index_ranges
-from usd_autorig.geometry.surface import edge_adjacency
+from usd_autorig.geometry.surface import edge_adjacency, triangle_incidence
 
 __all__ = ["FoldPatches", "folded_over", "fold_flags", "inverted_triangles"]
 
@@ -76,11 +76,9 @@ class FoldPatches:
     """
 
     def __init__(self, rest: NDArray, tris: NDArray, counted: NDArray, movable: NDArray, unit: float = 1.0):
-        k, t = len(rest), len(tris)
+        k = len(rest)
         self.rest, self.tris, self.movable = rest, tris, movable
-        rows = np.repeat(np.arange(t), 3)
-        self.inc = coo_matrix((np.ones(3 * t), (rows, tris.ravel())), shape=(t, k)).tocsr()
-        self.inc_t = self.inc.T.tocsr()
+        self.inc, self.inc_t = triangle_incidence(k, tris)
         ok = np.linalg.norm(np.cross(rest[tris[:, 1]] - rest[tris[:, 0]], rest[tris[:, 2]] - rest[tris[:, 0]]),
                             axis=1) > 0
         self.counted = counted & ok & ~self.folded(rest.T[:, :, None])[:, 0]
@@ -257,8 +255,7 @@ def fold_flags(vertices: NDArray, faces: NDArray) -> NDArray[np.bool_]:
     """(m,) bool: triangles whose normal points against the summed normals of the triangles around them."""
     v = np.asarray(vertices, float)
     f = np.asarray(faces, np.int64)
-    inc = coo_matrix((np.ones(3 * len(f)), (np.repeat(np.arange(len(f)), 3), f.ravel())), shape=(len(f), len(v))).tocsr()
-    return folded_over(v.T[:, :, None], f, inc, inc.T.tocsr())[:, 0]
+    return folded_over(v.T[:, :, None], f, *triangle_incidence(len(v), f))[:, 0]
 
 
 def inverted_triangles(vertices: NDArray, faces: NDArray, displacement: NDArray) -> tuple[int, int]:

@@ -16,8 +16,8 @@ from scipy.sparse.csgraph import connected_components
 
 from usd_autorig.geometry import polygons
 
-__all__ = ["ClosestPoints", "barycentric", "closest_points", "edge_adjacency", "laplacian_smooth", "neighbour_mean",
-           "vertex_components", "vertex_normals"]
+__all__ = ["ClosestPoints", "barycentric", "closest_points", "edge_adjacency", "edge_lengths", "laplacian_smooth",
+           "neighbour_mean", "triangle_incidence", "vertex_components", "vertex_normals"]
 
 
 def vertex_normals(vertices: NDArray, faces: NDArray) -> NDArray[np.float64]:
@@ -84,6 +84,26 @@ def edge_adjacency(n_points: int, faces: NDArray) -> csr_matrix:
     return a
 
 
+def edge_lengths(vertices: NDArray, faces: NDArray) -> csr_matrix:
+    """(n, n) symmetric CSR float64 matrix of the triangles' edge lengths (file units) at ``vertices``
+    (n, 3): the pattern of :func:`edge_adjacency`, each length at least 1e-12 so that no edge reads as
+    missing (the graph of the geodesic distances along the surface)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    g = edge_adjacency(len(v), faces)
+    rows = np.repeat(np.arange(g.shape[0]), np.diff(g.indptr))
+    g.data = np.maximum(np.linalg.norm(v[rows] - v[g.indices], axis=1), 1e-12)
+    return g
+
+
+def triangle_incidence(n_points: int, faces: NDArray) -> tuple[csr_matrix, csr_matrix]:
+    """The (m, n) triangle-vertex incidence of ``faces`` (m, 3) (a one at each corner) and its (n, m)
+    transpose, both CSR float64."""
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    m = len(f)
+    inc = coo_matrix((np.ones(3 * m), (np.repeat(np.arange(m), 3), f.ravel())), shape=(m, n_points)).tocsr()
+    return inc, inc.T.tocsr()
+
+
 def vertex_components(n_points: int, faces: NDArray) -> tuple[int, NDArray[np.int32]]:
     """Edge-connected components of a triangle surface: their count and each point's label
     (components numbered by their lowest point; every unused point is a component of its own)."""
@@ -100,32 +120,49 @@ def neighbour_mean(adjacency: csr_matrix) -> csr_matrix:
 def laplacian_smooth(values: NDArray, adjacency: csr_matrix, iterations: int, *, mask: NDArray | None = None,
                      mean: csr_matrix | None = None) -> NDArray[np.float64]:
     """Uniform Laplacian smoothing of per-vertex values: each iteration moves every value half way to
-    the mean of its neighbours.
+    the mean of its neighbours (all values at once, from the previous iteration's).
 
     Parameters
     ----------
-    values : (n,) or (n, d) float
+    values : (n,) or (n, ...) float
+        One value, vector or stack of them per vertex (e.g. (n, 3, S): S shapes' displacements).
     adjacency : (n, n) sparse
         :func:`edge_adjacency` of the surface.
     iterations : int
-    mask : (n,) bool, optional
-        Only these vertices move (all by default); vertices without neighbours never move.
+    mask : (n,) or (n, ...) bool, optional
+        Only these vertices move (all by default); a mask shaped like ``values`` (or broadcasting to
+        it) says per entry, e.g. per shape. Vertices without neighbours never move. Only the rows
+        some entry of the mask moves are computed.
     mean : (n, n) sparse, optional
         :func:`neighbour_mean` of ``adjacency`` when already built.
 
     Returns
     -------
-    float64 array shaped like ``values``
+    float64 array shaped like ``values`` (C order)
     """
     mean = neighbour_mean(adjacency) if mean is None else mean
-    fixed = np.asarray(adjacency.getnnz(axis=1) == 0)
-    if mask is not None:
-        fixed = fixed | ~np.asarray(mask, dtype=bool)
-    out = np.array(values, dtype=np.float64, copy=True)
+    out = np.array(values, dtype=np.float64, order="C", copy=True)
+    n = len(out)
+    linked = np.asarray(adjacency.getnnz(axis=1) > 0)
+    move = linked if mask is None else np.asarray(mask, dtype=bool)
+    if move.ndim == 1:
+        move = move.reshape((n,) + (1,) * (out.ndim - 1))
+    move = move & linked.reshape((n,) + (1,) * (move.ndim - 1))
+    rows = np.flatnonzero(move.reshape(n, -1).any(axis=1))
+    if len(rows) == 0:
+        return out
+    whole = len(rows) == n
+    near_mean = mean if whole else mean[rows]
+    move = move if whole else move[rows]
     for _ in range(iterations):
-        new = 0.5 * out + 0.5 * (mean @ out)
-        new[fixed] = out[fixed]
-        out = new
+        flat = out if out.ndim == 1 else out.reshape(n, -1)
+        near = (near_mean @ flat).reshape((len(rows),) + out.shape[1:])
+        now = out if whole else out[rows]
+        new = np.where(move, 0.5 * now + 0.5 * near, now)
+        if whole:
+            out = new
+        else:
+            out[rows] = new
     return out
 
 

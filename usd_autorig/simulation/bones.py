@@ -188,7 +188,7 @@ class BoneTargets:
               lips, lids, skin: NDArray[np.bool_]) -> BoneTargets:
         """The control weights of a head: ``rest`` (n, 3) working frame, ``skin_faces`` (k, 3) int64,
         ``controls`` working frame (or None), the lip and lid analyses
-        (:func:`~usd_autorig.expressions.controls.analyse_lips`) and the ``skin`` (n,) bool."""
+        (:func:`~usd_autorig.expressions.lips.analyse_lips`) and the ``skin`` (n,) bool."""
         zero = np.zeros(len(rest))
         if controls is None:
             return cls(rest, None, zero, ((zero, zero), (zero, zero)), (np.radians(30.0),) * 2)

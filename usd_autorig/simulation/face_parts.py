@@ -15,15 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.expressions.controls import (
-    FaceControls,
-    LipAnalysis,
-    Parts,
-    analyse_lips,
-    find_parts,
-    move_with_jaw,
-    rotate_about,
-)
+from usd_autorig.expressions.controls import FaceControls, move_with_jaw, rotate_about
+from usd_autorig.expressions.lips import LipAnalysis, analyse_lips
+from usd_autorig.expressions.parts import Parts, find_parts
 from usd_autorig.expressions.recipes import Recipe
 from usd_autorig.geometry.folds import FoldPatches
 from usd_autorig.simulation.bones import moves_jaw
@@ -34,7 +28,7 @@ __all__ = ["head_parts", "FaceParts"]
 
 def head_parts(vertices: NDArray[np.float64], faces: NDArray[np.int64], controls: FaceControls | None) -> Parts:
     """The split of a head (``vertices`` (n, 3) file space, ``faces`` (m, 3)) into skin and parts
-    (:func:`~usd_autorig.expressions.controls.find_parts`); without controls every vertex a face
+    (:func:`~usd_autorig.expressions.parts.find_parts`); without controls every vertex a face
     uses is skin and there are no parts."""
     if controls is not None:
         return find_parts(vertices, faces, controls)

@@ -14,7 +14,8 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from usd_autorig.expressions.actuators import ActuatorField, muscle_field, parse_token, pseudo_field
-from usd_autorig.expressions.controls import FaceControls, LipAnalysis
+from usd_autorig.expressions.controls import FaceControls
+from usd_autorig.expressions.lips import LipAnalysis
 from usd_autorig.expressions.recipes import Recipe
 from usd_autorig.muscles.model import Muscle
 

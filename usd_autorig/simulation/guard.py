@@ -68,7 +68,7 @@ class SkullGuard:
     backing : SkullBacking
         The skull and the bone-backed skin points (they also keep the clearance along their anchor's normal).
     repair : FoldRepair
-        Its fold patches give the rest positions, the rings and the edge adjacency the push is spread over.
+        Its fold patches give the rest positions and the rings, its neighbour mean spreads the push.
     controls : FaceControls or None
         Working frame: the jaw that moves the mandible.
     mandible : (s,) bool
@@ -186,9 +186,9 @@ class SkullGuard:
             spread = push[:, :, j].T.copy()
             # the spread reaches ``rings`` rings around the pushed points: only those rows can change
             near = patches.rings(np.flatnonzero(hold[:, j]), rings)
-            near_adj, near_deg, near_free = patches.adj[near], self.repair.degree[near, None], ~hold[near, j]
+            near_mean, near_free = self.repair.mean[near], ~hold[near, j]
             for _ring in range(rings):
-                mean = (near_adj @ spread) / near_deg
+                mean = near_mean @ spread
                 cur = spread[near]
                 take = near_free & (np.einsum("ij,ij->i", mean, mean) > np.einsum("ij,ij->i", cur, cur))
                 spread[near[take]] = mean[take]

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix, csr_matrix, diags
 from scipy.sparse import vstack as sparse_vstack
 
+from usd_autorig.geometry.surface import triangle_incidence
 from usd_autorig.simulation.region import LocalVertices
 from usd_autorig.simulation.settings import SolverSettings
 
@@ -140,9 +141,9 @@ class Membrane:
             vals = np.stack([-(dinv[:, 0, col] + dinv[:, 1, col]), dinv[:, 0, col], dinv[:, 1, col]], axis=1)
             columns.append(coo_matrix((vals.ravel(), (rows, tri_loc.ravel())), shape=(m, nl)).tocsr())
         weight = area * (settings.membrane * (1.0 + settings.stiffening))
-        incidence = coo_matrix((np.ones(3 * m), (rows, tri_loc.ravel())), shape=(m, nl)).tocsr()
+        incidence, incidence_t = triangle_incidence(nl, tri_loc)
         return cls(tri, tri_loc, area, weight, (columns[0], columns[1]), sparse_vstack(columns).tocsr(), incidence,
-                   incidence.T.tocsr())
+                   incidence_t)
 
     def vertex_area(self, n: int) -> NDArray[np.float64]:
         """(n,) float64: a third of the area of every triangle at each of its corners (head indices)."""

@@ -40,10 +40,10 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.expressions.actuators import PSEUDO_ACTUATORS, ActuatorField, edge_graph, parse_token
+from usd_autorig.expressions.actuators import PSEUDO_ACTUATORS, ActuatorField, parse_token
 from usd_autorig.expressions.controls import FaceControls
 from usd_autorig.expressions.recipes import muscle_gains
-from usd_autorig.geometry.surface import vertex_normals
+from usd_autorig.geometry.surface import edge_lengths, vertex_normals
 from usd_autorig.muscles.model import Skull
 from usd_autorig.simulation.bones import BoneTargets, SkullBacking
 from usd_autorig.simulation.face_parts import FaceParts, head_parts
@@ -118,7 +118,7 @@ class SkinModel:
         parts = head_parts(v_file, f_all, c)
         skin = parts.skin
         fs = f_all[skin[f_all].all(axis=1)]
-        graph = edge_graph(v0, fs)
+        graph = edge_lengths(v0, fs)
         cw = frame.controls(c) if c is not None else None
         self.parts = FaceParts.build(parts, v0, f_all, fs, graph, frame, c, cw)
         self.bones = BoneTargets.build(v0, fs, cw, self.parts.lips, self.parts.lids, skin)

@@ -15,9 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 
 from usd_autorig.geometry.folds import FoldPatches, folded_over
+from usd_autorig.geometry.surface import laplacian_smooth, neighbour_mean, triangle_incidence
 from usd_autorig.simulation.region import LocalVertices
 from usd_autorig.simulation.settings import SolverSettings
 
@@ -40,15 +41,16 @@ class FoldRepair:
     patches : FoldPatches
         Those triangles at rest (local vertices, the free ones movable): folds are found and
         settled on it, and its edge adjacency ``patches.adj`` (nl, nl) is the relaxation's.
-    degree : (nl,) float64
-        Edges at every local vertex (at least 1).
+    mean : (nl, nl) CSR float64
+        The neighbour-mean operator of that adjacency
+        (:func:`~usd_autorig.geometry.surface.neighbour_mean`).
     """
 
     settings: SolverSettings
     local: LocalVertices
     triangles: NDArray[np.int64]
     patches: FoldPatches
-    degree: NDArray[np.float64]
+    mean: csr_matrix
 
     @classmethod
     def build(cls, rest: NDArray[np.float64], skin_faces: NDArray[np.int64], local: LocalVertices,
@@ -57,8 +59,7 @@ class FoldRepair:
         pos = local.position
         ext = pos[skin_faces[np.all(pos[skin_faces] >= 0, axis=1)]]
         patches = FoldPatches(rest[local.vertices], ext, np.ones(len(ext), bool), local.is_free)
-        degree = np.maximum(np.asarray(patches.adj.sum(axis=1)).ravel(), 1.0)
-        return cls(settings, local, ext, patches, degree)
+        return cls(settings, local, ext, patches, neighbour_mean(patches.adj))
 
     def settle(self, x: NDArray[np.float64], finish=None):
         """Settle the folds left at positions ``x`` (3, nl, S) with rigid patches
@@ -102,12 +103,12 @@ class FoldRepair:
         lut[sub_v] = np.arange(len(sub_v))
         sub_t = lut[self.triangles[tri3]]
         counted = grow(zone, 1)[self.triangles[tri3]].any(axis=1)  # the triangles whose flag can change
-        inc = coo_matrix((np.ones(3 * len(tri3)), (np.repeat(np.arange(len(tri3)), 3), sub_t.ravel())),
-                         shape=(len(tri3), len(sub_v))).tocsr()
-        inc_t = inc.T.tocsr()
+        inc, inc_t = triangle_incidence(len(sub_v), sub_t)
         keep = self.patches.counted[tri3] & counted
         sadj = self.patches.adj[sub_v][:, sub_v].tocsr()
-        sdeg = self.degree[sub_v][:, None]
+        # a vertex that can move (in the zone) has all its neighbours in sub_v: its row of the
+        # neighbour mean is the same on the sub-mesh
+        smean = self.mean[sub_v][:, sub_v].tocsr()
         movable = (zone & self.local.is_free)[sub_v]
         rest = self.patches.rest[sub_v].T[:, :, None]
 
@@ -123,16 +124,10 @@ class FoldRepair:
             for _ in range(growth[rnd]):
                 mark |= (sadj @ mark.astype(np.float64)) > 0
             mark &= movable[:, None]
-            # vertex-major (ns, 3, T), so that one product per sweep relaxes all three components
-            d = (cur - rest).transpose(1, 0, 2).copy()
-            flat = d.reshape(len(sub_v), -1)
-            # only the rows some shape marked change: relax those (their neighbours are read in full)
-            rows = np.flatnonzero(mark.any(axis=1))
-            radj, rdeg, rmark = sadj[rows], sdeg[rows][:, :, None], mark[rows][:, None, :]
-            for _ in range(self.settings.untangle_smoothing):
-                mean = (radj @ flat).reshape(len(rows), 3, -1)
-                now = d[rows]
-                d[rows] = np.where(rmark, 0.5 * now + 0.5 * mean / rdeg, now)
+            # vertex-major (ns, 3, T), so that one product per sweep relaxes all three components; only
+            # the rows some shape marked change
+            d = laplacian_smooth((cur - rest).transpose(1, 0, 2), sadj, self.settings.untangle_smoothing,
+                                 mask=mark[:, None, :], mean=smean)
             cur = rest + d.transpose(1, 0, 2)
             folded = folds(cur)
             count = folded.sum(axis=0) + outside
