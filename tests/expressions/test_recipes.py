@@ -79,6 +79,21 @@ def test_recipes_json_round_trip():
     for a, b in zip(recipes, back):
         assert a.activation_dict() == pytest.approx(b.activation_dict())
         assert (a.jaw_open, a.eyelid_upper, a.support, a.note) == (b.jaw_open, b.eyelid_upper, b.support, b.note)
+        assert (a.needs_eyes, a.calibrated) == (b.needs_eyes, b.calibrated)
+
+
+def test_recipe_flags_keep_the_json_extra_keys():
+    gaze = Recipe("eyeLookUpLeft", "arkit", eye_pitch=(0.0, 20.0), needs_eyes=True, calibrated=True)
+    text = recipes_to_json([gaze, Recipe("plain")])
+    assert '"extra": {\n    "calibrated": true,\n    "needs": "eyes"\n   }' in text
+    assert text.count('"extra"') == 1
+    back, plain = recipes_from_json(text)
+    assert (back.needs_eyes, back.calibrated, plain.needs_eyes, plain.calibrated) == (True, True, False, False)
+    shipped = {r.name: r for r in library()}
+    assert shipped["eyeLookUpLeft"].needs_eyes and not shipped["jawOpen"].needs_eyes
+    for bad in ('{"needs": "teeth"}', '{"calibrated": 1}', '{"colour": "red"}', '[1]'):
+        with pytest.raises(ValueError, match="'extra' takes only"):
+            recipes_from_json('{"recipes": [{"name": "x", "extra": ' + bad + '}]}')
 
 
 def test_recipes_survive_usd_round_trip(tmp_path):

@@ -146,7 +146,7 @@ def test_fit_recovers_known_recipes_on_a_synthetic_target(ict_head):
     assert not by["jawOpen"].muscles or max(by["jawOpen"].activations) < 0.25
     for n in ("mouthSmileLeft", "jawOpen"):
         assert min(info[n]["solved_relative_error"]) < 0.1, info[n]
-        assert by[n].extra.get("calibrated") is True
+        assert by[n].calibrated is True
     # same inputs -> the same JSON bytes
     again, info2 = fit_recipes([head], names=[r.name for r in truth], refine=1, refine_heads=1)
     assert recipes_to_json(again, {"g": info2["_gains"]}) == recipes_to_json(recipes, {"g": gains})

@@ -86,6 +86,12 @@ class Recipe:
         Name of the shape this one corrects (``mouthClose`` over ``jawOpen``), or
         empty. A corrective is solved together with that shape and baked as the
         difference, so both at weight 1 give the combined solve.
+    needs_eyes : bool
+        The shape moves the eyeballs (gaze): ``support`` and ``note`` say what it is without
+        them, and it is fully supported on a head that has eyeballs.
+    calibrated : bool
+        The recipe was fitted by :mod:`usd_autorig.training.calibrate` (provenance only: not
+        compared).
     """
 
     name: str
@@ -102,7 +108,8 @@ class Recipe:
     support: str = "full"
     note: str = ""
     corrective_of: str = ""
-    extra: dict = field(default_factory=dict, compare=False)
+    needs_eyes: bool = False
+    calibrated: bool = field(default=False, compare=False)
 
     def __post_init__(self):
         if len(self.muscles) != len(self.activations):
@@ -129,7 +136,7 @@ class Recipe:
             jaw_open=self.jaw_open + other.jaw_open, jaw_forward=self.jaw_forward + other.jaw_forward,
             jaw_sideways=self.jaw_sideways + other.jaw_sideways, eyelid_upper=pair("eyelid_upper"),
             eyelid_lower=pair("eyelid_lower"), eye_yaw=pair("eye_yaw"), eye_pitch=pair("eye_pitch"),
-            support=self.support, note=self.note,
+            support=self.support, note=self.note, needs_eyes=self.needs_eyes or other.needs_eyes,
         )
 
     @property
@@ -194,7 +201,7 @@ def default_recipes(muscle_names=None) -> list[Recipe]:
         for look, (yaw, pitch) in {"Down": _GAZE["Down"], "Up": _GAZE["Up"], "In": (toward_nose, 0.0),
                                    "Out": (-toward_nose, 0.0)}.items():
             out.append(_r(f"eyeLook{look}{side_word}", "arkit", {}, eye_yaw=pair(yaw), eye_pitch=pair(pitch),
-                          support="approximated", note=_NO_EYES, extra={"needs": "eyes"}))
+                          support="approximated", note=_NO_EYES, needs_eyes=True))
         out += [
             _r(f"mouthSmile{side_word}", "arkit", {f"zyg_major{sfx}": 1.0}),
             _r(f"mouthFrown{side_word}", "arkit", {f"dao{sfx}": 1.0}),
@@ -320,14 +327,31 @@ def recipes_to_json(recipes, meta: dict | None = None) -> str:
         d["support"], d["note"] = r.support, r.note
         if r.corrective_of:
             d["corrective_of"] = r.corrective_of
-        if r.extra:
-            d["extra"] = r.extra
+        extra: dict[str, object] = {}
+        if r.calibrated:
+            extra["calibrated"] = True
+        if r.needs_eyes:
+            extra["needs"] = "eyes"
+        if extra:
+            d["extra"] = extra
         items.append(d)
     return json.dumps({"meta": meta or {}, "recipes": items}, indent=1, sort_keys=True) + "\n"
 
 
+def _extra_flags(name: str, extra) -> dict[str, bool]:
+    """The typed fields that a JSON recipe's ``extra`` object gives (``{"calibrated": true, "needs": "eyes"}``,
+    either key optional)."""
+    extra = {} if extra is None else extra
+    if (not isinstance(extra, dict) or set(extra) - {"calibrated", "needs"}
+            or not isinstance(extra.get("calibrated", False), bool) or extra.get("needs", "eyes") != "eyes"):
+        raise ValueError(f"recipe {name!r}: 'extra' takes only calibrated (true/false) and needs (\"eyes\"), "
+                         f"not {json.dumps(extra, sort_keys=True)[:100]}")
+    return {"calibrated": extra.get("calibrated", False), "needs_eyes": "needs" in extra}
+
+
 def recipes_from_json(text: str) -> list[Recipe]:
-    """Parse :func:`recipes_to_json` output."""
+    """Parse :func:`recipes_to_json` output (a recipe's ``extra`` object gives ``calibrated`` and
+    ``needs_eyes``; any other key in it is an error)."""
     data = json.loads(text)
     out = []
     for d in data["recipes"]:
@@ -338,7 +362,7 @@ def recipes_from_json(text: str) -> list[Recipe]:
             **{f: float(d.get(f, 0.0)) for f in _FIELDS},
             **{f: tuple(float(x) for x in d.get(f, (0.0, 0.0))) for f in _PAIRS},
             support=d.get("support", "full"), note=d.get("note", ""), corrective_of=d.get("corrective_of", ""),
-            extra=d.get("extra", {}),
+            **_extra_flags(d["name"], d.get("extra")),
         ))
     return out
 

@@ -347,7 +347,7 @@ def simulate_expressions(
     for r in recipes:
         sup, note = r.support, r.note
         miss = [t for t in r.muscles if model.field(t) is None]
-        if r.extra.get("needs") == "eyes" and has_eyes:
+        if r.needs_eyes and has_eyes:
             sup, note = "full", ""
         if miss:
             sup = "approximated" if sup == "full" else sup

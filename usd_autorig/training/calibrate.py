@@ -449,7 +449,7 @@ def fit_recipes(heads: list[CalibrationHead], names=None, settings=None, refine:
         g, c = gram[np.ix_(i, i)], rhs[n][i]
         lin = float(np.sqrt(max(x @ g @ x - 2 * c @ x + bb[n], 0.0) / max(ref2[n], 1e-30)))
         rec = _recipe_from_coefficients(defaults[n], term_sets[n], x)
-        out.append(replace(rec, extra={**rec.extra, "calibrated": True}))
+        out.append(replace(rec, calibrated=True))
         info[n] = {"train_relative_error": round(lin, 4), "solved_relative_error": history[n],
                    "at_bound": [t.key for t, a, u in zip(term_sets[n], x, bounds[n]) if a >= 0.999 * u]}
     scaled, gains = fold_gains(out)
