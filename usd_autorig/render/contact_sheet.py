@@ -205,6 +205,15 @@ def _sheet(camera: FaceCamera, tiles: list[tuple[str, NDArray, str]], columns: i
     return np.asarray(sheet)
 
 
+def _neutral_camera(vertices: NDArray, faces: NDArray, centre: NDArray, up: NDArray, forward: NDArray,
+                    face_size: float, frame_points: NDArray | None, tile: int) -> tuple[NDArray[np.float64], FaceCamera]:
+    """The rest vertices (n, 3) float64 and the camera of a sheet's ``tile``-pixel tiles (the parameters of
+    :func:`render_contact_sheet`)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    return v, FaceCamera(v, faces, centre=centre, up=up, forward=forward, face_size=face_size,
+                         frame_points=frame_points, pixels=tile)
+
+
 def render_contact_sheet(
     vertices: NDArray,
     faces: NDArray,
@@ -245,9 +254,7 @@ def render_contact_sheet(
         Per corrective shape, the shape it corrects: its tile shows the two together, the way it
         is used (``mouthClose`` over ``jawOpen``), and says so.
     """
-    v = np.asarray(vertices, dtype=np.float64)
-    camera = FaceCamera(v, faces, centre=centre, up=up, forward=forward, face_size=face_size,
-                        frame_points=frame_points, pixels=tile)
+    v, camera = _neutral_camera(vertices, faces, centre, up, forward, face_size, frame_points, tile)
     tiles = [("neutral", v, "")]
     for name, delta in shapes.items():
         pts = v + np.asarray(delta, dtype=np.float64)
@@ -277,9 +284,7 @@ def render_hero_sheet(
 
     Parameters are those of :func:`render_contact_sheet`.
     """
-    v = np.asarray(vertices, dtype=np.float64)
-    camera = FaceCamera(v, faces, centre=centre, up=up, forward=forward, face_size=face_size,
-                        frame_points=frame_points, pixels=tile)
+    v, camera = _neutral_camera(vertices, faces, centre, up, forward, face_size, frame_points, tile)
     tiles = [("neutral", v, "")]
     for title, parts in HERO:
         if all(p in shapes for p in parts):
