@@ -35,30 +35,17 @@ _RUN = r"""
 import json, sys, time
 import numpy as np
 from usd_autorig.pipeline import rig
-src, out, below = sys.argv[1], sys.argv[2], sys.argv[3]
+src, out, below, tests = sys.argv[1:5]
 t = time.perf_counter()
 result = rig(src, out + ".usdc", gltf=out + ".glb", preload=True)
 total = time.perf_counter() - t
 rep = result.report
 
-from pxr import Usd, UsdGeom, UsdSkel
 import trimesh
-stage = Usd.Stage.Open(out + ".usdc")
-moved, offset = set(), 0
-meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and "/Geom/" in str(p.GetPath())]
-for prim in meshes:
-    n = len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
-    for target in UsdSkel.BindingAPI(prim).GetBlendShapeTargetsRel().GetTargets():
-        shape = UsdSkel.BlendShape(stage.GetPrimAtPath(target))
-        d = np.asarray(shape.GetOffsetsAttr().Get(), dtype=np.float64)
-        idx = shape.GetPointIndicesAttr().Get()
-        idx = np.arange(n) if idx is None or len(idx) == 0 else np.asarray(idx)
-        moved.update((offset + idx[np.linalg.norm(d, axis=1) > 0]).tolist())
-    offset += n
+sys.path.append(tests)
+from characters import usd_moved_points
+moved, _counts, usd_m = usd_moved_points(out + ".usdc")
 below = np.load(below)
-cache = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_])
-box = cache.ComputeWorldBound(stage.GetDefaultPrim().GetChild("Geom")).ComputeAlignedRange()
-usd_m = float(np.linalg.norm(np.asarray(box.GetMax()) - np.asarray(box.GetMin()))) * UsdGeom.GetStageMetersPerUnit(stage)
 glb_m = float(np.linalg.norm(np.ptp(trimesh.load(out + ".glb", force="scene").bounds, axis=0)))
 print(json.dumps({"seconds": total, "stages": rep["seconds"], "triangles": rep["head"]["triangles"],
                   "score": rep["detector"]["confidence"], "views": rep["view"]["views_tried"],
@@ -110,8 +97,8 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         for name, path, below, alone in _cases(args.data, tmp, args.quick):
             np.save(tmp / f"{name}_below.npy", below)
-            proc = subprocess.run([sys.executable, "-c", _RUN, str(path), str(tmp / name), str(tmp / f"{name}_below.npy")],
-                                  capture_output=True, text=True)
+            proc = subprocess.run([sys.executable, "-c", _RUN, str(path), str(tmp / name), str(tmp / f"{name}_below.npy"),
+                                   str(ROOT / "tests")], capture_output=True, text=True)
             if proc.returncode != 0:
                 tail = " | ".join(proc.stderr.strip().splitlines()[-2:])
                 rows.append({"case": name, "alone": alone, "error": f"exit {proc.returncode}: {tail}"})

@@ -6,6 +6,7 @@ texture; ``clutter`` a ball and a box beside the body; ``head`` the head alone, 
 ``shared/tools/build_mh.py`` cuts it). ``on_body(points, counts, indices, ...)``: any head on a
 simple body (capsule torso, legs, arms) in a pose, scale and orientation. Each returns the file
 and the indices of its points below the neck (which no shape may move).
+``usd_moved_points(rig)``: what a written rig's blendshapes move, to check that against them.
 """
 
 from __future__ import annotations
@@ -191,3 +192,29 @@ def obj_polygons(path: Path) -> tuple[np.ndarray, list]:
     """Points and polygons (vertex ids) of a one-object OBJ head."""
     points, _, polys = read_obj_groups(path)
     return points, [p for _, p, _ in polys]
+
+
+def usd_moved_points(path: Path) -> tuple[set[int], list[int], float]:
+    """What the blendshapes of a rig written as USD move: the indices (over all ``Geom`` meshes' points,
+    in order) any shape moves, the points of each mesh, and the bounding-box diagonal of ``Geom`` in
+    metres (``metersPerUnit``)."""
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    stage = Usd.Stage.Open(str(path))
+    moved, offset, counts = set(), 0, []
+    for prim in stage.Traverse():
+        if not prim.IsA(UsdGeom.Mesh) or "/Geom/" not in str(prim.GetPath()):
+            continue
+        n = len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+        for target in UsdSkel.BindingAPI(prim).GetBlendShapeTargetsRel().GetTargets():
+            shape = UsdSkel.BlendShape(stage.GetPrimAtPath(target))
+            d = np.asarray(shape.GetOffsetsAttr().Get(), dtype=np.float64)
+            idx = shape.GetPointIndicesAttr().Get()
+            idx = np.arange(n) if idx is None or len(idx) == 0 else np.asarray(idx)
+            moved.update((offset + idx[np.linalg.norm(d, axis=1) > 0]).tolist())
+        offset += n
+        counts.append(n)
+    cache = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_])
+    box = cache.ComputeWorldBound(stage.GetDefaultPrim().GetChild("Geom")).ComputeAlignedRange()
+    size = float(np.linalg.norm(np.asarray(box.GetMax()) - np.asarray(box.GetMin()))) * UsdGeom.GetStageMetersPerUnit(stage)
+    return moved, counts, size

@@ -7,32 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from characters import makehuman_character, makehuman_neck, read_obj_groups, write_objects
+from characters import makehuman_character, makehuman_neck, read_obj_groups, usd_moved_points, write_objects
 from usd_autorig.cli import main
-
-
-def _usd_moved(path):
-    """Indices (over all Geom meshes' points, in order) that any blendshape moves; points per mesh."""
-    from pxr import Usd, UsdGeom, UsdSkel
-
-    stage = Usd.Stage.Open(str(path))
-    moved, offset, counts = set(), 0, []
-    for prim in stage.Traverse():
-        if not prim.IsA(UsdGeom.Mesh) or "/Geom/" not in str(prim.GetPath()):
-            continue
-        n = len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
-        for target in UsdSkel.BindingAPI(prim).GetBlendShapeTargetsRel().GetTargets():
-            shape = UsdSkel.BlendShape(stage.GetPrimAtPath(target))
-            d = np.asarray(shape.GetOffsetsAttr().Get(), dtype=np.float64)
-            idx = shape.GetPointIndicesAttr().Get()
-            idx = np.arange(n) if idx is None or len(idx) == 0 else np.asarray(idx)
-            moved.update((offset + idx[np.linalg.norm(d, axis=1) > 0]).tolist())
-        offset += n
-        counts.append(n)
-    cache = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_])
-    box = cache.ComputeWorldBound(stage.GetDefaultPrim().GetChild("Geom")).ComputeAlignedRange()
-    size = float(np.linalg.norm(np.asarray(box.GetMax()) - np.asarray(box.GetMin()))) * UsdGeom.GetStageMetersPerUnit(stage)
-    return moved, counts, size
 
 
 def _accessor(g, blob, index):
@@ -80,7 +56,7 @@ def test_makehuman_body_rigs_whole_and_only_its_head_moves(shared_data, tmp_path
     assert report["units"] == {"meters_per_unit": 0.1, "source": "guess", "name": "dm",
                                "eye_distance_m": pytest.approx(0.082, abs=0.01)}
     assert any("guessed dm" in w for w in report["warnings"])
-    moved, counts, usd_size = _usd_moved(usd)
+    moved, counts, usd_size = usd_moved_points(usd)
     # the body and every other mesh kept: all points, in the source's order and count
     assert sum(counts) == report["head"]["points"] == 14136 and len(counts) == report["head"]["meshes"]
     assert moved, "no shape moves anything"
