@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 
 from _synth import _sphere, head_stage, make_head, require_tool
 from usd_autorig.bake.gltf import bake_gltf
-from usd_autorig.bake.skeleton import EYE_LEFT, EYE_RIGHT, HEAD, JAW, rebase_shapes, skinning
+from usd_autorig.bake.skeleton import EYE_LEFT, EYE_RIGHT, HEAD, JAW, Skinning, rebase_shapes, skinning
 from usd_autorig.bake.usd import Joints, bake_usd
 from usd_autorig.bake.validate import validate_usd
 
@@ -59,6 +59,18 @@ def test_influences(character):
     assert skin.moving(HEAD)[vm == 0].sum() == np.count_nonzero(jaw_w[vm == 0] < 1 - 1e-3)
     plain = skinning(head.n_vertices, eyes=(vm == 1, vm == 2))
     assert not plain.moving(JAW).any() and plain.jaw == "blendshape"
+
+
+def test_written_influences_are_normalised_with_unused_joints_at_zero(character):
+    _, skin, _, _ = character
+    idx, w = skin.influences(slice(None))  # skinning() makes them so already: written as they are
+    assert np.array_equal(idx, skin.indices) and np.array_equal(w, skin.weights)
+    odd = Skinning(indices=np.array([[HEAD, JAW], [JAW, EYE_LEFT], [HEAD, JAW]], np.int32),
+                   weights=np.array([[0.7, 0.25], [1.0, -0.5], [0.0, 0.4]], np.float32), jaw="joint")
+    idx, w = odd.influences([2, 0, 1])
+    assert idx.tolist() == [[HEAD, JAW], [HEAD, JAW], [JAW, 0]]
+    assert w.dtype == np.float32 and np.array_equal(w, np.array([[0.6, 0.4], [0.75, 0.25], [1.0, 0.0]], np.float32))
+    assert np.all(w.sum(axis=1, dtype=np.float32) == 1.0)
 
 
 def test_rebased_shape_lands_on_the_solve_when_skinned(character):

@@ -319,14 +319,9 @@ def bake_gltf(
         if m.colors is not None:
             attrs.COLOR_0 = w.accessor(np.asarray(m.colors, np.float32)[src], "VEC4", _FLOAT, _ARRAY_BUFFER)
         if skin is not None:
-            rows = m.vertex_offset + src
             j4 = np.zeros((k, 4), np.uint8)
             w4 = np.zeros((k, 4), np.float32)
-            j4[:, :2] = skin.indices[rows]
-            w4[:, :2] = skin.weights[rows]
-            w4[:, 1] = np.where(w4[:, 1] > 0, w4[:, 1], 0.0)
-            j4[w4 == 0] = 0
-            w4[:, 0] = 1.0 - w4[:, 1]  # exactly normalised in float32
+            j4[:, :2], w4[:, :2] = skin.influences(m.vertex_offset + src)  # the unused two: joint 0, weight 0
             attrs.JOINTS_0 = w.accessor(j4, "VEC4", _UINT8, _ARRAY_BUFFER)
             attrs.WEIGHTS_0 = w.accessor(w4, "VEC4", _FLOAT, _ARRAY_BUFFER)
         corners, _ = fan_triangles(m.face_vertex_counts, m.face_vertex_indices)

@@ -71,6 +71,19 @@ class Skinning:
         first = int(idx[0, 0])
         return first if np.all(idx[:, 0] == first) else None
 
+    def influences(self, rows) -> tuple[NDArray[np.int32], NDArray[np.float32]]:
+        """The influences of vertices ``rows`` (indices or a slice) as the bakes write them: joint
+        indices (k, 2) int32 and weights (k, 2) float32, a second weight that is not positive made 0,
+        the joint of every zero weight 0, and the first weight one minus the second (exactly, in
+        float32). :func:`skinning` makes them so already; this keeps the USD and glTF files valid
+        for any :class:`Skinning`."""
+        idx = np.array(self.indices[rows], dtype=np.int32)
+        w = np.array(self.weights[rows], dtype=np.float32)
+        w[:, 1] = np.where(w[:, 1] > 0, w[:, 1], 0.0)
+        idx[w == 0] = 0
+        w[:, 0] = 1.0 - w[:, 1]
+        return idx, w
+
     def moving(self, joint: int) -> NDArray[np.bool_]:
         """(n,) bool: vertices ``joint`` influences."""
         return ((self.indices == joint) & (self.weights > 0)).any(axis=1)

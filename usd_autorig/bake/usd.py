@@ -320,10 +320,9 @@ def bake_usd(
                 binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([rigid]))
                 binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
             else:
-                binding.CreateJointIndicesPrimvar(False, 2).Set(
-                    Vt.IntArray.FromNumpy(np.ascontiguousarray(skin.indices[start:stop].reshape(-1), np.int32)))
-                binding.CreateJointWeightsPrimvar(False, 2).Set(
-                    Vt.FloatArray.FromNumpy(np.ascontiguousarray(skin.weights[start:stop].reshape(-1), np.float32)))
+                indices, weights = skin.influences(slice(start, stop))
+                binding.CreateJointIndicesPrimvar(False, 2).Set(Vt.IntArray.FromNumpy(indices.reshape(-1)))
+                binding.CreateJointWeightsPrimvar(False, 2).Set(Vt.FloatArray.FromNumpy(weights.reshape(-1)))
 
     # --- BlendShapes -----------------------------------------------------------
     blend_paths: dict[str, tuple[str, ...]] = {}
