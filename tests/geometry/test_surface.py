@@ -10,8 +10,10 @@ from usd_autorig.geometry import polygons
 from usd_autorig.geometry.surface import (
     barycentric,
     edge_adjacency,
+    edge_lengths,
     laplacian_smooth,
     neighbour_mean,
+    triangle_incidence,
     vertex_components,
     vertex_normals,
 )
@@ -77,6 +79,45 @@ def test_laplacian_smoothing_keeps_constants_and_fixed_points():
     i = 10
     nbrs = adj[i].indices
     assert np.isclose(laplacian_smooth(noise, adj, 1)[i], 0.5 * noise[i] + 0.5 * noise[nbrs].mean())
+
+
+def test_smoothing_with_a_per_shape_mask_moves_each_shape_as_its_own_mask_says():
+    pts, counts, idx, _uv, _uidx = _sphere()
+    tris = _triangles(counts, idx)
+    n = len(pts)
+    adj = edge_adjacency(n, tris)
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(n, 3, 2))  # two shapes' displacements, vertex-major
+    mask = np.zeros((n, 1, 2), bool)
+    mask[:40, :, 0] = True  # shape 0 moves its first 40 vertices, shape 1 its last 30
+    mask[-30:, :, 1] = True
+    out = laplacian_smooth(values, adj, 4, mask=mask)
+    mean = neighbour_mean(adj)
+    for j, rows in ((0, slice(0, 40)), (1, slice(n - 30, n))):
+        by_hand = values[:, :, j].copy()
+        for _ in range(4):  # every row computed, the unmasked ones put back
+            by_hand = np.where(mask[:, :, j], 0.5 * by_hand + 0.5 * (mean @ by_hand), by_hand)
+        assert np.array_equal(out[:, :, j], by_hand)  # only the masked rows computed: the same numbers
+        assert not np.allclose(out[rows, :, j], values[rows, :, j])
+        still = np.ones(n, bool)
+        still[rows] = False
+        assert np.array_equal(out[still, :, j], values[still, :, j])
+    assert np.array_equal(laplacian_smooth(values, adj, 2, mask=np.zeros(n, bool)), values)
+
+
+def test_edge_lengths_and_triangle_incidence():
+    pts = np.array([[0.0, 0, 0], [3, 0, 0], [0, 4, 0], [3, 4, 0], [9, 9, 9]])
+    tris = np.array([[0, 1, 2], [1, 3, 2]])
+    g = edge_lengths(pts, tris)
+    assert (g != g.T).nnz == 0 and g.nnz == 10 and g[4].nnz == 0  # 5 edges, both ways; point 4 unused
+    assert (g[0, 1], g[0, 2], g[1, 2], g[1, 3], g[2, 3]) == (3.0, 4.0, 5.0, 4.0, 3.0)
+    assert np.array_equal(g.indptr, edge_adjacency(5, tris).indptr)
+    assert edge_lengths(np.zeros((3, 3)), [[0, 1, 2]]).data.min() == 1e-12  # coincident points keep their edge
+    inc, inc_t = triangle_incidence(5, tris)
+    assert inc.shape == (2, 5) and inc_t.shape == (5, 2)
+    assert inc.toarray().tolist() == [[1, 1, 1, 0, 0], [0, 1, 1, 1, 0]] and (inc_t != inc.T).nnz == 0
+    # the triangles around each triangle (sharing a vertex): both, for both
+    assert (inc @ inc_t).toarray().tolist() == [[3, 2], [2, 3]]
 
 
 def test_vertex_components_label_by_lowest_point():
