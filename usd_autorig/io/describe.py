@@ -10,9 +10,8 @@ degenerate faces). Feeds ``usdautorig info``.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
+from usd_autorig.geometry.surface import vertex_components
 from usd_autorig.head import Head, weld_map
 
 __all__ = ["describe_head", "edge_topology"]
@@ -44,9 +43,7 @@ def edge_topology(faces: np.ndarray, n_vertices: int) -> dict[str, int]:
     counts = np.diff(np.concatenate([starts, [len(keys)]]))
     used = np.zeros(n_vertices, dtype=bool)
     used[faces.ravel()] = True
-    graph = coo_matrix((np.ones(len(edges), dtype=np.int8), (edges[:, 0], edges[:, 1])),
-                       shape=(n_vertices, n_vertices))
-    n_labels, labels = connected_components(graph, directed=False)
+    n_labels, labels = vertex_components(n_vertices, faces)
     boundary = int(np.count_nonzero(counts == 1))
     non_manifold = int(np.count_nonzero(counts > 2))
     return {

@@ -214,15 +214,15 @@ def _groups(head: Head, mask: NDArray[np.bool_], most: int = 3) -> list[NDArray[
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
+    from usd_autorig.geometry.surface import vertex_components
+
     tri = head.faces[mask[head.faces].all(axis=1)]
     if len(tri) == 0:
         return []
     weld = weld_map(head.vertices)
     t = weld[tri]
     n = head.n_vertices
-    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]]])
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
+    _, label = vertex_components(n, t)
     used = np.unique(t)
     comp = np.unique(label[used], return_inverse=True)[1].reshape(-1)
     count = int(comp.max()) + 1

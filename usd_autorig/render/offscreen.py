@@ -300,13 +300,12 @@ def _cavity(vertices: NDArray, faces: NDArray, normals: NDArray) -> NDArray[np.f
     normal, relative to the local edge length, is a discrete mean curvature:
     positive in a crease (neighbours in front of the vertex).
     """
-    import scipy.sparse as sp
+    from usd_autorig.geometry.surface import edge_adjacency
 
     n = len(vertices)
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     edges = np.concatenate([edges, edges[:, ::-1]])
-    adj = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
-    adj.data[:] = 1.0
+    adj = edge_adjacency(n, faces)
     deg = np.asarray(adj.sum(axis=1)).ravel()
     deg[deg == 0] = 1.0
     mean = (adj @ vertices) / deg[:, None]
