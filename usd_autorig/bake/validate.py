@@ -101,13 +101,19 @@ def validate(path, *, khronos: bool = True) -> Report:
     Raises
     ------
     InputError
-        The file is missing, has an unknown extension or cannot be opened.
+        The file is missing, has an unknown extension, cannot be opened, or a killed run's
+        unfinished commit names it (:func:`usd_autorig.io.atomic.unfinished_commit`).
     ValidationError
         ``khronos`` is set and the glTF-Validator or Node is not installed.
     """
+    from usd_autorig.io.atomic import UNFINISHED, unfinished_commit
+
     p = Path(path)
     if not p.is_file():
         raise InputError("no such file", p)
+    journal = unfinished_commit(p)
+    if journal is not None:
+        raise InputError(UNFINISHED.format(journal=journal.name), p)
     suffix = p.suffix.lower()
     if suffix in USD_SUFFIXES:
         return validate_usd(p)

@@ -4,14 +4,19 @@ atomic.py
 
 Atomic output across files: every file is written under a temporary name in its own folder
 (``.<stem>.usdautorig-<pid>-<random>.tmp<ext>``); when all outputs of a command are complete, a
-journal listing every (temporary, final) pair is written (itself by rename) in the first
-output's folder, then the temporary files are renamed into place and the journal is removed.
+journal listing every (temporary, final) pair and every journal of the commit is written (itself
+by rename) in each folder the outputs go to, then the temporary files are renamed into place and
+the journals are removed.
 
-A run killed before the journal exists leaves the old outputs untouched; one killed after it
-is completed by the next run that writes into that folder (:func:`recover`: the journal is
-replayed, renaming what is left), so the outputs end all new or all old, never mixed. Stale
-temporary files of dead processes are removed at the same time. A failure (an exception) never
-leaves a partial file behind and never clobbers an old one.
+The commit is decided once every one of its journals exists. A run killed before that leaves the
+old outputs untouched (nothing was renamed yet; the next run rolls it back); one killed after it
+is completed by the next run that writes into any of those folders (:func:`recover`: the journal
+is replayed, renaming what is left), so the outputs end all new or all old, never mixed, whatever
+folder is recovered first. Stale temporary files of dead processes are removed at the same time. A
+failure (an exception) never leaves a partial file behind and never clobbers an old one. A reader
+of an output that a killed commit still names learns it from :func:`unfinished_commit` (``load``
+and ``validate`` refuse such a file, exit 2, rather than read one that may not match the files
+written with it).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from pathlib import Path
 from usd_autorig.errors import OutputError
 from usd_autorig.io.confine import check_outputs
 
-__all__ = ["check_writable", "recover", "staged", "staged_many", "write_bytes", "write_text"]
+__all__ = ["check_writable", "recover", "staged", "staged_many", "UNFINISHED", "unfinished_commit", "write_bytes", "write_text"]
 
 log = logging.getLogger(__name__)
 
@@ -84,49 +89,101 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _read_journal(journal: Path) -> tuple[list[tuple[str, str]], list[str]]:
+    """(pairs, journals of the commit) of a journal; an unreadable one names nothing but itself."""
+    try:
+        doc = json.loads(journal.read_text())
+    except (OSError, ValueError):
+        return [], [str(journal)]
+    if isinstance(doc, list):  # a journal of an older version: one folder, its pairs only
+        return [tuple(p) for p in doc], [str(journal)]
+    return [tuple(p) for p in doc.get("pairs", [])], [str(j) for j in doc.get("journals", [journal])]
+
+
+def _dead_journals(folder: Path) -> list[Path]:
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return []
+    return [folder / n for n in sorted(names)
+            if n.endswith(".commit.json") and (m := _OURS.match(n)) and not _alive(int(m.group(1)))]
+
+
 def recover(folder: str | Path) -> None:
     """Finish or clean up what killed runs left in ``folder``.
 
-    A journal of a dead process is replayed (its remaining temporary files renamed into place,
-    then it is removed); temporary files of dead processes that no journal names are removed.
+    A journal of a dead process is replayed when every journal of its commit exists (its
+    remaining temporary files renamed into place, in every folder), else rolled back (its
+    temporary files removed: nothing had been renamed); then its journals are removed.
+    Temporary files of dead processes that no journal names are removed.
     """
     folder = Path(folder)
+    for journal in _dead_journals(folder):
+        pairs, journals = _read_journal(journal)
+        decided = all(os.path.exists(j) for j in journals)
+        for tmp, final in pairs:
+            if os.path.exists(tmp):
+                if decided:
+                    os.replace(tmp, final)
+                else:
+                    with contextlib.suppress(OSError):
+                        os.unlink(tmp)
+        log.info("%s the output commit a killed run left in %s", "completed" if decided else "rolled back", folder)
+        for j in journals:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(j)
     try:
         names = os.listdir(folder)
     except OSError:
         return
-    stale = [(n, m) for n in names if (m := _OURS.match(n)) and not _alive(int(m.group(1)))]
-    for name, _ in stale:
-        if name.endswith(".commit.json"):
-            journal = folder / name
-            try:
-                pairs = json.loads(journal.read_text())
-            except (OSError, ValueError):
-                pairs = []
-            for tmp, final in pairs:
-                if os.path.exists(tmp):
-                    os.replace(tmp, final)
-            log.info("completed the output commit a killed run left in %s", folder)
-            journal.unlink()
-    for name, _ in stale:
-        path = folder / name
-        if not name.endswith(".commit.json") and path.exists():
+    for name in names:
+        m = _OURS.match(name)
+        if m and not _alive(int(m.group(1))) and not name.endswith(".commit.json"):
             with contextlib.suppress(OSError):
-                path.unlink()
+                (folder / name).unlink()
+
+
+#: what a reader says of a file an unfinished commit names
+UNFINISHED = ("a killed run left this file's commit unfinished ({journal}): it may not match the files "
+              "written with it; the next usdautorig run writing into its folder completes the commit")
+
+
+def unfinished_commit(path: str | Path) -> Path | None:
+    """The journal of a killed run's decided but unfinished commit that names ``path``, if any.
+
+    Such a file may be an old output beside new ones of the same command (or the reverse) until
+    :func:`recover` runs in its folder (the next run writing there). A commit killed before it was
+    decided renamed nothing: its outputs are all old, and readers are safe (None).
+    """
+    path = Path(path).absolute()
+    for journal in _dead_journals(path.parent):
+        pairs, journals = _read_journal(journal)
+        if not all(os.path.exists(j) for j in journals):
+            continue
+        if any(Path(final).absolute() == path or Path(tmp).absolute() == path for tmp, final in pairs):
+            return journal
+    return None
 
 
 def _commit(pairs: list[tuple[Path, Path]]) -> None:
-    """Rename every temporary file into place, behind a journal (see the module docstring)."""
-    journal = pairs[0][1].parent / f".{pairs[0][1].stem}.{_tag()}.commit.json"
-    staging = journal.with_name(journal.name + ".tmp")
-    with open(staging, "w") as handle:
-        json.dump([[str(t), str(f)] for t, f in pairs], handle)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(staging, journal)
+    """Rename every temporary file into place, behind a journal in each folder (module docstring)."""
+    tag = _tag()
+    journals = []
+    for folder in dict.fromkeys(f.parent for _, f in pairs):
+        stem = next(f.stem for _, f in pairs if f.parent == folder)
+        journals.append(folder / f".{stem}.{tag}.commit.json")
+    doc = {"pairs": [[str(t), str(f)] for t, f in pairs], "journals": [str(j) for j in journals]}
+    for journal in journals:
+        staging = journal.with_name(journal.name + ".tmp")
+        with open(staging, "w") as handle:
+            json.dump(doc, handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(staging, journal)
     for tmp, final in pairs:
         os.replace(tmp, final)
-    os.unlink(journal)
+    for journal in journals:
+        os.unlink(journal)
 
 
 @contextlib.contextmanager

@@ -24,6 +24,7 @@ from usd_autorig.errors import InputError, excerpt
 from usd_autorig.geometry.polygons import fan_triangles
 from usd_autorig.head import Head, SourceMesh
 from usd_autorig.io import gltf, obj, ply, usd
+from usd_autorig.io.atomic import UNFINISHED, unfinished_commit
 from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES, Confinement, Limits
 from usd_autorig.io.source import RawMesh, ReadContext
 
@@ -98,6 +99,9 @@ def load(path: str | Path, *, textures: bool = True, strict: bool = False,
         )
     if path.stat().st_size == 0:
         raise InputError("the file is empty", path)
+    journal = unfinished_commit(path)
+    if journal is not None:
+        raise InputError(UNFINISHED.format(journal=journal.name), path)
 
     start = time.perf_counter()
     warnings: list[str] = []
