@@ -31,9 +31,11 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from usd_autorig.io.atomic import check_writable, staged_many
+    from usd_autorig.io.confine import check_outputs
     from usd_autorig.training.calibrate import calibrate
 
     train, test = parse_seeds(args.train, "--train"), parse_seeds(args.test, "--test")
+    check_outputs([args.output, args.report], [args.ict])
     for path in (args.output, args.report):
         if path is not None:
             check_writable(path)

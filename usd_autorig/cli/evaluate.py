@@ -40,7 +40,9 @@ def run(args) -> int:
 
     from usd_autorig.errors import InputError
     from usd_autorig.io.atomic import check_writable, staged_many
+    from usd_autorig.io.confine import check_outputs
     from usd_autorig.muscles.predictor import METHODS
+    from usd_autorig.training.dataset import dataset_files
     from usd_autorig.training.estimator import MusclePredictor
     from usd_autorig.training.evaluate import (
         evaluate_predictor,
@@ -50,6 +52,8 @@ def run(args) -> int:
         reference_landmarks478,
     )
 
+    predictor = [] if args.predictor in (None, "default") else [args.predictor]
+    check_outputs([args.report, args.preview], [*dataset_files(args.dataset), *predictor])
     for out in (args.report, args.preview):
         if out is not None:
             check_writable(out)

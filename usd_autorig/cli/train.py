@@ -28,10 +28,12 @@ def run(args) -> int:
 
     from usd_autorig.errors import InputError
     from usd_autorig.io.atomic import check_writable
-    from usd_autorig.training.dataset import pool
+    from usd_autorig.io.confine import check_outputs
+    from usd_autorig.training.dataset import dataset_files, pool
     from usd_autorig.training.estimator import MIN_HEADS, MusclePredictor
     from usd_autorig.training.evaluate import load_training_set
 
+    check_outputs([args.output], [f for d in args.datasets for f in dataset_files(d)])
     check_writable(args.output)
     data = pool([(p, load_training_set(p)) for p in args.datasets])
     if len(data) < MIN_HEADS:

@@ -36,6 +36,7 @@ __all__ = [
     "check_count",
     "check_memory",
     "check_outputs",
+    "memory_estimate",
     "same_file",
 ]
 
@@ -136,13 +137,20 @@ def available_memory() -> int | None:
     return avail
 
 
+def memory_estimate(n_vertices: int, n_shapes: int) -> int:
+    """Bytes of peak memory a rig of ``n_vertices`` points with ``n_shapes`` shapes is expected to take.
+
+    ``_BYTES_FIXED + n_vertices * (_BYTES_PER_VERTEX + _BYTES_PER_VERTEX_SHAPE * n_shapes)``.
+    """
+    return int(_BYTES_FIXED + n_vertices * (_BYTES_PER_VERTEX + _BYTES_PER_VERTEX_SHAPE * n_shapes))
+
+
 def check_memory(head, n_shapes: int) -> None:
     """Refuse a head whose rig would need more memory than is available, before the heavy stages.
 
-    The estimate is ``512 MB + n_vertices * (6000 + 120 * n_shapes)`` bytes (see the constants);
-    it is compared with :func:`available_memory`.
+    The estimate is :func:`memory_estimate`; it is compared with :func:`available_memory`.
     """
-    need = _BYTES_FIXED + head.n_vertices * (_BYTES_PER_VERTEX + _BYTES_PER_VERTEX_SHAPE * n_shapes)
+    need = memory_estimate(head.n_vertices, n_shapes)
     avail = available_memory()
     if avail is not None and need > avail:
         raise InputError(f"rigging {head.n_vertices} points with {n_shapes} shapes needs about {need >> 20} MB, "
@@ -179,15 +187,35 @@ def check_outputs(outputs: Iterable[str | Path | None], inputs: Iterable[str | P
     """
     outs = [Path(p).absolute() for p in outputs if p is not None]
     ins = [Path(p).absolute() for p in inputs]
+    # each path's identities (resolved path, and device and inode when it exists), computed once:
+    # a dataset's thousands of inputs are compared with its outputs in one pass
+    seen: dict = {}
+    for src in ins:
+        for key in _identities(src):
+            seen.setdefault(key, src)
     for out in outs:
-        for src in ins:
-            if same_file(out, src):
-                what = "the input" if src == ins[0] else f"a file the input reads ({src})"
-                raise OutputError(f"the output would overwrite {what}", out)
-    for i, a in enumerate(outs):
-        for b in outs[i + 1:]:
-            if same_file(a, b):
-                raise OutputError(f"two outputs are one file ({b})", a)
+        src = next((seen[k] for k in _identities(out) if k in seen), None)
+        if src is not None:
+            what = "the input" if src == ins[0] else f"a file the input reads ({src})"
+            raise OutputError(f"the output would overwrite {what}", out)
+    taken: dict = {}
+    for out in outs:
+        keys = _identities(out)
+        other = next((taken[k] for k in keys if k in taken), None)
+        if other is not None:
+            raise OutputError(f"two outputs are one file ({out})", other)
+        for key in keys:
+            taken[key] = out
+
+
+def _identities(path: Path) -> tuple:
+    """What makes two paths one file: the resolved path, and (device, inode) when it exists."""
+    ids: tuple = (path.resolve(),)
+    try:
+        st = path.stat()
+    except OSError:
+        return ids
+    return (*ids, (st.st_dev, st.st_ino))
 
 
 class Confinement:

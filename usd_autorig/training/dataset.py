@@ -45,6 +45,7 @@ __all__ = [
     "ground_truth_muscles",
     "default_detector",
     "shared_root",
+    "dataset_files",
     "PROPERTY_NAMES",
     "SOURCES",
 ]
@@ -346,6 +347,24 @@ def shared_root(explicit=None) -> Path:
     raise InputError(f"{explicit or '../shared'}: the shared data folder (data/heads, tools) was not found; pass --shared")
 
 
+def dataset_files(folder) -> list[Path]:
+    """Every file under a dataset folder (the heads, ``dataset.json``, the landmark cache): what
+    ``train`` and ``evaluate`` read from it, which their outputs must not replace
+    (:func:`usd_autorig.io.confine.check_outputs`). A missing folder holds none."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.rglob("*") if p.is_file())
+
+
+def _generator_files(source: str, shared: Path) -> list[Path]:
+    """The shared files a source's generator reads: its tool and its heads folder."""
+    heads = shared / "data" / "heads" / ("ict_facekit" if source == "ict" else "makehuman")
+    tools = shared / "tools"
+    return [tools / ("sample_ict.py" if source == "ict" else "build_mh.py"),
+            *sorted(p for p in heads.rglob("*") if p.is_file())]
+
+
 def _generate(source: str, shared: Path, seeds: range, work: Path) -> list[tuple[int, Path]]:
     """Write the source heads for ``seeds`` with the shared tools; returns (seed, obj path)."""
     tool = shared / "tools" / ("sample_ict.py" if source == "ict" else "build_mh.py")
@@ -471,8 +490,13 @@ def build_dataset(source: str, seeds: range, out_dir, *, shared=None, detect=Non
         raise InputError(f"{source}: unknown dataset source; expected one of {', '.join(SOURCES)}")
     if len(seeds) == 0:
         raise InputError(f"{seeds.start}:{seeds.stop}: empty seed range")
+    from usd_autorig.io.confine import check_outputs
+
     shared_dir = shared_root(shared)
     out = Path(out_dir)
+    # the heads and the summary this run writes never replace what the generator reads (exit 4)
+    check_outputs([out / "dataset.json", *(out / f"{source}_{seed:04d}.usda" for seed in seeds)],
+                  _generator_files(source, shared_dir))
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
