@@ -501,6 +501,9 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
             data = dict(body)
             data["sizes"] = {"files": sizes, "blendshape_bytes": {"sparse": usd_bake.sparse_bytes,
                                                                   "dense": usd_bake.dense_bytes}}
+            # what each file written with the report holds (the rig, its texture folders and
+            # sidecars, the glb, the sheets): ``batch --resume`` redoes a head when one changed
+            data["files_sha256"] = {str(final): input_digest(tmp) for final, tmp in written.items()}
             data["seconds"] = dict(progress.seconds)
             return (json.dumps(_jsonable(data), indent=2, sort_keys=True) + "\n").encode()
 

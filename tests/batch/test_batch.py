@@ -198,3 +198,93 @@ def test_resume_after_an_interrupted_batch(client, cast, reference, tmp_path):
     again = rig_many(inputs, out, client=client, shapes=SHAPES, gltf=True, hero=True, resume=True)
     assert [h.status for h in again.heads] == ["skipped"] * 3
     assert json.loads((out / "summary.json").read_text())["counts"] == {"skipped": 3}
+
+
+def test_resume_redoes_a_head_whose_texture_changed_or_went(batch, cast, tmp_path):
+    """The meshmonk template's rig references the texture baked from its vertex colours, in a
+    folder beside the rig: --resume redoes the head when that texture is missing or changed."""
+    result, _, _ = batch
+    name = Path(cast["meshmonk_template"]).stem
+    job = HeadJob(name, Path(cast["meshmonk_template"]), shapes=SHAPES, gltf=True, hero=True)
+    copy = tmp_path / "out"
+    shutil.copytree(result.outdir / name, copy / name)
+    report = copy / name / f"{name}_report.json"
+    report.write_text(report.read_text().replace(str(result.outdir), str(copy)))
+    textures = [p for p in (copy / name).rglob("*") if p.is_file() and p.parent != copy / name]
+    assert textures, "the rig should reference a texture folder beside it"
+    recorded = json.loads(report.read_text())["files_sha256"]
+    assert {str(p) for p in textures} <= set(recorded)  # the report names every file written with it
+    assert up_to_date(job, copy).status == "skipped"
+    texture = textures[0]
+    original = texture.read_bytes()
+    texture.write_bytes(original[:-1] + bytes([original[-1] ^ 1]))  # same size, other content
+    assert up_to_date(job, copy) is None
+    texture.write_bytes(original)
+    assert up_to_date(job, copy).status == "skipped"
+    texture.unlink()
+    assert up_to_date(job, copy) is None
+    texture.write_bytes(original)
+    old = json.loads(report.read_text())
+    del old["files_sha256"]  # a report that does not say what it was written with: redo
+    report.write_text(json.dumps(old))
+    assert up_to_date(job, copy) is None
+
+
+def test_strict_and_max_triangles_reach_each_head(client, cast, tmp_path):
+    """Per head from a manifest, or for every head from the options: a head over its triangle
+    limit fails at load with exit 2 naming the limit; --strict refuses a head whose material
+    lies outside its folder (exit 2), which without it loads with a warning (then: no face, 3)."""
+    from meshes import quad_grid, write_obj
+
+    heads = tmp_path / "heads"
+    heads.mkdir()
+    (tmp_path / "outside.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    points, counts, indices = quad_grid(8, 8)
+    plane = write_obj(heads / "plane.obj", points, counts, indices)
+    plane.write_text(f"mtllib {tmp_path / 'outside.mtl'}\n" + plane.read_text())
+    (tmp_path / "outside.mtl").write_text("newmtl skin\nmap_Kd outside.png\n")
+    manifest = tmp_path / "cast.csv"
+    manifest.write_text("input,name,strict,max_triangles\n"
+                        f"{cast['makehuman']},small,,1000\n"
+                        f"{plane},strict_plane,yes,\n"
+                        f"{plane},lax_plane,no,\n")
+    result = rig_many([str(manifest)], tmp_path / "out", client=client, shapes=SHAPES, preview=False)
+    by = {h.name: h for h in result.heads}
+    assert (by["small"].exit_code, by["small"].stage) == (2, "load")
+    assert "1000" in by["small"].message and "triangles" in by["small"].message
+    assert by["strict_plane"].exit_code == 2 and "outside" in by["strict_plane"].message
+    assert by["lax_plane"].exit_code == 3  # loaded with a warning; no face
+    # the same from the command line's options, for every head
+    again = rig_many([str(cast["makehuman"])], tmp_path / "out2", client=client, shapes=SHAPES, preview=False,
+                     max_triangles=1000)
+    assert again.heads[0].exit_code == 2 and "1000" in again.heads[0].message
+    summary = json.loads((tmp_path / "out2" / "summary.json").read_text())
+    assert summary["options"]["max_triangles"] == 1000 and summary["options"]["strict"] is False
+
+
+def test_dashboard_address_is_printed_and_answers_and_can_be_off(cast, tmp_path):
+    import urllib.request
+
+    import bokeh  # noqa: F401 - the batch extra's dashboard dependency: its absence is a failure here
+
+    answers = []
+
+    def probe(_head):  # while the cluster is up: the address the summary gives answers over HTTP
+        link = json.loads((tmp_path / "on" / "summary.json").read_text())["dashboard"]
+        with urllib.request.urlopen(link, timeout=30) as response:
+            answers.append((link, response.status))
+
+    result = rig_many([str(cast["broken"])], tmp_path / "on", jobs=1, shapes=SHAPES, dashboard="127.0.0.1:0",
+                      on_head=probe)
+    assert result.dashboard and result.dashboard.startswith("http://127.0.0.1:")
+    assert answers == [(result.dashboard, 200)]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for flag, shown in (("127.0.0.1:0", True), ("off", False)):
+        out = tmp_path / f"cli_{flag.replace(':', '_')}"
+        run = subprocess.run([sys.executable, "-m", "usd_autorig", "batch", str(cast["broken"]), "-o", str(out),
+                              "--jobs", "1", "--shapes", SHAPES, "--dashboard", flag], env=env, capture_output=True,
+                             text=True, timeout=600, check=False)
+        assert run.returncode == 1, run.stderr  # the broken head failed
+        printed = [line for line in run.stderr.splitlines() if "dask dashboard: http://127.0.0.1:" in line]
+        assert bool(printed) == shown, run.stderr
+        assert (json.loads((out / "summary.json").read_text())["dashboard"] is not None) == shown

@@ -122,3 +122,27 @@ def test_usage_errors_exit_2_before_any_work(tmp_path, capsys):
     with pytest.raises(SystemExit) as exited:  # argparse: --jobs is for the local cluster only
         main(["batch", str(a), "-o", str(out), "--jobs", "1", "--scheduler", "tcp://127.0.0.1:1"])
     assert exited.value.code == 2
+
+
+def test_strict_and_max_triangles_columns_and_options(tmp_path, capsys):
+    _touch(tmp_path / "heads" / "a.obj")
+    _touch(tmp_path / "heads" / "b.obj")
+    (tmp_path / "cast.csv").write_text("input,strict,max_triangles\n"
+                                       "heads/a.obj,yes,1000\n"
+                                       "heads/b.obj,,\n")
+    defaults = HeadJob(name="", input=Path(), max_triangles=20_000)
+    a, b = collect([tmp_path / "cast.csv"], defaults)
+    assert (a.strict, a.max_triangles) == (True, 1000)
+    assert (b.strict, b.max_triangles) == (False, 20_000)  # the command line's
+    assert HeadJob("x", Path()).max_triangles == 5_000_000 and not HeadJob("x", Path()).strict  # as `rig`'s
+    for bad in ("many", "0", "-5", "1.5"):
+        (tmp_path / "bad.csv").write_text(f"input,max_triangles\nheads/a.obj,{bad}\n")
+        with pytest.raises(UsageError, match="max_triangles.*positive whole number"):
+            collect([tmp_path / "bad.csv"])
+    (tmp_path / "bad.csv").write_text("input,strict\nheads/a.obj,perhaps\n")
+    with pytest.raises(UsageError, match="'strict': expected true or false"):
+        collect([tmp_path / "bad.csv"])
+    out = tmp_path / "out"
+    assert main(["batch", str(tmp_path / "heads" / "a.obj"), "-o", str(out), "--max-triangles", "0"]) == 2
+    assert "--max-triangles must be at least 1" in capsys.readouterr().err
+    assert not out.exists()

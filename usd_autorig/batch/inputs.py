@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from usd_autorig.errors import InputError, UsageError
+from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES
 from usd_autorig.io.load import SUPPORTED_EXTENSIONS
 from usd_autorig.pipeline import DEFAULT_SHAPES
 
@@ -29,9 +30,9 @@ __all__ = ["HeadJob", "MANIFEST_COLUMNS", "collect", "outputs"]
 
 #: the columns a manifest row may set
 MANIFEST_COLUMNS = ("input", "name", "shapes", "predictor", "gltf", "usdz", "preview", "hero", "profile", "jaw",
-                    "mouth_bag", "units")
+                    "mouth_bag", "units", "strict", "max_triangles")
 _TEXT_COLUMNS = ("profile", "jaw", "units")
-_FLAG_COLUMNS = ("gltf", "usdz", "preview", "hero", "mouth_bag")
+_FLAG_COLUMNS = ("gltf", "usdz", "preview", "hero", "mouth_bag", "strict")
 MANIFEST_EXTENSIONS = (".csv", ".json")
 #: the batch's own files in its folder: no head may take these names
 RESERVED = ("summary.json", "summary.csv", "index.html")
@@ -59,6 +60,9 @@ class HeadJob:
     profile, jaw, mouth_bag, units
         As ``usdautorig rig --profile``, ``--jaw``, ``--no-mouth-bag`` (False) and ``--units`` take them
         (``arkit`` writes the rig as ``.usdz``, with its ``<name>_rig.usda`` sidecar).
+    strict, max_triangles
+        As ``usdautorig rig --strict`` and ``--max-triangles``: refuse an input that names a file
+        outside its folder; refuse an input with more triangles.
     """
 
     name: str
@@ -73,6 +77,8 @@ class HeadJob:
     jaw: str = "blendshape"
     mouth_bag: bool = True
     units: str | None = None
+    strict: bool = False
+    max_triangles: int = DEFAULT_MAX_TRIANGLES
 
 
 def outputs(job: HeadJob, outdir: str | Path) -> dict[str, Path | None]:
@@ -98,6 +104,13 @@ def _flag(value, column: str, where: Path) -> bool:
     if text in _FALSE:
         return False
     raise UsageError(f"column '{column}': expected true or false, not {value!r}", where)
+
+
+def _count(value, column: str, where: Path) -> int:
+    text = str(value).strip()
+    if isinstance(value, bool) or not re.fullmatch(r"\d+", text) or int(text) < 1:
+        raise UsageError(f"column '{column}': expected a positive whole number, not {value!r}", where)
+    return int(text)
 
 
 def _manifest_rows(path: Path) -> list[dict]:
@@ -138,7 +151,9 @@ def _from_manifest(path: Path, defaults: HeadJob) -> list[tuple[HeadJob, bool]]:
         job = replace(defaults, name=str(row.get("name") or "").strip(), input=source.absolute(),
                       shapes=str(row.get("shapes") or "").strip() or defaults.shapes, predictor=predictor,
                       **{k: _flag(row[k], k, path) for k in _FLAG_COLUMNS if row.get(k) not in (None, "")},
-                      **{k: str(row[k]).strip() for k in _TEXT_COLUMNS if str(row.get(k) or "").strip()})
+                      **{k: str(row[k]).strip() for k in _TEXT_COLUMNS if str(row.get(k) or "").strip()},
+                      **({"max_triangles": _count(row["max_triangles"], "max_triangles", path)}
+                         if str(row.get("max_triangles") or "").strip() else {}))
         jobs.append((job, bool(job.name)))
     return jobs
 

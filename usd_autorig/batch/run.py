@@ -34,6 +34,7 @@ from usd_autorig.batch.summary import write_summary
 from usd_autorig.batch.worker import HeadResult, rig_head
 from usd_autorig.errors import EXIT_FAILURE, AutorigError, OutputError, UsageError
 from usd_autorig.io.atomic import check_writable
+from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES
 from usd_autorig.pipeline import DEFAULT_SHAPES, input_digest, rig_options
 
 __all__ = ["BatchResult", "rig_many", "up_to_date"]
@@ -77,12 +78,25 @@ class BatchResult:
 def _options(job: HeadJob) -> dict:
     """The head's options as its report records them (:func:`usd_autorig.pipeline.rig_options`)."""
     return rig_options(job.shapes, job.predictor, profile=job.profile, jaw=job.jaw, mouth_bag=job.mouth_bag,
-                       units=job.units)
+                       units=job.units, strict=job.strict, max_triangles=job.max_triangles)
+
+
+def _written_as_recorded(report: dict, paths: dict[str, Path | None]) -> bool:
+    """Whether every file the head's outputs are made of (the rig, its texture folders and
+    sidecars, the glb, the sheets) is there with the content its report recorded."""
+    recorded = report.get("files_sha256")
+    if not isinstance(recorded, dict) or not recorded:
+        return False  # a report of an older version: which textures the rig references is unknown
+    wanted = {str(p) for k, p in paths.items() if p is not None and k != "report"}
+    if not wanted <= set(recorded):
+        return False
+    return all(Path(path).is_file() and input_digest(path) == digest for path, digest in recorded.items())
 
 
 def up_to_date(job: HeadJob, outdir: str | Path) -> HeadResult | None:
     """The head as a ``skipped`` result when its outputs exist and its report records this
-    tool version, this input's content hash and these options; None otherwise."""
+    tool version, this input's content hash and these options, and every file written with it
+    (texture folders and sidecars included) is there unchanged; None otherwise."""
     paths = outputs(job, outdir)
     if not all(p.is_file() for p in paths.values() if p is not None):
         return None
@@ -92,7 +106,8 @@ def up_to_date(job: HeadJob, outdir: str | Path) -> HeadResult | None:
         current = (report.get("tool") == f"usd_autorig {__version__}"
                    and report.get("outputs") == expected_outputs
                    and report.get("options") == _options(job)
-                   and report.get("input_sha256") == input_digest(job.input))
+                   and report.get("input_sha256") == input_digest(job.input)
+                   and _written_as_recorded(report, paths))
     except (OSError, ValueError, AutorigError):
         return None
     if not current:
@@ -127,18 +142,28 @@ def _dashboard(client) -> str | None:
 
 
 def _local_cluster(jobs: int, memory_limit, dashboard: str | None):
+    """A local cluster on 127.0.0.1, and whether its dashboard is up (asked for and bokeh there).
+
+    Without a dashboard the scheduler still serves its plain HTTP routes (health, metrics): on a
+    free loopback port then, never on Dask's default 8787 of all interfaces.
+    """
     from distributed import LocalCluster
 
-    have_bokeh = importlib.util.find_spec("bokeh") is not None
-    return LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        memory_limit=memory_limit, dashboard_address=dashboard if have_bokeh else None,
-                        silence_logs=logging.ERROR)
+    show = dashboard is not None
+    if show and importlib.util.find_spec("bokeh") is None:
+        log.info("no dask dashboard: bokeh is not installed (the batch extra)")
+        show = False
+    cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
+                           memory_limit=memory_limit, dashboard_address=dashboard if show else "127.0.0.1:0",
+                           scheduler_kwargs={"dashboard": show}, silence_logs=logging.ERROR)
+    return cluster, show
 
 
 def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, shapes: str = DEFAULT_SHAPES,
              predictor: str | None = None, gltf: bool = False, usdz: bool = False, preview: bool = True,
              hero: bool = False, profile: str = "full", jaw: str = "blendshape", mouth_bag: bool = True,
-             units: str | None = None, resume: bool = False, jobs: int | None = None, scheduler: str | None = None,
+             units: str | None = None, strict: bool = False, max_triangles: int = DEFAULT_MAX_TRIANGLES,
+             resume: bool = False, jobs: int | None = None, scheduler: str | None = None,
              threads: int | None = None, memory_limit: str | float | None = "auto",
              dashboard: str | None = "127.0.0.1:0", log_file: str | Path | None = None,
              on_head: Callable[[HeadResult], None] | None = None) -> BatchResult:
@@ -153,10 +178,11 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
         ``index.html``.
     client : distributed.Client, optional
         Run on this client's cluster (left open).
-    shapes, predictor, gltf, usdz, preview, hero, profile, jaw, mouth_bag, units
+    shapes, predictor, gltf, usdz, preview, hero, profile, jaw, mouth_bag, units, strict, max_triangles
         Options of heads a manifest does not set (as ``usdautorig rig``; ``usdz``: the rig as
         ``.usdz`` rather than ``.usdc``; ``preview``: the contact sheet, ``hero``: the hero sheet;
-        ``mouth_bag=False``: ``--no-mouth-bag``).
+        ``mouth_bag=False``: ``--no-mouth-bag``; ``strict``, ``max_triangles``: ``--strict``,
+        ``--max-triangles``).
     resume : bool
         Skip heads whose outputs exist and whose report records the same input content hash,
         options and tool version.
@@ -170,7 +196,9 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
         Per-worker memory limit of the local cluster, as Dask takes it (``"auto"``: the machine's
         memory shared between the workers; ``"4GiB"``; None: no limit).
     dashboard : str, optional
-        Where the local cluster's dashboard listens (when bokeh is installed).
+        Where the local cluster's dashboard listens (when bokeh is installed, the ``batch``
+        extra); None: no dashboard. The address in use is logged (INFO), in the summary and in
+        the result.
     log_file : str or Path, optional
         Append one line per finished head to this file.
     on_head : callable, optional
@@ -189,7 +217,10 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
     """
     start = time.perf_counter()
     defaults = HeadJob(name="", input=Path(), shapes=shapes, predictor=predictor, gltf=gltf, usdz=usdz,
-                       preview=preview, hero=hero, profile=profile, jaw=jaw, mouth_bag=mouth_bag, units=units)
+                       preview=preview, hero=hero, profile=profile, jaw=jaw, mouth_bag=mouth_bag, units=units,
+                       strict=strict, max_triangles=max_triangles)
+    if max_triangles < 1:
+        raise UsageError(f"--max-triangles must be at least 1, not {max_triangles}")
     heads = collect(inputs, defaults)
     if jobs is not None and jobs < 1:
         raise UsageError(f"--jobs must be at least 1, not {jobs}")
@@ -224,7 +255,8 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
     progress = Progress(len(heads), log=log_file)
     meta = {"tool": f"usd_autorig {__version__}", "outdir": str(outdir), "resume": resume,
             "options": {"shapes": shapes, "predictor": predictor, "gltf": gltf, "usdz": usdz, "preview": preview,
-                        "hero": hero, "profile": profile, "jaw": jaw, "mouth_bag": mouth_bag, "units": units}}
+                        "hero": hero, "profile": profile, "jaw": jaw, "mouth_bag": mouth_bag, "units": units,
+                        "strict": strict, "max_triangles": max_triangles}}
     state = {"running": set(), "workers": 0, "dashboard": None, "cluster": 0.0}
 
     def summary(finished: bool) -> dict:
@@ -259,14 +291,16 @@ def rig_many(inputs: Iterable[str | Path], outdir: str | Path, client=None, *, s
                 if scheduler:
                     own_client = client = Client(scheduler, timeout="30s")
                 else:
-                    cluster = _local_cluster(jobs or os.cpu_count() or 1, memory_limit, dashboard)
+                    cluster, shown = _local_cluster(jobs or os.cpu_count() or 1, memory_limit, dashboard)
                     own_client = client = Client(cluster)
                 state["cluster"] = time.perf_counter() - t0
             workers = client.scheduler_info().get("workers", {})
             state["workers"] = len(workers)
-            state["dashboard"] = _dashboard(client)
+            state["dashboard"] = _dashboard(client) if cluster is None or shown else None
             if state["dashboard"]:
+                progress.clear()
                 log.info("dask dashboard: %s", state["dashboard"])
+                summary(False)  # the summary gives the address while the batch runs
             plan = threads if threads is not None else _threads_by_host(client)
             meta["cluster"] = {"threads": plan, "workers": {address: {"memory_limit": info.get("memory_limit"),
                                                                       "host": info.get("host")}

@@ -210,7 +210,8 @@ def _rig_head(job: HeadJob, outdir: str, threads: int | dict | None) -> HeadResu
         paths["usd"].parent.mkdir(parents=True, exist_ok=True)
         result = rig(job.input, paths["usd"], gltf=paths["gltf"], preview=paths["preview"], hero=paths["hero"],
                      report=paths["report"], shapes=job.shapes, predictor=job.predictor, preload=False,
-                     on_stage=finished, profile=job.profile, jaw=job.jaw, mouth_bag=job.mouth_bag, units=job.units)
+                     on_stage=finished, profile=job.profile, jaw=job.jaw, mouth_bag=job.mouth_bag, units=job.units,
+                     strict=job.strict, max_triangles=job.max_triangles)
         report = result.report
     except Exception as error:  # noqa: BLE001 - every failure of one head is that head's result
         status = "failed"

@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 import sys
 
+from usd_autorig.io.confine import DEFAULT_MAX_TRIANGLES
+
 NAME = "batch"
 HELP = "rig many heads (files, folders, globs, CSV/JSON manifests) on Dask: a local cluster or a farm"
 
@@ -15,7 +17,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("inputs", nargs="+", metavar="INPUT",
                         help="head files, folders, globs (quoted; ** recurses) or manifests (.csv, .json: one row per "
                              "head with input and optional name, shapes, predictor, gltf, usdz, preview, hero, "
-                             "profile, jaw, mouth_bag, units)")
+                             "profile, jaw, mouth_bag, units, strict, max_triangles)")
     parser.add_argument("-o", "--outdir", required=True, help="the batch's folder: OUTDIR/<name>/ per head, "
                                                               "summary.json, summary.csv, index.html")
     parser.add_argument("--shapes", default="arkit,emotions,muscles",
@@ -33,6 +35,12 @@ def add_arguments(parser) -> None:
                         help="no mouth bag for heads a manifest does not set, as `usdautorig rig --no-mouth-bag`")
     parser.add_argument("--units", help="unit of heads a manifest does not set whose file does not say, "
                                         "as `usdautorig rig --units`")
+    parser.add_argument("--strict", action="store_true",
+                        help="for heads a manifest does not set: refuse an input that names a file outside its own "
+                             "folder, as `usdautorig rig --strict` (default: skip that file with a warning)")
+    parser.add_argument("--max-triangles", type=int, default=DEFAULT_MAX_TRIANGLES, metavar="N",
+                        help="for heads a manifest does not set: refuse inputs with more triangles, as "
+                             "`usdautorig rig --max-triangles` (default %(default)s)")
     parser.add_argument("--resume", action="store_true",
                         help="skip heads whose outputs exist with the same input content, options and tool version")
     where = parser.add_mutually_exclusive_group()
@@ -42,8 +50,9 @@ def add_arguments(parser) -> None:
                         help="solver threads per worker (default: each host's cores over its workers)")
     parser.add_argument("--memory-limit", default="auto",
                         help="memory per local worker, as Dask takes it ('auto', '4GiB', 'none'; default: %(default)s)")
-    parser.add_argument("--dashboard", default="127.0.0.1:0", metavar="HOST:PORT",
-                        help="where the local cluster's dashboard listens, when bokeh is installed (default: %(default)s)")
+    parser.add_argument("--dashboard", default="127.0.0.1:0", metavar="HOST:PORT|off",
+                        help="where the local cluster's dashboard listens (bokeh, in the batch extra); its address "
+                             "is printed on stderr when it is up; 'off': none (default: %(default)s, a free port)")
     parser.add_argument("--log", metavar="FILE", help="append one line per finished head to FILE")
 
 
@@ -54,10 +63,12 @@ def run(args) -> int:
     if args.threads is not None and args.threads < 1:
         raise UsageError(f"--threads must be at least 1, not {args.threads}")
     limit = None if str(args.memory_limit).lower() in ("none", "0") else args.memory_limit
+    dashboard = None if str(args.dashboard).strip().lower() in ("off", "none", "") else args.dashboard
     result = rig_many(args.inputs, args.outdir, shapes=args.shapes, predictor=args.predictor, gltf=args.gltf,
                       usdz=args.usdz, preview=args.preview, hero=args.hero, profile=args.profile, jaw=args.jaw,
-                      mouth_bag=args.mouth_bag, units=args.units, resume=args.resume, jobs=args.jobs,
-                      scheduler=args.scheduler, threads=args.threads, memory_limit=limit, dashboard=args.dashboard,
+                      mouth_bag=args.mouth_bag, units=args.units, strict=args.strict,
+                      max_triangles=args.max_triangles, resume=args.resume, jobs=args.jobs,
+                      scheduler=args.scheduler, threads=args.threads, memory_limit=limit, dashboard=dashboard,
                       log_file=args.log)
     counts = {}
     for head in result.heads:
