@@ -404,6 +404,61 @@ def _c_torus(r):
     return ["landmarks", str(path), "-o", _out(r, "l.json")]
 
 
+def _c_sphere(r):
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=5)
+    path = _file(r, "sphere.obj", obj_text(np.asarray(sphere.vertices), np.asarray(sphere.faces)).encode())
+    return ["landmarks", str(path), "-o", _out(r, "l.json")]
+
+
+def _c_cube(r):
+    import trimesh
+
+    cube = trimesh.creation.box(extents=(1.0, 1.0, 1.0)).subdivide().subdivide().subdivide()
+    path = _file(r, "cube.obj", obj_text(np.asarray(cube.vertices), np.asarray(cube.faces)).encode())
+    return ["landmarks", str(path), "-o", _out(r, "l.json")]
+
+
+def _c_face_picture(r):
+    """A flat plane whose texture is a frontal picture of the sample face (a poster, a photo card)."""
+    from PIL import Image
+
+    from usd_autorig.io.load import load
+    from usd_autorig.render.offscreen import Scene, render
+
+    scene = Scene(load(SAMPLE))
+    picture = render(scene, scene.view_around(np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]), pixels=512)).color
+    folder = r / "input"
+    folder.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(np.ascontiguousarray(picture)).save(folder / "face.png")
+    xs, ys = np.meshgrid(np.linspace(-1, 1, 25), np.linspace(-1, 1, 25))
+    points = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1)
+    a = (np.arange(24)[None, :] + 25 * np.arange(24)[:, None]).ravel()
+    tris = np.concatenate([np.stack([a, a + 1, a + 26], 1), np.stack([a, a + 26, a + 25], 1)])
+    (folder / "poster.mtl").write_text("newmtl skin\nKd 1 1 1\nmap_Kd face.png\n")
+    path = folder / "poster.obj"
+    path.write_text(obj_text(points, tris, mtllib="poster.mtl", uv=True))
+    return ["landmarks", str(path), "-o", _out(r, "l.json")]
+
+
+def _turned_face(r, name: str, matrix, flip: bool):
+    points, tris = _face()
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2.0
+    turned = (np.asarray(points) - centre) @ np.asarray(matrix, dtype=np.float64).T + centre
+    tris = np.asarray(tris)[:, ::-1] if flip else tris  # a mirror keeps the skin's outside out
+    path = _file(r, name, obj_text(turned, tris).encode())
+    return ["landmarks", str(path), "-o", _out(r, "l.json")]
+
+
+def _c_upside_down(r):
+    return _turned_face(r, "upside_down.obj", np.diag([-1.0, -1.0, 1.0]), False)
+
+
+def _c_mirrored(r):
+    return _turned_face(r, "mirrored.obj", np.diag([-1.0, 1.0, 1.0]), True)
+
+
 CASES = [
     Case("obj mtllib absolute path outside", _c_mtllib_absolute, 0, "outside the input's folder"),
     Case("obj mtllib ../ outside", _c_mtllib_dotdot, 0, "outside the input's folder"),
@@ -443,5 +498,10 @@ CASES = [
     Case("png named .ply", _c_mislabelled, 2, "PLY"),
     Case("usda garbage (USD parser error)", _c_usd_garbage, 2, "cannot be opened as USD"),
     Case("100 kB garbage line", _c_long_garbage_line, 2, "not numeric"),
-    Case("a torus is not a face", _c_torus, 3, "no face found", slow=True),
+    Case("a torus is not a face", _c_torus, 3, "not face-shaped in 3D (landmark rays hitting the skin", slow=True),
+    Case("a sphere is not a face", _c_sphere, 3, "not face-shaped in 3D (nose tip", slow=True),
+    Case("a cube is not a face", _c_cube, 3, "no face found", slow=True),
+    Case("a face picture on a plane is not a face", _c_face_picture, 3, "not face-shaped in 3D", slow=True),
+    Case("an upside-down head is a face", _c_upside_down, 0, slow=True),
+    Case("a mirrored head is a face", _c_mirrored, 0, slow=True),
 ]

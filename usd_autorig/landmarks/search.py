@@ -47,7 +47,8 @@ from usd_autorig.head import Head
 from usd_autorig.landmarks.detect import Detection, detector
 from usd_autorig.render.offscreen import Scene, View, look_at, render
 
-__all__ = ["Caster", "Found", "Shot", "find_face", "frontal", "merge_shots", "plausible", "reframe"]
+__all__ = ["FACE_CHECKS", "Caster", "Found", "Shot", "face_geometry", "find_face", "frontal", "implausible",
+           "merge_shots", "plausible", "reframe"]
 
 log = logging.getLogger(__name__)
 
@@ -56,9 +57,8 @@ FACE_SCORE = 0.5
 #: BlazeFace score a squared-up frontal view of a real face reaches (real heads score 0.9+);
 #: weaker candidates are kept only if the whole search finds nothing better
 FRONTAL_SCORE = 0.8
-#: the least frontal score the best weak candidate needs to be taken as a face at all: face-like
-#: patterns on a torus pass the 3D test at 0.38 to 0.53 (tests/hostile); exit 3 rather than a rig
-#: of a doughnut
+#: the least frontal score the best weak candidate needs to be taken as a face at all (a second
+#: guard behind the 3D checks of :data:`FACE_CHECKS`, which a torus's face-like patterns fail)
 MIN_FACE_SCORE = 0.65
 #: side of search renders, pixels (BlazeFace itself looks at 128 x 128)
 SEARCH_PIXELS = 192
@@ -433,6 +433,7 @@ def find_face(
     tried = 0
     rejected = 0
     weak: list = []  # plausible faces whose frontal view scored low, best last resort
+    reasons: list[str] = []  # why face-like patterns were not face-shaped in 3D
 
     def confirm(view, face_box, score, level, image=None):
         nonlocal tried, rejected
@@ -441,7 +442,7 @@ def find_face(
         if zoomed is None:
             return None
         found = Found(zoomed[0], zoomed[1], level, tried)
-        shot = frontal(scene, caster, found, pixels=pixels, seconds=seconds)
+        shot = frontal(scene, caster, found, pixels=pixels, seconds=seconds, reasons=reasons)
         tried += 1
         if shot is None:
             rejected += 1
@@ -494,7 +495,13 @@ def find_face(
         _, found, shot = max(weak, key=lambda w: w[0])
         log.debug("no strong frontal face; using the best weak one (score %.2f)", shot.detection.score)
         return Found(found.view, found.detection, found.method, tried), shot
-    extra = f"; {rejected} face-like patterns were not face-shaped in 3D" if rejected else ""
+    extra = ""
+    if rejected:
+        # the check most candidates failed, with the first such candidate's value
+        checks = [r.rsplit(" ", 3)[0] for r in reasons]  # the check's words, without value and bounds
+        common = max(dict.fromkeys(checks), key=checks.count) if checks else None
+        why = reasons[checks.index(common)] if common else ""
+        extra = f"; {rejected} face-like patterns were not face-shaped in 3D" + (f" ({why})" if why else "")
     if weak_scores:
         extra += f"; the best frontal candidate scored {max(weak_scores):.2f}, below {MIN_FACE_SCORE}"
     raise NoFaceError(f"no face found (best face score {best[0]:.2f} over {tried} views{extra})", head.path,
@@ -555,17 +562,19 @@ def _file_rotation(view: View, detection: Detection) -> NDArray[np.float64]:
     return view.basis.T @ nearest_rotation(detection.transform)
 
 
-def frontal(scene: Scene, caster: Caster, found: Found, pixels: int = 512, seconds: dict | None = None) -> Shot | None:
+def frontal(scene: Scene, caster: Caster, found: Found, pixels: int = 512, seconds: dict | None = None,
+            reasons: list[str] | None = None) -> Shot | None:
     """Cast the search detection, square the view up from it and detect again frontally.
 
     Returns None when the frontal view shows no face or a face that is not
-    face-shaped in 3D (:func:`plausible`).
+    face-shaped in 3D (:func:`implausible`; its reason is appended to ``reasons``).
     """
     seconds = {} if seconds is None else seconds
     t = time.perf_counter()
     coarse = _dense_shot(caster, found.view, found.detection)
     _add(seconds, "cast", t)
-    return _redo(scene, caster, coarse.dense, _file_rotation(found.view, found.detection), pixels, seconds)
+    return _redo(scene, caster, coarse.dense, _file_rotation(found.view, found.detection), pixels, seconds,
+                 reasons=reasons)
 
 
 def reframe(scene: Scene, caster: Caster, shot: Shot, pixels: int = 512, seconds: dict | None = None) -> Shot:
@@ -574,34 +583,117 @@ def reframe(scene: Scene, caster: Caster, shot: Shot, pixels: int = 512, seconds
     return _redo(scene, caster, shot.dense, _file_rotation(shot.view, shot.detection), pixels, seconds, shot)
 
 
-def plausible(shot: Shot) -> bool:
-    """Whether cast landmarks have the 3D shape of a face (not a pattern on a ball or a box).
+#: MediaPipe points whose rays must hit the skin (eye corners, nose, the lips' outer midline and
+#: corners; not the lids and inner lips, which an open scan or a mask leaves over holes): over a
+#: hole (a torus's) they snap to some surface nearby instead
+_CORE = (33, 133, 263, 362, 1, 4, 98, 327, 168, 6, 61, 291, 0, 17)
 
-    Checks, with the outer-eye-corner distance as unit: the nose tip stands out
-    of the face in front of the eye corners, the mouth lies below the eyes at a
-    face-like distance, and the eye corners and mouth corners are not collapsed.
+#: the 3D checks a candidate face's cast points must pass, in the order they are tried: name ->
+#: (least, most, what the value is). Lengths are in outer-eye-corner distances, along the view
+#: (toward the camera) or in the face's plane. Measured by ``benchmarks/face_geometry.py`` on 28
+#: real heads (3 ICT-FaceKit identities and its full model, 3 MakeHuman heads, Lee Perry-Smith, the
+#: MeshMonk template and the sample; 18 of them also turned at random, upside down and mirrored),
+#: least..most, against the face-like patterns a torus, a sphere and a plane carrying a face
+#: picture offer (a cube offers none):
+#:
+#: ==========  =============  =====================================================
+#: check       real heads     non-faces
+#: ==========  =============  =====================================================
+#: hits        0.86..1.00     torus 0.07..0.36 (rays through its hole); picture 0..1
+#: sides       0.96..1.00     torus down to 0.54
+#: drop        0.73..0.96     picture down to 0.17
+#: mouth       0.44..0.59     torus down to 0.19
+#: nose_level  0.28..0.47     torus -0.03..1.26
+#: chin        0.31..0.55     picture down to 0.12
+#: nose        0.25..0.48     sphere 0.13, picture -0.03..0.07
+#: wings       0.12..0.34     sphere 0.02, picture -0.06..0.09
+#: cheeks      0.69..1.16     sphere 0.39, torus 0.04..0.56, picture -0.09..0.23
+#: ==========  =============  =====================================================
+#:
+#: Every non-face candidate fails at least one check; the bounds leave the real heads a margin of
+#: about a third of their range or more (expressions move the mouth and chin, stylised heads the nose).
+FACE_CHECKS: dict[str, tuple[float, float, str]] = {
+    "hits": (0.6, 1.0, "landmark rays hitting the skin"),
+    "sides": (0.8, 1.0, "left-right agreement of eyes and mouth"),
+    "drop": (0.45, 1.4, "eyes-to-mouth distance"),
+    "mouth": (0.25, 1.0, "mouth width"),
+    "nose_level": (0.12, 0.7, "nose tip height from mouth to eyes"),
+    "chin": (0.15, 1.2, "chin below the mouth"),
+    "nose": (0.12, 1.5, "nose tip in front of the face plane"),
+    "wings": (0.06, 0.8, "nose tip in front of the nose wings"),
+    "cheeks": (0.45, 2.5, "nose tip in front of the face's sides"),
+}
+
+
+def face_geometry(dense: NDArray[np.float64], confidence: NDArray[np.float64],
+                  direction: NDArray[np.float64]) -> dict[str, float]:
+    """The measures of :data:`FACE_CHECKS` on cast MediaPipe points.
+
+    Parameters
+    ----------
+    dense : (478, 3) float
+        Cast MediaPipe points, file space (NaN where missing).
+    confidence : (478,) float
+        Their cast confidence (:data:`CONF_SNAPPED` for a point that missed its ray).
+    direction : (3,) float
+        Unit view direction, toward the camera.
+
+    Returns
+    -------
+    dict
+        Name -> value (NaN when a point it needs is missing or the eyes coincide).
     """
-    d = shot.dense
-    if not np.isfinite(d[[4, 33, 263, 61, 291, 152, 98, 327]]).all():
-        return False
+    d = np.asarray(dense, dtype=np.float64)
+    out = dict.fromkeys(FACE_CHECKS, float("nan"))
+    out["hits"] = float(np.mean(np.asarray(confidence)[list(_CORE)] >= CONF_LATER_HIT))
+    need = [4, 33, 263, 61, 291, 152, 98, 327, 234, 454]
     iod = float(np.linalg.norm(d[263] - d[33]))
-    if not iod > 0:
-        return False
+    if not (np.isfinite(d[need]).all() and iod > 0):
+        return out
+    normal = np.asarray(direction, dtype=np.float64)
     x = (d[263] - d[33]) / iod
     eyes = (d[263] + d[33]) / 2.0
     mouth = (d[61] + d[291]) / 2.0
     down = mouth - eyes
-    drop = float(np.linalg.norm(down - x * np.dot(down, x))) / iod
-    normal = shot.view.direction
-    nose = float(np.dot(d[4] - (eyes + mouth) / 2.0, normal)) / iod
-    # the tip stands out of the nose wings (on a ball the whole patch is smooth)
-    wings = float(np.dot(d[4] - (d[98] + d[327]) / 2.0, normal)) / iod
-    mouth_width = float(np.linalg.norm(d[291] - d[61])) / iod
-    log.debug("plausibility: drop %.2f nose %.2f wings %.2f mouth %.2f", drop, nose, wings, mouth_width)
-    return 0.4 < drop < 1.6 and nose > 0.08 and wings > 0.07 and 0.2 < mouth_width < 1.2
+    drop = down - x * np.dot(down, x)
+    drop_len = float(np.linalg.norm(drop))
+    mouth_axis = d[291] - d[61]
+    out["sides"] = float(np.clip(np.dot(mouth_axis, x) / max(float(np.linalg.norm(mouth_axis)), 1e-12), -1.0, 1.0))
+    out["drop"] = drop_len / iod
+    out["mouth"] = float(np.linalg.norm(mouth_axis)) / iod
+    if drop_len > 0:
+        up = -drop / drop_len  # the face's up axis: mouth to eyes, across the eye line
+        out["nose_level"] = float(np.dot(d[4] - mouth, up)) / drop_len
+        out["chin"] = float(np.dot(mouth - d[152], up)) / iod
+    out["nose"] = float(np.dot(d[4] - (eyes + mouth) / 2.0, normal)) / iod
+    out["wings"] = float(np.dot(d[4] - (d[98] + d[327]) / 2.0, normal)) / iod
+    out["cheeks"] = float(np.dot(d[4] - (d[234] + d[454]) / 2.0, normal)) / iod
+    return out
 
 
-def _redo(scene, caster, dense, rotation, pixels, seconds, fallback: Shot | None = None) -> Shot | None:
+def implausible(shot: Shot) -> str | None:
+    """Why cast landmarks do not have the 3D shape of a face (None when they do).
+
+    The first check of :data:`FACE_CHECKS` that fails, in words with its value and bounds, e.g.
+    ``"nose tip in front of the face plane 0.02, outside 0.12..1.5"`` (a pattern on a ball, a
+    ring or a flat picture of a face).
+    """
+    measures = face_geometry(shot.dense, shot.dense_conf, shot.view.direction)
+    log.debug("face geometry: %s", " ".join(f"{k}={v:.3f}" for k, v in measures.items()))
+    for name, (lo, hi, words) in FACE_CHECKS.items():
+        value = measures[name]
+        if not lo <= value <= hi:  # NaN fails too
+            return f"{words} {value:.2f}, outside {lo:g}..{hi:g}"
+    return None
+
+
+def plausible(shot: Shot) -> bool:
+    """Whether cast landmarks have the 3D shape of a face (:func:`implausible` finds nothing)."""
+    return implausible(shot) is None
+
+
+def _redo(scene, caster, dense, rotation, pixels, seconds, fallback: Shot | None = None,
+          reasons: list[str] | None = None) -> Shot | None:
     view = _face_view(dense, rotation, pixels, 1.5 * scene.diagonal)
     t = time.perf_counter()
     image = render(scene, view).color
@@ -614,7 +706,10 @@ def _redo(scene, caster, dense, rotation, pixels, seconds, fallback: Shot | None
     t = time.perf_counter()
     shot = _dense_shot(caster, view, detection)
     _add(seconds, "cast", t)
-    if not plausible(shot):
+    reason = implausible(shot)
+    if reason is not None:
+        if reasons is not None:
+            reasons.append(reason)
         return fallback
     return shot
 
