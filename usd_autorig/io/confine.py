@@ -109,13 +109,14 @@ def check_count(count: int, item_bytes: float, available: int, what: str, path: 
     return count
 
 
-#: memory the stages after the load take whatever the head: measured 380-390 MB of peak RSS over the
-#: imports on three heads of 7k-11k points with 84 shapes (sample, Lee Perry-Smith, ICT seed 0)
-_BYTES_FIXED = 512 << 20
-#: and per point of the head, and per point and shape: an allowance, not a measurement (the three
-#: heads above do not separate it from the fixed part)
-_BYTES_PER_VERTEX = 6_000
-_BYTES_PER_VERTEX_SHAPE = 120
+#: peak memory of a rig: ``fixed + points * (per point + per point and shape * shapes)``, fitted by
+#: ``benchmarks/memory.py`` to the peak RSS of ``rig`` on the ICT identity-0 skin at 10k, 50k and
+#: 200k triangles with 84 shapes and at 50k with 8 (2 cores, 24 GB; 2026-12-22): 605, 845, 1774 and
+#: 709 MB, fit 539 MB + points * (6437 + 76 * shapes) bytes within 5 MB of each. The constants are
+#: the fit raised by about 7 %, so the estimate stays above every measurement (1.06 to 1.08 times).
+_BYTES_FIXED = 576 << 20
+_BYTES_PER_VERTEX = 7_000
+_BYTES_PER_VERTEX_SHAPE = 80
 
 
 def available_memory() -> int | None:
