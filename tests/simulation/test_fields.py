@@ -30,3 +30,51 @@ def test_waters_field_profile_on_flat_sheet():
         np.linalg.norm(fld.displacement[:, :2], axis=1) * np.linalg.norm(to_origin, axis=1) + 1e-30)
     assert np.all(cos[fld.weight > 1e-3] > 0.999)
     assert np.allclose(fld.displacement[:, 2], 0.0)
+
+
+def _frontalis(name="frontalis_med_R", width=0.3):
+    """A frontalis-like sheet on the flat sheet: insertion (brow) at y = -0.5, origin 0.5 above."""
+    from usd_autorig.muscles.model import Muscle
+
+    return Muscle(name, "sheet", "right", (1,), origin=np.array([0.0, 0.0, -0.02]), insertion=np.array([0.0, -0.5, 0.0]),
+                  contraction_limit=0.2, zone_length=0.5, zone_width=width, zone_margin=0.1)
+
+
+def test_frontalis_lifts_the_brow_and_draws_the_galea_forward_with_no_step():
+    from usd_autorig.expressions.actuators import GALEA_DRAW, GALEA_LENGTH
+
+    v, f = sheet(61, size=3.0)
+    m = _frontalis()
+    fld = muscle_field(m, v, vertex_normals(v, f), faces=f)
+    p, dy = v[fld.index], fld.displacement[:, 1]
+    u = p[:, 1] + 0.5  # distance from the insertion along the fibres
+    column = np.abs(p[:, 0]) < 1e-9
+    # along the fibres: the brow rises toward the origin, most at the insertion, none at the origin line
+    fibres = column & (u >= 0) & (u < 0.5)
+    assert (dy[fibres] > 0).all() and dy[column & (np.abs(u) < 1e-9)].item() > 0.99 * dy[column].max()
+    # over the galea (beyond the origin line) the skin is drawn back toward the brow ...
+    galea = column & (u > 0.5 + 1e-6) & (u < 0.5 + GALEA_LENGTH * 0.5 - 1e-6)
+    assert galea.sum() > 5 and (dy[galea] < 0).all()
+    np.testing.assert_allclose(-dy[galea].min() / dy[column].max(), GALEA_DRAW, rtol=0.05)
+    # ... and nothing moves past its end: the reach is the fibres plus the galea
+    assert u.max() <= 0.5 * (1 + GALEA_LENGTH) + 1e-9
+    # no step where the fibres meet the galea or where the galea ends: along the column (grid step
+    # 0.1 zone lengths) neighbours differ by at most what the fibres' cosine changes over one step
+    # (pi / 20 of the peak), and the last vertices of the galea move almost nothing
+    dense = fld.dense(len(v))[:, 1]
+    up = np.flatnonzero((np.abs(v[:, 0]) < 1e-9) & (v[:, 1] >= -0.5 - 1e-9))
+    along = dense[up[np.argsort(v[up, 1])]]
+    assert np.abs(np.diff(along)).max() <= 1.02 * np.sin(np.pi / 20) * along.max()
+    # across the fibres: full weight over the zone's width (0.3), fading to nothing at twice its half
+    # width (the bellies meet their neighbours), with no step at the edge
+    brow = np.abs(p[:, 1] + 0.5) < 1e-9
+    assert fld.weight[brow & (np.abs(p[:, 0]) < 0.15 + 1e-9)].min() > 0.99
+    assert np.abs(p[:, 0]).max() < 0.3
+    np.testing.assert_allclose(fld.weight[brow & (np.abs(p[:, 0]) > 0.25 - 1e-9)], np.cos(np.pi / 3), atol=1e-6)
+
+
+def test_a_sheet_that_is_not_the_frontalis_keeps_its_zone():
+    v, f = sheet(61, size=3.0)
+    fld = muscle_field(_frontalis(name="dli_R"), v, vertex_normals(v, f), faces=f)
+    u = v[fld.index, 1] + 0.5
+    assert u.max() <= 0.5 + 1e-9 and (fld.displacement[:, 1] >= -1e-12).all()

@@ -45,6 +45,8 @@ __all__ = [
     "SPHINCTER_MODES",
     "SECTORS",
     "PSEUDO_ACTUATORS",
+    "APONEUROTIC_SHEETS",
+    "BROW_DEPRESSORS",
     "parse_token",
     "edge_graph",
     "muscle_field",
@@ -69,6 +71,21 @@ PSEUDO_ACTUATORS = (
     "pseudo:lip_shift_R",
     "pseudo:lip_shift_L",
 )
+
+#: sheet muscles whose origin is an aponeurosis rather than bone: the frontalis arises from the
+#: galea aponeurotica, which rides on loose tissue over the skull. Contracting, the muscle
+#: shortens from both ends: the brow rises toward the origin line and the galea (with the forehead
+#: and scalp skin over it) is drawn forward, toward the brow, so the forehead bunches between
+#: them. ICT-FaceKit's artist browInnerUp does this on every held-out identity: the upper forehead
+#: slides toward the brow at up to ~45 % of the brow's rise, fading out about 1.2 zone lengths
+#: above the origin line (docs/expressions.md).
+APONEUROTIC_SHEETS = ("frontalis_med", "frontalis_lat")
+#: the galea's largest draw toward the insertion (fraction of the brow's travel) and the length of
+#: galea beyond the origin line over which it rises from zero and falls back to zero (zone lengths)
+GALEA_DRAW, GALEA_LENGTH = 0.45, 1.2
+#: the muscles that pull the brows down and together (the solve grows its region around them and
+#: the frontalis: :func:`usd_autorig.simulation.region.face_region`)
+BROW_DEPRESSORS = ("corrugator", "procerus", "depressor_supercilii")
 
 # geodesic gate: a vertex is reached when its graph distance from the insertion
 # is below _GATE_FULL times its straight distance, cut at _GATE_ZERO times
@@ -156,7 +173,12 @@ def _geodesic_gate(graph, vertices: NDArray, index: NDArray, source: NDArray, li
     """
     if len(index) == 0:
         return np.zeros(0)
-    seed = int(index[np.argmin(np.linalg.norm(vertices[index] - source, axis=1))])
+    # the seed is the nearest vertex on the graph's surface: a separate mesh hovering over the
+    # insertion (an eyebrow, a hair cap) has no edge in the skin's graph and would reach nothing
+    on_graph = index[np.diff(graph.indptr)[index] > 0]
+    if len(on_graph) == 0:
+        return np.zeros(len(index))
+    seed = int(on_graph[np.argmin(np.linalg.norm(vertices[on_graph] - source, axis=1))])
     dist = csgraph.dijkstra(graph, indices=seed, limit=limit)[index]
     straight = np.linalg.norm(vertices[index] - vertices[seed], axis=1)
     ratio = dist / np.maximum(straight, 0.05 * limit)
@@ -215,7 +237,8 @@ def _sheet(m: Muscle, v: NDArray, nrm: NDArray, tree: cKDTree, graph) -> tuple[N
     lz = m.zone_length if m.zone_length > 0 else length
     width = m.zone_width if m.zone_width > 0 else 0.3 * length
     margin = m.zone_margin if m.zone_margin > 0 else 0.3 * length
-    reach = np.hypot(max(lz, margin), width / 2) * 1.05
+    galea = GALEA_LENGTH * lz if _base_name(m) in APONEUROTIC_SHEETS else 0.0
+    reach = np.hypot(max(lz + galea, margin), width if galea > 0 else width / 2) * 1.05
     idx = np.asarray(tree.query_ball_point(ins, reach), dtype=np.int64)
     idx.sort()
     near = idx[np.linalg.norm(v[idx] - ins, axis=1) < 0.5 * width + 1e-12] if len(idx) else idx
@@ -227,21 +250,43 @@ def _sheet(m: Muscle, v: NDArray, nrm: NDArray, tree: cKDTree, graph) -> tuple[N
     wv = np.cross(n0, d)
     rel = v[idx] - ins
     u, lat, depth = rel @ d, rel @ wv, rel @ n0
-    ru = np.where(
-        u >= 0,
-        np.where(u <= lz, np.cos(np.pi / 2 * u / lz), 0.0),
-        np.where(-u <= margin, np.cos(np.pi / 2 * (-u) / margin), 0.0),
-    )
-    rv = np.where(np.abs(lat) <= width / 2, np.cos(np.pi / 2 * np.abs(lat) / (width / 2)), 0.0)
-    w = ru * rv * (np.abs(depth) < 0.6 * lz)
+    # signed weight along the fibres: 1 at the insertion, 0 at the origin line (the skin pulled
+    # toward the origin); over the galea, negative (drawn toward the insertion) as a smooth bump
+    # with zero slope at both ends, so the field has no step and no kink
+    along = np.where(u <= lz, np.cos(np.pi / 2 * np.clip(u / lz, 0.0, 1.0)), 0.0)
+    if galea > 0:
+        s_g = np.clip((u - lz) / galea, 0.0, 1.0)
+        along = np.where(u <= lz, along, -GALEA_DRAW * np.sin(np.pi * s_g) ** 2)
+    ru = np.where(u >= 0, along, np.where(-u <= margin, np.cos(np.pi / 2 * np.minimum(-u / margin, 1.0)), 0.0))
+    if galea > 0:
+        # the frontalis bellies have no lateral edge of their own: medially they meet each other
+        # (and the procerus) over the glabella, laterally the next belly; full weight across the
+        # zone's width, then a cosine fall-off over as much again
+        edge = np.clip((np.abs(lat) - width / 2) / (width / 2), 0.0, 1.0)
+        rv = np.where(np.abs(lat) <= width, np.cos(np.pi / 2 * edge), 0.0)
+    else:
+        rv = np.where(np.abs(lat) <= width / 2, np.cos(np.pi / 2 * np.abs(lat) / (width / 2)), 0.0)
+    signed = ru * rv * (np.abs(depth) < 0.6 * (lz + galea))
+    w = np.abs(signed)
     keep = w > 1e-4
-    idx, w = idx[keep], w[keep]
-    w = w * _geodesic_gate(graph, v, idx, ins, 3.0 * reach)
+    idx, w, signed, u = idx[keep], w[keep], signed[keep], u[keep]
+    gate = _geodesic_gate(graph, v, idx, ins, 3.0 * reach)
+    w, signed = w * gate, signed * gate
     keep = w > 1e-4
-    idx, w = idx[keep], w[keep]
-    dirs = _tangent(np.broadcast_to(d, (len(idx), 3)).copy(), nrm[idx])
+    idx, w, signed, u = idx[keep], w[keep], signed[keep], u[keep]
+    dirs = np.broadcast_to(d, (len(idx), 3)).copy()
+    # over the galea the skin turns back over the skull: it slides by the part of the pull that lies
+    # in its tangent plane (kept at full length, the pull would turn sideways where the scalp faces
+    # the fibre direction); the two meet where the weight is zero
+    dirs = np.where((u > lz)[:, None], _tangent(dirs, nrm[idx], keep_length=False), _tangent(dirs, nrm[idx]))
     k = m.contraction_limit * length
-    return idx, w, (k * w)[:, None] * dirs
+    return idx, w, (k * signed)[:, None] * dirs
+
+
+def _base_name(m: Muscle) -> str:
+    """The muscle's name without its side suffix (``frontalis_med_L`` -> ``frontalis_med``)."""
+    head, _, tail = m.name.rpartition("_")
+    return head if head and tail in ("L", "R") else m.name
 
 
 def _sphincter(

@@ -13,7 +13,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from usd_autorig.expressions.actuators import ActuatorField, muscle_field, parse_token, pseudo_field
+from usd_autorig.expressions.actuators import (
+    APONEUROTIC_SHEETS,
+    BROW_DEPRESSORS,
+    ActuatorField,
+    muscle_field,
+    parse_token,
+    pseudo_field,
+)
 from usd_autorig.expressions.controls import FaceControls, LipAnalysis
 from usd_autorig.expressions.recipes import Recipe
 from usd_autorig.muscles.model import Muscle
@@ -89,6 +96,20 @@ class ActuatorFields:
         out = np.zeros(len(self.rest))
         for fld in self.fields.values():
             np.maximum.at(out, fld.index, fld.weight)
+        return out
+
+    def brow_support(self, depressors: bool = True) -> NDArray[np.float64]:
+        """(n,) float64: the largest weight of the brow muscles' fields evaluated so far (the
+        aponeurotic sheets, :data:`~usd_autorig.expressions.actuators.APONEUROTIC_SHEETS`, and, when
+        ``depressors``, :data:`~usd_autorig.expressions.actuators.BROW_DEPRESSORS`), whatever their
+        mode or sector."""
+        names = APONEUROTIC_SHEETS + (BROW_DEPRESSORS if depressors else ())
+        out = np.zeros(len(self.rest))
+        for tok, fld in self.fields.items():
+            name = parse_token(tok)[0]
+            base = name[:-2] if name.endswith(("_L", "_R")) else name
+            if base in names:
+                np.maximum.at(out, fld.index, fld.weight)
         return out
 
     def offsets(self, r: Recipe) -> NDArray[np.float64]:

@@ -132,13 +132,16 @@ class SkinModel:
             fields.field(tok)
         support = fields.support()
         # region: everything an actuator or control reaches, grown by a margin along the surface
-        region = face_region(support, self.bones.jaw, self.bones.lids, skin, graph, s.margin)
+        # (wider around the brow muscles: the forehead, glabella and temples follow the brows)
+        region = face_region(support, self.bones.jaw, self.bones.lids, skin, graph, s.margin,
+                             fields.brow_support(), s.brow_margin)
         fields.restrict(region)
         touching = fs[region[fs].any(axis=1)]
         self.local = LocalVertices.around(region, touching)
         self.backing = SkullBacking.build(skull, frame, v0, self.local)
         membrane = Membrane.build(v0, touching, self.local, s)
-        self.system = FactoredSystem.build(membrane, self.local, self.bones, self.backing, support, s)
+        self.system = FactoredSystem.build(membrane, self.local, self.bones, self.backing, support, s,
+                                           fields.brow_support(depressors=False))
         self.repair = FoldRepair.build(v0, fs, self.local, s)
         self.guard = SkullGuard.build(self.backing, self.bones, self.repair, s)
         self.relaxed: dict[str, int] = {}

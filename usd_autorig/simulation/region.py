@@ -3,7 +3,8 @@ region.py
 ---------
 
 Where the solve works: the face region (the skin an actuator or a control reaches, grown by a
-margin along the surface) and the local numbering of the vertices the solve touches (the region,
+margin along the surface, and by a wider one around the brow muscles: the forehead and the root
+of the nose follow the brows over loose tissue) and the local numbering of the vertices the solve touches (the region,
 which is solved, and its rim, which stays at its targets).
 """
 
@@ -19,7 +20,7 @@ __all__ = ["face_region", "LocalVertices"]
 
 
 def face_region(support: NDArray[np.float64], jaw: NDArray[np.float64], lids, skin: NDArray[np.bool_], graph,
-                margin: float) -> NDArray[np.bool_]:
+                margin: float, brows: NDArray[np.float64] | None = None, brow_margin: float = 0.0) -> NDArray[np.bool_]:
     """The skin vertices the solve moves.
 
     Parameters
@@ -36,6 +37,12 @@ def face_region(support: NDArray[np.float64], jaw: NDArray[np.float64], lids, sk
         Edge lengths of the skin surface, working frame.
     margin : float
         How far (working units: face sizes) the reached vertices are grown along the surface.
+    brows : (n,) float64, optional
+        Largest influence of the brow muscles (frontalis and its galea, corrugator) per vertex.
+    brow_margin : float
+        How far the vertices the brow muscles reach are grown (face sizes; used when larger than
+        ``margin``): the skin around the brows (the glabella and the root of the nose, the
+        temples, the top of the forehead) is dragged along with them.
 
     Returns
     -------
@@ -47,7 +54,12 @@ def face_region(support: NDArray[np.float64], jaw: NDArray[np.float64], lids, sk
     if len(seeds) == 0:
         raise ValueError("no skin vertex is reached by any actuator or control")
     dist = csgraph.dijkstra(graph, indices=seeds, limit=margin, min_only=True)
-    return np.isfinite(dist) & skin
+    region = np.isfinite(dist)
+    if brows is not None and brow_margin > margin:
+        brow_seeds = np.flatnonzero((brows > 1e-4) & skin)
+        if len(brow_seeds):
+            region |= np.isfinite(csgraph.dijkstra(graph, indices=brow_seeds, limit=brow_margin, min_only=True))
+    return region & skin
 
 
 @dataclass(frozen=True, slots=True, eq=False)

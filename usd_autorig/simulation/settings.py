@@ -42,6 +42,13 @@ class SolverSettings:
         A shape stops iterating once no vertex moves more than this (face sizes).
     margin : float
         Region grown around actuated vertices, fraction of the face size.
+    brow_margin : float
+        Region grown around the vertices the brow muscles reach (frontalis with its galea,
+        corrugator), fraction of the face size: the skin around the brows follows them.
+    galea_slide : float
+        How much the skull attachment is loosened where the skin lies over the frontalis and its
+        galea (times the fields' weight there): the forehead and scalp slide on the loose layer
+        under the galea, and follow the brows.
     untangle_rounds : int
         Most rounds of the fold repair after the solve: where a triangle has
         folded over (the skin bunched past what the membrane resolves in the
@@ -68,6 +75,8 @@ class SolverSettings:
     iterations: int = 6
     tolerance: float = 1e-3
     margin: float = 0.08
+    brow_margin: float = 0.25
+    galea_slide: float = 0.8
     untangle_rounds: int = 6
     untangle_smoothing: int = 10
     skull_clearance: float = 0.3

@@ -109,8 +109,11 @@ class FactoredSystem:
 
     @classmethod
     def build(cls, membrane: Membrane, local: LocalVertices, bones: BoneTargets, backing: SkullBacking,
-              support: NDArray[np.float64], settings: SolverSettings) -> FactoredSystem:
-        """Assemble and factor the system; ``support`` (n,) float64 is the largest actuator weight per vertex."""
+              support: NDArray[np.float64], settings: SolverSettings,
+              galea: NDArray[np.float64] | None = None) -> FactoredSystem:
+        """Assemble and factor the system; ``support`` (n,) float64 is the largest actuator weight per
+        vertex, ``galea`` (n,) float64 (optional) how much of the skin lies over the frontalis and its
+        galea (the weight of their fields), where the attachment is loosened by ``settings.galea_slide``."""
         s = settings
         n = len(local.region)
         loc = local.vertices
@@ -119,6 +122,10 @@ class FactoredSystem:
         # where the jaw weight blends (0 < w < 1) the skin is stretched or bunched between the moving
         # mandible and the still skull: loosen the attachment there so the membrane spreads the strain
         blend = 1.0 - 0.99 * np.sqrt(np.clip(4.0 * bones.jaw * (1.0 - bones.jaw), 0.0, 1.0))
+        # the forehead and scalp ride on the loose layer under the galea: loosen their attachment
+        # (smoothly, by the frontalis fields' weight) so the skin around the brows follows them
+        if galea is not None:
+            blend = blend * (1.0 - s.galea_slide * np.clip(galea, 0.0, 1.0))
         attachment = vert_area * (s.attachment * backing.stiffness * blend + s.lid * lid_w)
         muscle = vert_area * s.muscle * np.minimum(support, 1.0)
         thickness = np.zeros(n)

@@ -1,0 +1,33 @@
+"""The brow shapes against ICT-FaceKit's artist shapes on an identity calibration never used."""
+
+from __future__ import annotations
+
+import numpy as np
+
+BROWS = ("browDownLeft", "browDownRight", "browInnerUp", "browOuterUpLeft", "browOuterUpRight")
+
+
+def test_brow_shapes_move_the_forehead_with_icts_amplitude_on_a_held_out_identity(shared_data):
+    """Solved with the shipped recipes on ICT identity 1004 (held out), each brow shape points the
+    way ICT's artist shape does and moves the face by about as much: the forehead is reached, not
+    cut off at the old region's edge (which left a third to a half of ICT's norm unreachable)."""
+    from usd_autorig.expressions.recipes import library
+    from usd_autorig.simulation.model import simulate_expressions
+    from usd_autorig.training.calibrate import ict_heads
+
+    (h,) = ict_heads(str(shared_data / "heads" / "ict_facekit" / "ict_facekit_model.npz"), [1004])
+    recipes = [r for r in library([m.name for m in h.muscles]) if r.name in BROWS]
+    shapes, report = simulate_expressions(h.vertices, h.faces, h.muscles, h.skull, h.controls, recipes)
+    assert sum(report.folded.values()) == 0
+    forehead = h.mask & (h.vertices[:, 1] > h.controls.eye_centres[:, 1].max() + 0.6 * h.controls.face_size)
+    for name in BROWS:
+        ours, theirs = shapes[name][h.mask].ravel(), h.references[name][h.mask].ravel()
+        cosine = ours @ theirs / (np.linalg.norm(ours) * np.linalg.norm(theirs))
+        amplitude = np.linalg.norm(ours) / np.linalg.norm(theirs)
+        assert cosine > 0.6, (name, cosine)
+        assert 0.6 < amplitude < 1.5, (name, amplitude)
+        if name.startswith("browDown"):
+            continue  # the corrugator does not drag the upper forehead down (docs/expressions.md: limits)
+        # the frontalis draws the upper forehead too (ICT's artist shapes: by 40-50 % of the brow's rise)
+        top = np.linalg.norm(shapes[name][forehead], axis=1)
+        assert top.max() > 0.15 * np.linalg.norm(shapes[name], axis=1).max(), name
