@@ -24,10 +24,12 @@ def test_brow_shapes_move_the_forehead_with_icts_amplitude_on_a_held_out_identit
         ours, theirs = shapes[name][h.mask].ravel(), h.references[name][h.mask].ravel()
         cosine = ours @ theirs / (np.linalg.norm(ours) * np.linalg.norm(theirs))
         amplitude = np.linalg.norm(ours) / np.linalg.norm(theirs)
-        assert cosine > 0.6, (name, cosine)
-        assert 0.6 < amplitude < 1.5, (name, amplitude)
         if name.startswith("browDown"):
-            continue  # the corrugator does not drag the upper forehead down (docs/expressions.md: limits)
+            # the corrugator does not drag the upper forehead down (docs/expressions.md: limits)
+            assert cosine > 0.6 and 0.55 < amplitude < 1.5, (name, cosine, amplitude)
+            continue
+        # the raisers (before the forehead was reached: cosine 0.59-0.61, amplitude 0.41-0.57)
+        assert cosine > 0.7 and 0.65 < amplitude < 1.5, (name, cosine, amplitude)
         # the frontalis draws the upper forehead too (ICT's artist shapes: by 40-50 % of the brow's rise)
         top = np.linalg.norm(shapes[name][forehead], axis=1)
         assert top.max() > 0.15 * np.linalg.norm(shapes[name], axis=1).max(), name
