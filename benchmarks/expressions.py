@@ -21,8 +21,13 @@
    blendshape head, recognise each shape on renders of held-out identities (``benchmarks/reading.py``)?
 5. **Factor**: SuperLU against the CHOLMOD Cholesky factor on the solve's matrix, side by side:
    factorisation and 24-right-hand-side solve seconds.
+7. **Lids** (``--only lids``, not in the default set): eyeBlink on held-out ICT identities, ours
+   and ICT's artist shape side by side per eye: the gap closed at the Multi-PIE lid points and
+   along the whole margin, skin points that enter the identity's own eyeball (ICT's sclera,
+   fitted by a sphere), also at eyeLookDown + eyeBlink, edges bent by more than 20 degrees and
+   folded triangles.
 
-    PYTHONPATH=. python benchmarks/expressions.py [--only agreement,quality,speed,repair,factor,reading]
+    PYTHONPATH=. python benchmarks/expressions.py [--only agreement,quality,speed,repair,factor,reading,lids]
         [--seeds 1000:1005] [-o OUT.json] [--quick]
 
 ``-o``: the results in the schema of ``benchmarks/harness.py``.
@@ -75,6 +80,126 @@ def agreement(seeds) -> dict:
     return {"seeds": list(seeds), "names": len(per), "median_relative_error": float(np.median(rel)),
             "median_cosine": float(np.median(cos)), "worst": {n: per[n] for n in worst}, "per_name": per,
             "lid_closure": lids, "seconds": time.perf_counter() - t0}
+
+
+def _sphere(points):
+    """Least-squares sphere through (k, 3) points: centre (3,) and radius."""
+    a = np.c_[2.0 * points, np.ones(len(points))]
+    x = np.linalg.lstsq(a, (points * points).sum(axis=1), rcond=None)[0]
+    return x[:3], float(np.sqrt(x[3] + x[:3] @ x[:3]))
+
+
+def _bent_edges(vertices, faces, displacement, keep) -> int:
+    """Edges between two triangles of ``keep`` (m,) bool whose dihedral angle changes by more than 20 degrees."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    t = np.tile(np.arange(len(faces)), 3)
+    o = np.lexsort((e[:, 1], e[:, 0]))
+    e, t = e[o], t[o]
+    same = (e[1:] == e[:-1]).all(axis=1)
+    a, b = t[:-1][same], t[1:][same]
+    a, b = a[keep[a] & keep[b]], b[keep[a] & keep[b]]
+
+    def normals(v):
+        n = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-20)
+
+    def angle(n):
+        return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", n[a], n[b]), -1.0, 1.0)))
+
+    return int((np.abs(angle(normals(vertices + displacement)) - angle(normals(vertices))) > 20.0).sum())
+
+
+def _margin_closure(vertices, margins, displacement) -> float:
+    """Median over the upper-margin vertices of the opening (not its corners: a rest gap over 0.3
+    of the largest) of the share of their gap to the lower margin's polyline a shape closes."""
+    from scipy.spatial import cKDTree
+
+    s = np.linspace(0.0, 1.0, 20)[None, :, None]
+
+    def gaps(v):
+        lo = v[margins.lower]
+        return cKDTree((lo[:-1, None] * (1 - s) + lo[1:, None] * s).reshape(-1, 3)).query(v[margins.upper])[0]
+
+    rest, now = gaps(vertices), gaps(vertices + displacement)
+    inner = rest > 0.3 * rest.max()
+    return float(np.median(1.0 - now[inner] / rest[inner]))
+
+
+#: heads from outside ICT for the lid check: MakeHuman identities (real lids around an opening) and
+#: Lee Perry-Smith (a scan whose lids are one fused surface: no opening to close)
+LID_HEADS = {**{f"makehuman {k}": f"heads/makehuman/samples_public/mh_head_seed{k:04d}.obj" for k in range(5)},
+             "lee_perry_smith": "heads/lee_perry_smith/LeePerrySmith_textured.glb"}
+
+
+def shared_lids() -> list[dict]:
+    """eyeBlink on the heads of :data:`LID_HEADS` rigged as ``usdautorig rig`` does: per eye the gap
+    closed along the margin and the folded triangles (no margins: the lids are fused)."""
+    rows = []
+    for name, rel in LID_HEADS.items():
+        v, f, muscles, skull, controls = _rig_inputs(str(SHARED / rel))
+        lib = {r.name: r for r in library([m.name for m in muscles])}
+        names = ["eyeBlinkRight", "eyeBlinkLeft"]
+        model = build_model(v, f, muscles, skull, controls)
+        shapes = dict(zip(names, model.solve([lib[n] for n in names])))
+        for side, n in enumerate(names):
+            m = model.bones.margins[side]
+            rows.append({"head": name, "eye": n.removeprefix("eyeBlink"), "separate": m is not None,
+                         "closure_margin": None if m is None else _margin_closure(v, m, shapes[n]),
+                         "folded": int(model.folded[n])})
+    return rows
+
+
+def lids(seeds) -> list[dict]:
+    """eyeBlink per held-out ICT identity and eye, ours and ICT's (see the module docstring, 7)."""
+    from usd_autorig.training.calibrate import lid_closure
+
+    data = np.load(NPZ)
+    names = list(data["expression_names"])
+    # sclera vertices (README: sclera right 23021:23790, left 21451:22220)
+    sclera = {"Right": slice(23021, 23791), "Left": slice(21451, 22221)}
+    rows = []
+    for seed in seeds:
+        h = ict_heads(str(NPZ), [seed])[0]
+        lib = {r.name: r for r in library([m.name for m in h.muscles])}
+        wanted = [f"{k}{e}" for e in ("Left", "Right") for k in ("eyeBlink", "eyeLookDown")]
+        model = build_model(h.vertices, h.faces, h.muscles, h.skull, h.controls)
+        shapes = dict(zip(wanted, model.solve([lib[n] for n in wanted])))
+        w = np.random.default_rng(seed).standard_normal(len(data["identity_names"])).astype(np.float32)
+        full = (data["neutral"] + np.tensordot(w, data["identity_modes"], 1)).astype(np.float64)
+        face = (h.faces < 9409).all(axis=1)
+        for side, eye in enumerate(("Right", "Left")):
+            m = model.bones.margins[side]
+            if m is None:
+                continue
+            centre, radius = _sphere(full[sclera[eye]])
+            suffix = "_R" if eye == "Right" else "_L"
+            ict = {k: data["expression_modes"][names.index(k + suffix)][: len(h.vertices)].astype(np.float64)
+                   for k in ("eyeBlink", "eyeLookDown")}
+            ball_down = data["expression_modes"][names.index("eyeLookDown" + suffix)][sclera[eye]].astype(np.float64)
+            c_down, _ = _sphere(full[sclera[eye]] + ball_down)
+
+            def margin_closure(d):
+                return _margin_closure(h.vertices, m, d)
+
+            def entered(d, c=centre):
+                r0 = np.linalg.norm(h.vertices - centre, axis=1)
+                r1 = np.linalg.norm(h.vertices + d - c, axis=1)
+                return int(((r1 < radius) & (r0 >= radius)).sum())
+
+            ours = shapes["eyeBlink" + eye]
+            combo = ours + shapes["eyeLookDown" + eye]
+            rows.append({
+                "seed": seed, "eye": eye,
+                "closure_landmarks": lid_closure(h, ours)[eye], "closure_landmarks_ict": lid_closure(h, ict["eyeBlink"])[eye],
+                "closure_margin": margin_closure(ours), "closure_margin_ict": margin_closure(ict["eyeBlink"]),
+                "entered_eyeball": entered(ours), "entered_eyeball_ict": entered(ict["eyeBlink"]),
+                "entered_eyeball_look_down": entered(combo, c_down),
+                "entered_eyeball_look_down_ict": entered(ict["eyeBlink"] + ict["eyeLookDown"], c_down),
+                "bent_edges": _bent_edges(h.vertices, h.faces, ours, face),
+                "bent_edges_ict": _bent_edges(h.vertices, h.faces, ict["eyeBlink"], face),
+                "folded": int(model.folded["eyeBlink" + eye]),
+            })
+    return rows
 
 
 SHARED_HEADS = {
@@ -352,6 +477,24 @@ def main(argv=None) -> int:
         for n, c in a["lid_closure"].items():
             print(f"{n}: lid gap closed {c['ours']:.2f} (ICT's shape: {c['ict']:.2f}); per head "
                   + ", ".join(f"{o:.2f}/{t:.2f}" for o, t in zip(c["ours_per_head"], c["ict_per_head"])))
+    if "lids" in parts:
+        res["lids"] = rows = lids(seeds)
+        print(f"\n## eyeBlink lids on held-out ICT identities (seeds {args.seeds}), ours / ICT's artist shape")
+        print("| seed | eye | closed at landmarks | closed along margin | skin into eyeball | same at lookDown+blink | "
+              "edges bent > 20 deg | folded |\n|---|---|---|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['seed']} | {r['eye']} | {r['closure_landmarks']:.2f} / {r['closure_landmarks_ict']:.2f} | "
+                  f"{r['closure_margin']:.2f} / {r['closure_margin_ict']:.2f} | {r['entered_eyeball']} / "
+                  f"{r['entered_eyeball_ict']} | {r['entered_eyeball_look_down']} / {r['entered_eyeball_look_down_ict']} | "
+                  f"{r['bent_edges']} / {r['bent_edges_ict']} | {r['folded']} |")
+        med = {k: float(np.median([r[k] for r in rows])) for k in rows[0] if k not in ("seed", "eye")} if rows else {}
+        print("median: " + ", ".join(f"{k} {v:.2f}" for k, v in med.items()))
+        if not args.quick:
+            res["lids_shared"] = shared = shared_lids()
+            print("\n| head | eye | closed along margin | folded |\n|---|---|---|---|")
+            for r in shared:
+                closed = "no margins (lids analysed as fused)" if r["closure_margin"] is None else f"{r['closure_margin']:.2f}"
+                print(f"| {r['head']} | {r['eye']} | {closed} | {r['folded']} |")
     if "quality" in parts:
         res["quality"] = quality(args.quick)
         print("\n## Quality on the shared heads (stages of usdautorig rig, every library shape)")
@@ -422,6 +565,15 @@ def main(argv=None) -> int:
             rec.add(case, k.removesuffix("_seconds"), r[k], "s")
     if "reading" in res:
         reader.record(rec, res["reading"])
+    for r in res.get("lids_shared", []):
+        if r["closure_margin"] is not None:
+            rec.add(f"{r['head']} eyeBlink{r['eye']}", "closure_margin", r["closure_margin"], "1")
+    for r in res.get("lids", []):
+        case = f"ict {r['seed']} eyeBlink{r['eye']}"
+        for k in ("closure_landmarks", "closure_margin"):
+            rec.add(case, k, r[k], "1")
+        for k in ("entered_eyeball", "entered_eyeball_look_down", "bent_edges", "folded"):
+            rec.add(case, k, r[k], "count")
     rec.write(args.output)
     return 0
 

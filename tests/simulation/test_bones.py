@@ -132,3 +132,130 @@ def test_lids_that_open_or_squint_turn_as_without_margins(ict_model):
     for r in (Recipe("wide", "arkit", eyelid_upper=(-1.0, -1.0)), Recipe("squint", "arkit", eyelid_lower=(1.0, 1.0)),
               Recipe("down", "arkit", eye_pitch=(-20.0, -20.0))):
         np.testing.assert_allclose(bones.targets(r, every), plain.targets(r, every), atol=1e-12)
+
+
+def _synthetic_margins(centre, radius, cw, side=1, tilt=0.0):
+    """Upper and lower margin points of an eye opening on a sphere of ``radius`` about ``centre``:
+    across the eye (lateral offsets in [-0.9, 0.9] of the half width), the upper margin 25 degrees
+    above ``forward`` and the lower 15 below, meeting at the corners; ``tilt`` turns the opening."""
+    hw = 0.5 * float(np.linalg.norm(cw.eye_corners[side][1] - cw.eye_corners[side][0]))
+    t = np.linspace(-0.9, 0.9, 15)
+    shape = np.sqrt(1.0 - t * t)
+    rows = []
+    for angle in (np.radians(25.0) * shape + tilt * t, -np.radians(15.0) * shape + tilt * t):
+        x = t * hw
+        rho = np.sqrt(np.maximum(radius * radius - x * x, 1e-12))
+        rows.append(centre + x[:, None] * cw.left + (rho * np.cos(angle))[:, None] * cw.forward
+                    + (rho * np.sin(angle))[:, None] * cw.up)
+    return rows, hw
+
+
+def test_the_lid_axis_is_found_at_the_centre_of_the_sphere_the_margins_lie_on():
+    """Margins drawn on a sphere (the eyeball) around a centre off the controls' guess give back that
+    centre (up and forward; the lateral position is the opening's middle, the axis runs along it),
+    for several radii and tilts; points that fix no sphere (one straight line) give the guess."""
+    from usd_autorig.simulation.bones import _lid_centre
+
+    _v, _f, _ms, c = sphere_head()
+    mid = 0.5 * (c.eye_corners[1][0] + c.eye_corners[1][1])
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        truth = c.eye_centres[1] + rng.uniform(-0.05, 0.05) * c.up + rng.uniform(-0.05, 0.05) * c.forward
+        truth = truth - ((truth - mid) @ c.left) * c.left
+        radius = rng.uniform(0.16, 0.3)
+        (upper, lower), hw = _synthetic_margins(truth, radius, c, tilt=rng.uniform(-0.2, 0.2))
+        found = _lid_centre(np.concatenate([upper, lower]), c, 1, hw)
+        np.testing.assert_allclose(found, truth, atol=1e-9)
+    line = mid + np.outer(np.linspace(-0.1, 0.1, 9), c.left)
+    np.testing.assert_array_equal(_lid_centre(line, c, 1, 0.15), c.eye_centres[1])
+
+
+def _margins_on_sphere(c, centre, radius, weight):
+    from usd_autorig.simulation.bones import LidMargins, _polar
+
+    (upper, lower), hw = _synthetic_margins(centre, radius, c)
+    points = np.concatenate([upper, lower])
+    xu, ru, au = _polar(upper, c, 1, centre)
+    xl, _, al = _polar(lower, c, 1, centre)
+    k = len(upper)
+    margins = LidMargins(np.arange(k), np.arange(k, 2 * k), xu, ru, au, np.maximum(au - np.interp(xu, xl, al), 0.0),
+                         weight(xu / hw), 0.2 * hw, centre, np.zeros(2 * k))
+    return margins, points, lower, hw
+
+
+@pytest.mark.parametrize("radius", [0.18, 0.25])
+def test_the_contact_puts_each_upper_margin_point_on_the_lower_margin_and_nothing_past_it(radius):
+    """On margins drawn on a sphere, every upper-margin point turned by its closing lands on the
+    lower margin's curve at its own lateral offset (SEAL of the way, at the same radius), whatever
+    the margin's weight profile; random points of the lid above, at any follow, never turn past the
+    lower margin at their lateral offset, and turn more the more they follow."""
+    from usd_autorig.simulation.bones import SEAL, _polar
+
+    _v, _f, _ms, c = sphere_head()
+    centre = c.eye_centres[1] + 0.02 * c.up
+    for weight in (lambda t: np.cos(0.5 * np.pi * t), lambda t: np.clip(1.0 - t * t, 0.0, 1.0) ** 2):
+        m, _points, lower, hw = _margins_on_sphere(c, centre, radius, weight)
+        turn, step = m.closing(lower, c, 1, m.upper_x, np.ones(len(m.upper)), m.upper_angle)
+        _, _, al = _polar(lower, c, 1, centre)
+        landed = m.upper_angle - turn
+        gap = m.upper_angle - np.interp(m.upper_x, m.upper_x, al)
+        inner = np.abs(m.upper_x) < 0.6 * hw
+        # on the lower curve, SEAL of the way (the curve smoothed along the eye: within 2 % of the gap)
+        np.testing.assert_allclose(landed[inner], (m.upper_angle - SEAL * gap)[inner], atol=0.02 * gap.max())
+        np.testing.assert_allclose(step, 0.0, atol=1e-9)  # both margins lie on one sphere about the axis
+        rng = np.random.default_rng(7)
+        x = rng.uniform(-0.9, 0.9, 400) * hw
+        angle = np.interp(x, m.upper_x, m.upper_angle) + rng.uniform(-0.3, 0.6, 400)
+        follow = rng.uniform(0.0, 1.0, 400)
+        t1, _ = m.closing(lower, c, 1, x, follow, angle)
+        t2, _ = m.closing(lower, c, 1, x, np.minimum(follow + 0.2, 1.0), angle)
+        low = np.interp(x, m.upper_x, al)
+        assert (angle - t1 >= np.minimum(angle, low) - 1e-12).all()
+        assert (t1 >= 0).all() and (t2 >= t1 - 1e-12).all()
+        t0, s0 = m.closing(lower, c, 1, x, np.zeros(400), angle)
+        assert not t0.any() and not s0.any()
+
+
+def test_the_closing_lid_follows_by_its_weight_over_the_margins_out_to_the_corners():
+    """The follow of the closing lid: 1 on the margin wherever its weight is above the floor (the lid
+    weight's lateral taper does not stop the margin short), the weight's ratio to the margin's above
+    it, never more than 1, 0 where the lid has no weight."""
+    from usd_autorig.simulation.bones import FOLLOW_FLOOR, _lid_follow, _polar
+
+    _v, _f, _ms, c = sphere_head()
+    rng = np.random.default_rng(2)
+    pts = c.eye_centres[1] + rng.normal(size=(300, 3)) * 0.1
+    x = _polar(pts, c, 1)[0]
+    ux = np.linspace(-0.15, 0.15, 11)
+    uw = np.cos(np.linspace(-1.4, 1.4, 11)) ** 2
+    w = rng.uniform(0.0, 1.0, 300) * (rng.uniform(size=300) > 0.2)
+    f = _lid_follow(pts, c, 1, w, ux, uw)
+    assert ((f >= 0) & (f <= 1)).all() and not f[w == 0].any()
+    ref = np.maximum(np.interp(x, ux, uw), FOLLOW_FLOOR * uw.max())
+    np.testing.assert_allclose(f, np.where(w > 0, np.minimum(w / ref, 1.0), 0.0))
+    on_margin = _lid_follow(c.eye_centres[1] + np.outer(ux, c.left), c, 1, uw, ux, uw)
+    np.testing.assert_allclose(on_margin[uw >= FOLLOW_FLOOR * uw.max()], 1.0)
+
+
+def test_a_blink_on_a_shared_head_closes_the_lids_without_passing_through_the_lower_one(ict_model):
+    """ICT-FaceKit identity 3 (shared data): eyeBlink solved through the whole model closes each eye's
+    gap at the Multi-PIE lid points by more than 0.8 (the issue's target is 0.9; ICT's own artist
+    shape closes 0.79 / 0.85 of it here), folds no triangle, and no upper-margin vertex ends below
+    the lower margin at its lateral offset (the contact), measured about the lid axis."""
+    from usd_autorig.simulation.bones import _polar
+    from usd_autorig.training.calibrate import lid_closure
+
+    h, model = ict_model
+    recipes = [Recipe("blinkR", "arkit", eyelid_upper=(1.0, 0.0)), Recipe("blinkL", "arkit", eyelid_upper=(0.0, 1.0))]
+    shapes = model.solve(recipes)
+    cw = model.bones.controls
+    for i, (eye, r, d) in enumerate(zip(("Right", "Left"), recipes, shapes)):
+        assert lid_closure(h, d)[eye] > 0.8
+        assert model.folded[r.name] == 0
+        m = model.bones.margins[i]
+        now = model.rest + d / model.frame.scale
+        xu, _, au = _polar(now[m.upper], cw, i, m.centre)
+        xl, _, al = _polar(now[m.lower], cw, i, m.centre)
+        order = np.argsort(xl)
+        inner = np.abs(xu - np.median(xu)) < 0.3 * np.ptp(xu)
+        assert (au[inner] >= np.interp(xu[inner], xl[order], al[order]) - np.radians(1.0)).all()

@@ -32,17 +32,70 @@ __all__ = ["moves_jaw", "LidMargins", "BoneTargets", "SkullBacking"]
 CONTACT_WEIGHT = 4.0
 
 
+#: the share of its gap a closing upper margin covers at eyeBlink 1: its contact target stops a
+#: sliver short of the lower margin, so the triangles across the corners of the opening keep their side
+SEAL = 0.97
+
+#: below this fraction of the margin's largest lid weight (toward the corners) the lid above the
+#: margin follows by its own weight over this floor instead of over the margin's, so the closing
+#: fades smoothly into the canthi (a floor of 0.1 closed a little more, and on one of ten held-out
+#: ICT eyes folded a corner the fold repair then undid with most of the blink)
+FOLLOW_FLOOR = 0.3
+
+
+def _lid_follow(rest: NDArray[np.float64], cw: FaceControls, side: int, upper_weight: NDArray[np.float64],
+                upper_x: NDArray[np.float64], margin_weight: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(n,) float64: :attr:`LidMargins.follow` of eye ``side`` (``rest`` (n, 3) working frame, the
+    upper-lid weights (n,), the upper margin's lateral offsets and weights (k,), by increasing offset)."""
+    x = _polar(rest, cw, side)[0]
+    ref = np.maximum(np.interp(x, upper_x, margin_weight), max(FOLLOW_FLOOR * float(margin_weight.max()), 1e-9))
+    return np.where(upper_weight > 0, np.minimum(upper_weight / ref, 1.0), 0.0)
+
+
+def _along(x: NDArray[np.float64], values: NDArray[np.float64], width: float) -> NDArray[np.float64]:
+    """(k,) float64: ``values`` (k,) at lateral offsets ``x`` (k,) smoothed along the eye by a
+    Gaussian of ``width`` (working units)."""
+    dx = (x[:, None] - x[None, :]) / width
+    blur = np.exp(-dx * dx)
+    return (blur @ values) / blur.sum(axis=1)
+
+
 def moves_jaw(r: Recipe) -> bool:
     """True when the recipe opens, pushes or shifts the jaw."""
     return bool(r.jaw_open or r.jaw_forward or r.jaw_sideways)
 
 
-def _polar(p: NDArray[np.float64], cw: FaceControls, side: int) -> tuple[NDArray, NDArray, NDArray]:
-    """Points (k, 3) about one eye's lid axis (through the eyeball centre along ``left``): the
-    lateral offset, the radius from the axis and the angle above ``forward`` (radians), each (k,)."""
-    rel = p - cw.eye_centres[side]
+def _polar(p: NDArray[np.float64], cw: FaceControls, side: int,
+           centre: NDArray[np.float64] | None = None) -> tuple[NDArray, NDArray, NDArray]:
+    """Points (k, 3) about one eye's lid axis (through ``centre``, default the eyeball centre, along
+    ``left``): the lateral offset, the radius from the axis and the angle above ``forward``
+    (radians), each (k,)."""
+    rel = p - (cw.eye_centres[side] if centre is None else centre)
     y, z = rel @ cw.up, rel @ cw.forward
     return rel @ cw.left, np.hypot(y, z), np.arctan2(y, z)
+
+
+def _lid_centre(points: NDArray[np.float64], cw: FaceControls, side: int, hw: float) -> NDArray[np.float64]:
+    """(3,) float64: the centre of the sphere the lid margins ``points`` (k, 3) lie on, with its lateral
+    position that of the opening's middle (working frame); the eyeball centre of the controls when
+    the points fix no sphere (seen along the axis, all on one line) or the fit lands more than
+    an eye half width ``hw`` away from it.
+
+    The lids rest on the eyeball, so both margins lie on a sphere about its centre: turning the
+    upper lid about that axis keeps it on the eyeball, where a turn about a centre set too low
+    (the default sits 0.3-0.5 half widths below ICT-FaceKit's eyeballs) must also pull it inward."""
+    mid = 0.5 * (cw.eye_corners[side][0] + cw.eye_corners[side][1])
+    q = points - mid
+    y, z = q @ cw.up, q @ cw.forward
+    # |q - c|^2 = R^2 with c = (0, c_up, c_forward): linear in (c_up, c_forward, R^2 - |c|^2)
+    a = np.column_stack([2.0 * y, 2.0 * z, np.ones(len(q))])
+    sol, _, rank, _ = np.linalg.lstsq(a, np.einsum("ij,ij->i", q, q), rcond=1e-9)
+    centre = mid + sol[0] * cw.up + sol[1] * cw.forward
+    radius2 = sol[2] + sol[0] ** 2 + sol[1] ** 2
+    if rank < 3 or not (np.isfinite(centre).all() and radius2 > 0
+                        and np.linalg.norm(centre - cw.eye_centres[side]) < hw):
+        return np.asarray(cw.eye_centres[side], dtype=np.float64).copy()
+    return centre
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -51,9 +104,11 @@ class LidMargins:
 
     A margin is the lid's edge seen from the front (:meth:`find`). A blink gives the upper margin a
     contact target on the lower margin's own target at the same lateral offset: the turn about the
-    lid axis and the radial step that take it there (:meth:`closing`), so the lids meet on any head
+    lid axis (through the centre of the sphere the margins lie on, so the lid slides over the
+    eyeball) and the radial step that take it there (:meth:`closing`), so the lids meet on any head
     whatever the shape of its opening, where a fixed turn would stop short or pass through; the
-    lid above follows by its weight, and the membrane solve spreads the rest.
+    lid above follows by its weight over the margin's, held to that target as firmly as the lid's
+    middle out to the corners, and no point of it turns past the lower margin.
 
     Attributes
     ----------
@@ -64,15 +119,23 @@ class LidMargins:
     upper_x : (k,) float64
         The upper-margin vertices' lateral offsets (along ``left`` from the eyeball centre).
     upper_radius, upper_angle : (k,) float64
-        Their radius from the lid axis and angle above ``forward`` (radians), at rest.
+        Their radius from the lid axis through ``centre`` and angle above ``forward`` (radians), at rest.
     close_angle : (k,) float64
         Per upper-margin vertex, the angle that turns it onto the lower margin at rest (at least 0).
     weight : (k,) float64
-        The upper-margin vertices' upper-lid weights: a point of the lid above follows the margin
-        by its own weight over this one (at most 1), so the lid follows without a step.
+        The upper-margin vertices' upper-lid weights.
     smoothing : float
-        Width (working units: a fifth of the eye's half width) over which the closing profiles are
-        smoothed along the eye.
+        Width (working units: a fifth of the eye's half width) over which the lower margin's
+        profile is smoothed along the eye.
+    centre : (3,) float64
+        The lid axis's centre for the closing (:func:`_lid_centre`, working frame): the centre of
+        the sphere both margins lie on, so the closing lid slides over the eyeball.
+    follow : (n,) float64
+        Per head vertex, how much of the margin's closing it takes, in [0, 1]: its upper-lid weight
+        over the margin's at the same lateral offset (the fall-off from the margin up to the
+        orbital rim, without the lid's lateral taper, so every margin vertex lands whatever its
+        weight), fading where the margin's weight is under :data:`FOLLOW_FLOOR` of its largest
+        (toward the corners); 0 off the upper lid.
     """
 
     upper: NDArray[np.int64]
@@ -83,6 +146,8 @@ class LidMargins:
     close_angle: NDArray[np.float64]
     weight: NDArray[np.float64]
     smoothing: float
+    centre: NDArray[np.float64]
+    follow: NDArray[np.float64]
 
     @classmethod
     def find(cls, rest: NDArray[np.float64], skin: NDArray[np.bool_], cw: FaceControls, side: int, lids,
@@ -102,7 +167,12 @@ class LidMargins:
         rel = rest - 0.5 * (corners[0] + corners[1])
         box = skin & (np.abs(rel @ cw.left) < 1.1 * hw) & (np.abs(rel @ cw.up) < 0.8 * hw) & \
             (np.abs(rel @ cw.forward) < 0.8 * hw)
-        x, _, ang = _polar(rest, cw, side)
+        x, rad, ang = _polar(rest, cw, side)
+        # the margins lie between the lid points' angles and on the front of the eye: skin that wraps
+        # from the lids back into the socket (far below or behind the opening, as on MakeHuman's
+        # heads) is not a margin
+        _, r_lm, a_lm = _polar(np.stack([cw.lid_upper[side], cw.lid_lower[side]]), cw, side)
+        box &= (ang > a_lm[1] - 0.2) & (ang < a_lm[0] + 0.2) & (rad > 0.85 * r_lm.min())
         strip = np.floor((x + 1.1 * hw) / (0.11 * hw)).astype(np.int64)
         picked = []
         for sel, sign in ((box & (lids.lower < 0.5) & (upper_weight > 0), 1.0),
@@ -119,39 +189,54 @@ class LidMargins:
         up_i, lo_i = picked
         if len(up_i) < 3 or len(lo_i) < 3:
             return None
-        xu, ru, au = _polar(rest[up_i], cw, side)
-        close = np.maximum(au - np.interp(xu, x[lo_i], ang[lo_i]), 0.0)
-        return cls(up_i, lo_i, xu, ru, au, close, upper_weight[up_i], 0.2 * hw)
+        centre = _lid_centre(rest[np.r_[up_i, lo_i]], cw, side, hw)
+        xu, ru, au = _polar(rest[up_i], cw, side, centre)
+        xl, _, al = _polar(rest[lo_i], cw, side, centre)
+        close = np.maximum(au - np.interp(xu, xl, al), 0.0)
+        fol = _lid_follow(rest, cw, side, upper_weight, xu, upper_weight[up_i])
+        return cls(up_i, lo_i, xu, ru, au, close, upper_weight[up_i], 0.2 * hw, centre, fol)
 
     def closing(self, lower_now: NDArray[np.float64], cw: FaceControls, side: int, x: NDArray[np.float64],
-                w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                follow: NDArray[np.float64],
+                angle: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """How upper-lid points close onto the lower margin at ``lower_now`` (m, 3) (its targets, in
-        ``lower`` order): for points at lateral offsets ``x`` (k,) with upper-lid weights ``w`` (k,),
-        the angle to turn (radians, about the lid axis, positive down) and the change of radius, each
-        (k,). A margin vertex (follow 1) lands on the lower margin at its lateral offset; the lid
-        above turns by ``follow`` times the margin's angle and moves by ``follow²`` times its radial
-        step, ``follow`` = the point's weight over the margin's there (at most 1; over half the
-        margin's largest weight where the margin's own is less, toward the corners)."""
-        xl, rl, al = _polar(lower_now, cw, side)
+        ``lower`` order): for points at lateral offsets ``x`` (k,) that take ``follow`` (k,) of the
+        closing (:attr:`follow`) and lie at ``angle`` (k,) about the lid axis through
+        :attr:`centre`, the angle to turn (radians, about that axis, positive down) and the change
+        of radius, each (k,).
+
+        Every upper-margin vertex gets the turn and the radial step that put it on the lower
+        margin's curve at its own lateral offset, :data:`SEAL` of the way (the curve smoothed along
+        the eye, never below the lower margin's own vertices); the lid above takes ``follow`` of
+        its margin's turn and step there. With ``angle`` given, no point turns past the lower
+        margin at its lateral offset (the contact: the upper lid never passes through the lower)."""
+        xl, rl, al = _polar(lower_now, cw, side, self.centre)
         order = np.argsort(xl, kind="stable")
         xl, rl, al = xl[order], rl[order], al[order]
-        # the picks alternate between the rows of a thick margin: smooth both profiles along the eye
-        dx = (self.upper_x[:, None] - self.upper_x[None, :]) / self.smoothing
-        blur = np.exp(-dx * dx)
-        blur /= blur.sum(axis=1, keepdims=True)
-        turn = blur @ (self.upper_angle - np.interp(self.upper_x, xl, al))
-        step = blur @ (np.interp(self.upper_x, xl, rl) - self.upper_radius)
-        # toward the corners, where the margin's own weight fades, the lid fades with it
-        ref = np.maximum(np.interp(x, self.upper_x, self.weight), max(0.5 * float(self.weight.max()), 1e-6))
-        follow = np.minimum(w / ref, 1.0)
-        return np.interp(x, self.upper_x, turn) * follow, np.interp(x, self.upper_x, step) * follow
+        # the lower picks alternate between the rows of a thick margin: smooth its profile along the
+        # eye, never below the lower margin itself (a smoothed dip would take the lid through it)
+        low = np.maximum(np.interp(self.upper_x, xl, _along(xl, al, self.smoothing)), np.interp(self.upper_x, xl, al))
+        turn = SEAL * (self.upper_angle - low)
+        step = SEAL * (np.interp(self.upper_x, xl, _along(xl, rl, self.smoothing))
+                       - _along(self.upper_x, self.upper_radius, self.smoothing))
+        # at the corners a strip's lowest upper vertex can lie far up the canthus: no margin vertex
+        # turns or steps further than those of the lid's middle (margin weight over half its largest)
+        mid = self.weight >= 0.5 * self.weight.max()
+        turn = np.clip(turn, 0.0, turn[mid].max())
+        step = np.clip(step, step[mid].min(), step[mid].max())
+        turn_at = np.interp(x, self.upper_x, turn) * follow
+        if angle is not None:
+            low_at = np.maximum(np.interp(x, xl, _along(xl, al, self.smoothing)), np.interp(x, xl, al))
+            turn_at = np.minimum(turn_at, SEAL * np.maximum(angle - low_at, 0.0))
+        return turn_at, np.interp(x, self.upper_x, step) * follow
 
 
-def _from_polar(x: NDArray, r: NDArray, a: NDArray, cw: FaceControls, side: int) -> NDArray[np.float64]:
+def _from_polar(x: NDArray, r: NDArray, a: NDArray, cw: FaceControls, side: int,
+                centre: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """(k, 3) float64: the points of lateral offset ``x``, radius ``r`` and angle ``a`` (k,) about one
-    eye's lid axis (the inverse of :func:`_polar`)."""
-    return (cw.eye_centres[side] + x[:, None] * cw.left + (r * np.cos(a))[:, None] * cw.forward
-            + (r * np.sin(a))[:, None] * cw.up)
+    eye's lid axis through ``centre`` (default the eyeball centre; the inverse of :func:`_polar`)."""
+    origin = cw.eye_centres[side] if centre is None else centre
+    return origin + x[:, None] * cw.left + (r * np.cos(a))[:, None] * cw.forward + (r * np.sin(a))[:, None] * cw.up
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -170,8 +255,8 @@ class BoneTargets:
         Per eye (right, left), the upper and lower lid weights in [0, 1] (0 off the skin).
     close_angle : two floats
         Per eye, the angle (radians) that turns the upper lid margin onto the lower one about the
-        eyeball centre (at least 10 degrees); where the eye has margins, the upper lid turns by
-        theirs instead (:meth:`LidMargins.angle_at`).
+        eyeball centre (at least 10 degrees); where the eye has margins, a closing upper lid closes
+        by their contact instead (:meth:`LidMargins.closing`).
     margins : two LidMargins or None
         Per eye, the margins of the opening (None: fused lids or no opening, the lid only turns).
     """
@@ -207,11 +292,14 @@ class BoneTargets:
 
     @property
     def contact(self) -> NDArray[np.float64]:
-        """(n,) float64: :data:`CONTACT_WEIGHT` on the lid-margin vertices, 0 elsewhere (the
-        attachment of a lid's middle is 1)."""
+        """(n,) float64: :data:`CONTACT_WEIGHT` on the lid-margin vertices, the closing's follow
+        (:attr:`LidMargins.follow`, at most 1) on the upper lid above them, 0 elsewhere (the
+        attachment of a lid's middle is 1): the whole closing lid holds its target, out to the
+        corners, where the lid weight alone tapers to nothing."""
         w = np.zeros(len(self.rest))
         for m in self.margins:
             if m is not None:
+                w = np.maximum(w, m.follow)
                 w[m.upper] = CONTACT_WEIGHT
                 w[m.lower] = CONTACT_WEIGHT
         return w
@@ -243,9 +331,11 @@ class BoneTargets:
             if t > 0 and m is not None:
                 lower_now = self._turn(self.rest[m.lower].copy(), i, wl[m.lower],
                                        self._lower_angle(r, i, wl[m.lower]), r)
-                turn, step = m.closing(lower_now, cw, i, _polar(v0, cw, i)[0], w)
-                self._turn(out, i, w, min(t, 1.0) * turn - (1.0 - min(t, 1.0)) * 0.5 * pitch * w, r,
-                           min(t, 1.0) * step)
+                follow = m.follow[vertices]
+                px, _, pa = _polar(v0, cw, i, m.centre)
+                turn, step = m.closing(lower_now, cw, i, px, follow, pa)
+                self._turn(out, i, np.maximum(w, follow), min(t, 1.0) * turn - (1.0 - min(t, 1.0)) * 0.5 * pitch * w,
+                           r, min(t, 1.0) * step, m.centre)
             else:
                 scale = 1.0 if t > 0 else 0.35
                 self._turn(out, i, w, (t * self.close_angle[i] * scale - 0.5 * pitch) * w, r)
@@ -256,7 +346,8 @@ class BoneTargets:
         return (-r.eyelid_lower[side] * self.close_angle[side] * 0.4 - 0.35 * np.radians(r.eye_pitch[side])) * w
 
     def _turn(self, p: NDArray[np.float64], side: int, w: NDArray[np.float64], angle: NDArray[np.float64],
-              r: Recipe, step: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+              r: Recipe, step: NDArray[np.float64] | None = None,
+              centre: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """Turn the points ``p`` (k, 3) of lid weights ``w`` (k,) in place about eye ``side``'s lid
         axis by ``angle`` (k,) (radians, positive down), move them from the axis by ``step`` (k,)
         and turn them about ``up`` with the gaze's yaw; returns ``p``."""
@@ -265,10 +356,11 @@ class BoneTargets:
         idx = np.flatnonzero(w > 0)
         if len(idx) == 0 or (not angle[idx].any() and yaw == 0 and (step is None or not step[idx].any())):
             return p
-        q = rotate_about(p[idx], cw.eye_centres[side], cw.left, angle[idx])
+        axis = cw.eye_centres[side] if centre is None else centre
+        q = rotate_about(p[idx], axis, cw.left, angle[idx])
         if step is not None:
-            x, rad, a = _polar(q, cw, side)
-            q = _from_polar(x, np.maximum(rad + step[idx], 0.0), a, cw, side)
+            x, rad, a = _polar(q, cw, side, axis)
+            q = _from_polar(x, np.maximum(rad + step[idx], 0.0), a, cw, side, axis)
         if yaw:
             q = rotate_about(q, cw.eye_centres[side], cw.up, 0.15 * yaw * w[idx])
         p[idx] = q
