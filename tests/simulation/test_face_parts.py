@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from skin_scenes import sheet, sphere_head
 from usd_autorig.expressions.recipes import Recipe
@@ -78,3 +79,26 @@ def test_follower_parts_move_with_the_closest_skin_point():
     model = build_model(v2, f2, ms, None, c)
     (d,) = model.solve([Recipe("smile", "arkit", ("zyg_major_L", "zyg_major_R"), (1.0, 1.0), jaw_open=8.0)])
     np.testing.assert_allclose(d[fol], np.einsum("kc,kcj->kj", w, d[corners]), atol=1e-12)
+
+
+@pytest.mark.parametrize(("rel", "separate"), [
+    ("makehuman/samples_public/mh_head_seed0001.obj", (True, True)),
+    ("lee_perry_smith/LeePerrySmith_textured.glb", (False, False)),
+])
+def test_an_eye_with_an_opening_has_separate_lids_and_a_fused_one_does_not(shared_data, rel, separate):
+    """MakeHuman identity 1 has real lids around an opening on both eyes (its right eye was taken for
+    fused lids: its socket skin lies near the middle of the opening); Lee Perry-Smith's scan has none.
+    Both eyes of the first get lid margins to close on, the second's lids only turn."""
+    from usd_autorig.expressions.controls import controls_from_mediapipe
+    from usd_autorig.io.load import load
+    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.simulation.face_parts import EYE_OPENING_RATIO
+
+    head = load(shared_data / "heads" / rel)
+    c = controls_from_mediapipe(detect_landmarks(head).dense)
+    model = build_model(head.vertices, head.faces, [], None, c)
+    lids = model.parts.lids
+    assert tuple(a.separate for a in lids) == separate
+    assert tuple(m is not None for m in model.bones.margins) == separate
+    for a, s in zip(lids, separate):
+        assert (a.geodesic_ratio > EYE_OPENING_RATIO) == s

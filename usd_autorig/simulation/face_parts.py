@@ -10,7 +10,7 @@ other part, moved with the closest skin point and settled where it folds).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,7 +29,14 @@ from usd_autorig.geometry.folds import FoldPatches
 from usd_autorig.simulation.bones import moves_jaw
 from usd_autorig.simulation.frame import WorkingFrame
 
-__all__ = ["head_parts", "FaceParts"]
+__all__ = ["head_parts", "FaceParts", "EYE_OPENING_RATIO"]
+
+#: an eye whose lid-margin midpoints are this many times further apart along the skin than straight
+#: across has an opening (the path goes around a corner of the eye): its lids are separate even when
+#: the lip analysis's second test fails (on MakeHuman's heads the skin wrapping into the socket lies
+#: near the middle of the opening). Open eyes measure 1.97-2.48 (ICT-FaceKit, MakeHuman), fused lids
+#: 1.0-1.24 (Lee Perry-Smith, the MeshMonk template).
+EYE_OPENING_RATIO = 1.8
 
 
 def head_parts(vertices: NDArray[np.float64], faces: NDArray[np.int64], controls: FaceControls | None) -> Parts:
@@ -107,6 +114,7 @@ class FaceParts:
                              0.9 * cw.eye_width, up=cw.up)
                 for i in range(2)
             )
+            lids = tuple(replace(a, separate=True) if a.geodesic_ratio > EYE_OPENING_RATIO else a for a in lids)
         rest_file = frame.to_file(rest)
         followers, sub_v = None, np.zeros(0, np.int64)
         fol = parts.follow >= 0
