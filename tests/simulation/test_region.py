@@ -7,7 +7,7 @@ import pytest
 from scipy.sparse import csr_matrix
 
 from skin_scenes import sheet, sphere_head
-from usd_autorig.expressions.actuators import edge_graph
+from usd_autorig.geometry.surface import edge_lengths
 from usd_autorig.simulation.region import LocalVertices, face_region
 
 
@@ -34,7 +34,7 @@ def test_a_surface_no_actuator_reaches_has_no_region():
 
 def test_the_brow_muscles_grow_the_region_farther_than_the_other_muscles():
     v, f = sheet(41)
-    graph = edge_graph(v, f)
+    graph = edge_lengths(v, f)
     n = len(v)
     zero = np.zeros(n)
     support = np.where(np.linalg.norm(v[:, :2] - [0.5, 0.0], axis=1) < 0.1, 1.0, 0.0)
