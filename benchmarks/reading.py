@@ -2,12 +2,29 @@
 
 The reader is MediaPipe's Face Landmarker blendshape head, the task file the package ships
 (``usd_autorig/_data/face_landmarker.task``), which was trained on real faces and never saw our
-rigs. Each head is rendered twice through one orthographic camera framed on the whole face
-(brows and chin included) under one light: at rest, and with one shape at weight 1. A shape is
-**read** when the reader's score of its own ARKit channel rises by at least ``RISE`` (0.2) and
-that channel is among the ``TOP`` (3) channels that rose most. The six emotions are read with
-the rule table :data:`EMOTIONS` (an EMFACS prototype per emotion, as ARKit channels): an emotion
-is read when its weighted mean rise is the largest of the six.
+rigs. Each head is rendered twice through one camera under one light: at rest, and with one
+shape at weight 1. A shape is **read** when the reader's score of its own ARKit channel rises by
+at least ``RISE`` (0.2) and that channel is among the ``TOP`` (3) channels that rose most. The
+six emotions are read with the rule table :data:`EMOTIONS` (an EMFACS prototype per emotion, as
+ARKit channels): an emotion is read when its weighted mean rise is the largest of the six.
+
+Render conditions (:data:`CONDITIONS`, one set for every head, shape and row): the package's own
+offscreen renderer (:mod:`usd_autorig.render.offscreen`, the "clay" look the landmark stage
+detects on): grey Lambert shading from a light at the camera, creases darkened by the posed
+mesh's cavity term (a head's own texture instead where it has one with detail), no eyeballs (the
+sockets of a skin-only head show the dark background, as open eyes), an orthographic camera along
+the head's frontal view, 512 x 512 pixels, square, centred half an eye distance below the eye line
+and 1.05 outer-eye-corner distances to each side (brows to chin). ``--sweep`` reads the artists'
+row alone under every condition of :data:`SWEEP` (skin-tone albedo under directional lights, a
+key light off the camera axis, wider framing, resolution, a perspective portrait camera, ICT's
+eyeballs): the light's direction is what matters. A key light 35 degrees above and 25 to the side
+of the camera (the first version of this benchmark) shades one side of the face and the brows'
+and cheeks' relief changes that shading more than the landmarks move: the artists read 0.48
+there, 0.68 with the light 15 degrees above the camera, 0.82 with it at the camera (skin tone)
+and 0.83 with the clay renderer (seeds 1000-1004); framing (1.5 eye distances), resolution (256,
+1024 pixels) and ICT's eyeballs change it by at most 3 of the 65 shapes; a perspective portrait
+camera (15 degrees, the face ~75 cm away) costs 0.10 under the light at the camera, so the
+orthographic camera the issue names is kept.
 
 Heads: ICT-FaceKit identities that calibration never used (default seeds 1000-1004, made from
 the shared model), rigged as ``usdautorig rig`` does (detected landmarks, the default
@@ -19,9 +36,11 @@ artists' geometry (``usdautorig calibrate``), and this benchmark only looks.
 
     PYTHONPATH=. python benchmarks/expressions.py --only reading [--seeds 1000:1005] [-o OUT.json]
     PYTHONPATH=. python benchmarks/reading.py [--seeds 1000:1005] [--no-shared] [-o OUT.json] [--images DIR]
+    PYTHONPATH=. python benchmarks/reading.py --sweep [--seeds 1000:1005]      # the artists' row by condition
 
 ``--quick``: one identity, no shared heads. ``-o``: the results in the schema of
-``benchmarks/harness.py`` (and ``--details OUT.json`` every head's readings).
+``benchmarks/harness.py`` (and ``--details OUT.json`` every head's readings). ``--shading``,
+``--light``, ``--half``, ``--pixels``, ``--camera``, ``--eyes`` read under other conditions.
 """
 
 from __future__ import annotations
@@ -32,6 +51,7 @@ import logging
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -82,7 +102,90 @@ SHARED_HEADS = {
     "meshmonk_template": "heads/meshmonk_template/template.ply",
 }
 
+#: the image side, pixels
 PIXELS = 512
+#: half the image side, in outer-eye-corner distances (the face frame's scale): the whole face,
+#: brows to chin, with a margin, as MediaPipe's detector expects a portrait
+HALF = 1.05
+#: the "skin" shading: albedo of the skin (linear RGB, a light skin tone) and the eyes' sclera and iris
+SKIN = (0.80, 0.66, 0.58)
+SCLERA, IRIS = (0.85, 0.83, 0.80), (0.25, 0.17, 0.12)
+#: directional lights of the "skin" shading, (pitch up, yaw toward image right, degrees; intensity):
+#: "camera" one light at the camera; "above" a light 15 degrees above the camera and a weak fill from
+#: one side; "key" the light of the first version (a strong key 35 degrees above and 25 to one side,
+#: a fill from the other)
+LIGHTS = {"camera": ((0.0, 0.0, 2.6),), "above": ((15.0, 0.0, 2.0), (0.0, -30.0, 0.6)),
+          "key": ((35.0, 25.0, 3.5), (10.0, -40.0, 1.2))}
+#: ambient light of the "skin" shading per light set
+AMBIENT = {"camera": 0.2, "above": 0.2, "key": 0.12}
+#: the perspective camera's vertical field of view, degrees (a portrait lens: the camera ~4 face
+#: heights away)
+FOV = 15.0
+
+
+@dataclass(frozen=True, slots=True)
+class Conditions:
+    """How the reader's images are made (one set for every head, shape and row).
+
+    Attributes
+    ----------
+    shading : str
+        ``"clay"``: the package's own renderer (:mod:`usd_autorig.render.offscreen`, as the landmark
+        stage sees a head): grey Lambert shading from a light at the camera, darkened in creases by
+        the posed mesh's cavity term, a head's own texture where it has one with detail;
+        ``"skin"``: pyrender's metallic-roughness shading of a uniform skin-tone albedo under
+        :data:`LIGHTS` ``[light]``.
+    light : str
+        A key of :data:`LIGHTS` (``"skin"`` only; clay is always lit from the camera).
+    half : float
+        Half the image side in outer-eye-corner distances, centred half an eye distance below the
+        eye line.
+    pixels : int
+        Image side.
+    camera : str
+        ``"orthographic"`` or ``"perspective"`` (``"skin"`` only; :data:`FOV`, the distance that
+        frames the same half side at the face).
+    eyes : bool
+        ``"skin"`` only, ICT identities only: the identity's eyeballs (sclera and iris of the ICT
+        model, which no expression moves) drawn in the sockets; else the sockets show the background.
+    """
+
+    shading: str = "clay"
+    light: str = "camera"
+    half: float = HALF
+    pixels: int = PIXELS
+    camera: str = "orthographic"
+    eyes: bool = False
+
+    def as_dict(self) -> dict:
+        return {"shading": self.shading, "light": self.light, "half_eye_distances": self.half,
+                "pixels": self.pixels, "camera": self.camera, "eyes": self.eyes}
+
+
+#: what the benchmark renders with (chosen by the sweep below: ``--sweep``)
+CONDITIONS = Conditions()
+#: the conditions ``--sweep`` compares on the artists' row (name, conditions)
+SWEEP = (
+    ("skin, key + fill light (the first version)", Conditions(shading="skin", light="key")),
+    ("skin, key + fill, framed wider (half 1.5)", Conditions(shading="skin", light="key", half=1.5)),
+    ("skin, key + fill, 1024 px", Conditions(shading="skin", light="key", pixels=1024)),
+    ("skin, key + fill, perspective", Conditions(shading="skin", light="key", camera="perspective")),
+    ("skin, key + fill, eyeballs", Conditions(shading="skin", light="key", eyes=True)),
+    ("skin, light 15 deg above the camera + fill", Conditions(shading="skin", light="above")),
+    ("skin, light at the camera", Conditions(shading="skin")),
+    ("skin, light at the camera, eyeballs", Conditions(shading="skin", eyes=True)),
+    ("skin, light at the camera, perspective", Conditions(shading="skin", camera="perspective")),
+    ("clay, light at the camera", Conditions()),
+    ("clay, framed wider (half 1.5)", Conditions(half=1.5)),
+    ("clay, 256 px", Conditions(pixels=256)),
+)
+
+
+def _ict_identity(seed: int) -> np.ndarray:
+    """(26719, 3) float32: every vertex of an ICT-FaceKit identity (skin, sockets, eyeballs...), centimetres."""
+    data = np.load(NPZ)
+    w = np.random.default_rng(seed).standard_normal(len(data["identity_names"])).astype(np.float32)
+    return data["neutral"] + np.tensordot(w, data["identity_modes"], 1)
 
 
 def write_ict_identity(seed: int, folder: Path) -> tuple[Path, np.ndarray]:
@@ -92,8 +195,7 @@ def write_ict_identity(seed: int, folder: Path) -> tuple[Path, np.ndarray]:
     """
     data = np.load(NPZ)
     nv, nf = 11248, 11144
-    w = np.random.default_rng(seed).standard_normal(len(data["identity_names"])).astype(np.float32)
-    v = (data["neutral"] + np.tensordot(w, data["identity_modes"], 1))[:nv]
+    v = _ict_identity(seed)[:nv]
     quads = data["quads"][:nf]
     lines = [f"v {p[0]:.6f} {p[1]:.6f} {p[2]:.6f}" for p in v]
     for q in quads:
@@ -102,6 +204,22 @@ def write_ict_identity(seed: int, folder: Path) -> tuple[Path, np.ndarray]:
     path = folder / f"ict_id_seed{seed:04d}.obj"
     path.write_text("\n".join(lines) + "\n")
     return path, v.astype(np.float64)
+
+
+def ict_eyeballs(seed: int) -> tuple[tuple[np.ndarray, np.ndarray, tuple], ...]:
+    """An ICT identity's eyeballs: ((k, 3) float64 vertices, (t, 3) int64 triangles, RGB albedo) for the
+    scleras, then the irises (ICT materials ``M_Sclera*``, ``M_Iris*``; no expression moves them)."""
+    data = np.load(NPZ)
+    full = _ict_identity(seed).astype(np.float64)
+    names = list(data["material_names"])
+    out = []
+    for prefix, colour in (("M_Sclera", SCLERA), ("M_Iris", IRIS)):
+        ids = [i for i, n in enumerate(names) if n.startswith(prefix)]
+        quads = data["quads"][np.isin(data["face_material"], ids)].astype(np.int64)
+        tris = np.concatenate([quads[:, [0, 1, 2]], quads[quads[:, 3] >= 0][:, [0, 2, 3]]])
+        used, local = np.unique(tris, return_inverse=True)
+        out.append((full[used], local.reshape(tris.shape), colour))
+    return tuple(out)
 
 
 def ict_artist_shapes(names) -> dict[str, np.ndarray]:
@@ -120,49 +238,79 @@ def ict_artist_shapes(names) -> dict[str, np.ndarray]:
 
 
 class Reader:
-    """Renders a head through one fixed camera and reads MediaPipe's 52 blendshape scores."""
+    """Renders a head through one fixed camera and reads MediaPipe's 52 blendshape scores.
 
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray, landmarks):
+    Parameters
+    ----------
+    head : usd_autorig.head.Head
+        The head at rest (its texture, if any, is drawn by the clay shading).
+    landmarks : usd_autorig.landmarks.result.Landmarks
+        Its landmarks (the face frame and the frontal view place the camera).
+    conditions : Conditions
+    eyes : tuple, optional
+        :func:`ict_eyeballs` of an ICT identity (drawn when ``conditions.eyes``).
+    """
+
+    def __init__(self, head, landmarks, conditions: Conditions = CONDITIONS, eyes=None):
         from usd_autorig.landmarks.detect import detector
+        from usd_autorig.render.offscreen import View, look_at
 
-        self.faces = np.asarray(faces, dtype=np.int64)
+        self.head = head
+        self.conditions = conditions
+        self.eyes = eyes if conditions.eyes else None
         self.detector = detector()
         frame = landmarks.frame()
-        # the whole face: half an eye distance above the eye line (brows) to 1.5 below (chin)
+        direction, up = look_at(np.asarray(landmarks.view_direction, dtype=np.float64),
+                                np.asarray(landmarks.view_up, dtype=np.float64))
+        # the whole face: centred half an eye distance below the eye line (brows to chin)
         centre = frame.origin - 0.5 * frame.scale * frame.axes[1]
-        self.centre = centre
-        self.direction = np.asarray(landmarks.view_direction, dtype=np.float64)
-        self.up = np.asarray(landmarks.view_up, dtype=np.float64)
-        self.half = 1.05 * frame.scale
-        self.depth = 4.0 * float(np.ptp(np.asarray(vertices), axis=0).max())
+        self.size = float(np.ptp(np.asarray(head.vertices), axis=0).max())
+        self.view = View(direction, up, centre, conditions.half * frame.scale, conditions.pixels, 4.0 * self.size)
 
     def render(self, vertices: np.ndarray) -> np.ndarray:
-        """(PIXELS, PIXELS, 3) uint8 of the head with these vertices."""
+        """(pixels, pixels, 3) uint8 of the head with these vertices."""
+        vertices = np.asarray(vertices, dtype=np.float64)
+        if self.conditions.shading == "clay":
+            import dataclasses
+
+            from usd_autorig.render.offscreen import Scene, render
+
+            return render(Scene(dataclasses.replace(self.head, vertices=vertices)), self.view).color
+        return self._skin(vertices)
+
+    def _skin(self, vertices: np.ndarray) -> np.ndarray:
         import pyrender
         import trimesh
 
         from usd_autorig.render.offscreen import offscreen_renderer
 
-        right = np.cross(self.up, self.direction)
-        pose = np.eye(4)
-        pose[:3, :3] = np.stack([right, self.up, self.direction]).T
-        pose[:3, 3] = self.centre + self.direction * self.depth
-        mesh = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), self.faces, process=False)
-        material = pyrender.MetallicRoughnessMaterial(baseColorFactor=(0.80, 0.66, 0.58, 1.0), metallicFactor=0.0,
-                                                      roughnessFactor=0.8)
-        scene = pyrender.Scene(bg_color=(0.12, 0.12, 0.14, 1.0), ambient_light=(0.12, 0.12, 0.12))
-        scene.add(pyrender.Mesh.from_trimesh(mesh, material=material, smooth=True))
-        scene.add(pyrender.OrthographicCamera(xmag=self.half, ymag=self.half, znear=1e-3 * self.depth,
-                                              zfar=3.0 * self.depth), pose=pose)
-        # a key light from above and to one side of the camera, a weaker fill from the other side
-        for pitch, yaw, intensity in ((35.0, 25.0, 3.5), (10.0, -40.0, 1.2)):
+        c, view = self.conditions, self.view
+        scene = pyrender.Scene(bg_color=(0.12, 0.12, 0.14, 1.0), ambient_light=(AMBIENT[c.light],) * 3)
+        parts = [(vertices, self.head.faces, SKIN, 0.8)]
+        parts += [(v, f, colour, 0.4) for v, f, colour in (self.eyes or ())]
+        for v, f, colour, roughness in parts:
+            material = pyrender.MetallicRoughnessMaterial(baseColorFactor=(*colour, 1.0), metallicFactor=0.0,
+                                                          roughnessFactor=roughness)
+            mesh = trimesh.Trimesh(v, np.asarray(f, dtype=np.int64), process=False)
+            scene.add(pyrender.Mesh.from_trimesh(mesh, material=material, smooth=True))
+        pose = view.pose()
+        if c.camera == "orthographic":
+            camera = pyrender.OrthographicCamera(xmag=view.half_size, ymag=view.half_size, znear=1e-3 * view.depth,
+                                                 zfar=view.depth + 2.0 * self.size)
+        else:
+            distance = view.half_size / np.tan(np.radians(FOV) / 2.0)
+            pose[:3, 3] = view.center + view.direction * distance
+            camera = pyrender.PerspectiveCamera(yfov=np.radians(FOV), znear=0.05 * distance,
+                                                zfar=distance + 2.0 * self.size)
+        scene.add(camera, pose=pose)
+        for pitch, yaw, intensity in LIGHTS[c.light]:
             p, y = np.radians(pitch), np.radians(yaw)
             tilt = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
             turn = np.array([[np.cos(y), 0, np.sin(y)], [0, 1, 0], [-np.sin(y), 0, np.cos(y)]])
             light = pose.copy()
             light[:3, :3] = pose[:3, :3] @ turn @ tilt
             scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity), pose=light)
-        color, _ = offscreen_renderer(PIXELS, PIXELS).render(scene)
+        color, _ = offscreen_renderer(c.pixels, c.pixels).render(scene)
         return np.ascontiguousarray(color[..., :3])
 
     def scores(self, vertices: np.ndarray) -> dict[str, float]:
@@ -215,23 +363,36 @@ def _rig_shapes(path: Path, names) -> tuple:
     return head, landmarks, {n: np.asarray(fields[n]) for n in names if n in fields}
 
 
-def read_head(label: str, path: Path, artist: dict | None, images: Path | None) -> dict:
+def read_head(label: str, path: Path, artist: dict | None, images: Path | None,
+              conditions: Conditions = CONDITIONS, eyes=None) -> dict:
     """Every channel and emotion of one head, ours (and the artists' where given)."""
     names = list(CHANNELS) + list(EMOTIONS)
     t0 = time.perf_counter()
     head, landmarks, ours = _rig_shapes(path, names)
-    reader = Reader(head.vertices, head.faces, landmarks)
-    rest = reader.scores(head.vertices)
+    reader = Reader(head, landmarks, conditions, eyes)
     rows = {"ours": {}, "artist": {}}
     sets = [("ours", ours)]
     if artist is not None:
-        composites = {e: sum(w * artist[k] for k, w in table.items() if k in artist) for e, table in EMOTIONS.items()}
-        sets.append(("artist", {**{k: artist[k] for k in CHANNELS if k in artist}, **composites}))
+        sets.append(("artist", artist_set(artist)))
+    rest = read_shapes(reader, label, sets, names, rows, images)
+    return {"head": label, "rest_detected": bool(rest), "seconds": round(time.perf_counter() - t0, 2), **rows}
+
+
+def artist_set(artist: dict) -> dict:
+    """The artists' shapes the benchmark reads: the channels, and the emotions composed by :data:`EMOTIONS`."""
+    composites = {e: sum(w * artist[k] for k, w in table.items() if k in artist) for e, table in EMOTIONS.items()}
+    return {**{k: artist[k] for k in CHANNELS if k in artist}, **composites}
+
+
+def read_shapes(reader: Reader, label: str, sets, names, rows: dict, images: Path | None) -> dict:
+    """Fill ``rows[who][name]`` with the verdict of every shape of every set; returns the rest scores."""
+    vertices = np.asarray(reader.head.vertices, dtype=np.float64)
+    rest = reader.scores(vertices)
     for who, shapes in sets:
         for name in names:
             if name not in shapes:
                 continue
-            posed_vertices = head.vertices + shapes[name]
+            posed_vertices = vertices + shapes[name]
             posed = reader.scores(posed_vertices)
             if images is not None:
                 from PIL import Image
@@ -243,8 +404,9 @@ def read_head(label: str, path: Path, artist: dict | None, images: Path | None) 
     if images is not None:
         from PIL import Image
 
-        Image.fromarray(reader.render(head.vertices)).save(images / f"{label}_neutral.png")
-    return {"head": label, "rest_detected": bool(rest), "seconds": round(time.perf_counter() - t0, 2), **rows}
+        images.mkdir(parents=True, exist_ok=True)
+        Image.fromarray(reader.render(vertices)).save(images / f"{label}_neutral.png")
+    return rest
 
 
 def summarise(results: list[dict], who: str, heads: list[str]) -> dict:
@@ -266,7 +428,7 @@ def summarise(results: list[dict], who: str, heads: list[str]) -> dict:
             "emotion_reading": round(emo_read / emo_total, 4) if emo_total else None}
 
 
-def reading(seeds, shared: bool = True, images: Path | None = None) -> dict:
+def reading(seeds, shared: bool = True, images: Path | None = None, conditions: Conditions = CONDITIONS) -> dict:
     """The reading benchmark: held-out ICT identities (ours and the artists'), then the shared heads."""
     results = []
     artist_all = ict_artist_shapes(set(CHANNELS) | {k for t in EMOTIONS.values() for k in t})
@@ -275,20 +437,63 @@ def reading(seeds, shared: bool = True, images: Path | None = None) -> dict:
             path, _ = write_ict_identity(seed, Path(tmp))
             label = f"ict{seed}"
             log.info("reading %s", label)
-            results.append(read_head(label, path, artist_all, images))
+            eyes = ict_eyeballs(seed) if conditions.eyes else None
+            results.append(read_head(label, path, artist_all, images, conditions, eyes))
     ict_heads = [r["head"] for r in results]
     others = []
     if shared:
         for label, rel in SHARED_HEADS.items():
             if (SHARED / rel).exists():
                 log.info("reading %s", label)
-                results.append(read_head(label, SHARED / rel, None, images))
+                results.append(read_head(label, SHARED / rel, None, images, conditions))
                 others.append(label)
     return {"seeds": list(seeds), "rise": RISE, "top": TOP, "channels": list(CHANNELS),
-            "emotion_table": EMOTIONS,
+            "conditions": conditions.as_dict(), "emotion_table": EMOTIONS,
             "ict_ours": summarise(results, "ours", ict_heads), "ict_artist": summarise(results, "artist", ict_heads),
             "shared_ours": summarise(results, "ours", others) if others else None,
             "heads": results}
+
+
+def sweep(seeds, conditions=SWEEP) -> dict:
+    """The artists' row alone under each of several render conditions (the instrument's own check).
+
+    Each ICT identity's landmarks are detected once (as the rig does); then, per condition, its rest
+    and every artist channel and emotion composite are read. Returns ``{"seeds", "rows": [{"name",
+    "conditions", "reading", "channels", "emotions", ...}]}`` with :func:`summarise`'s fields.
+    """
+    from usd_autorig.io.load import load
+    from usd_autorig.landmarks.stage import detect_landmarks
+
+    names = list(CHANNELS) + list(EMOTIONS)
+    artist = artist_set(ict_artist_shapes(set(CHANNELS) | {k for t in EMOTIONS.values() for k in t}))
+    heads = []
+    with tempfile.TemporaryDirectory(prefix="usd_autorig_reading_") as tmp:
+        for seed in seeds:
+            path, _ = write_ict_identity(seed, Path(tmp))
+            head = load(path)
+            heads.append((f"ict{seed}", head, detect_landmarks(head), ict_eyeballs(seed)))
+    rows = []
+    for name, cond in conditions:
+        log.info("sweep: %s", name)
+        results = []
+        for label, head, landmarks, eyes in heads:
+            out = {"ours": {}, "artist": {}}
+            rest = read_shapes(Reader(head, landmarks, cond, eyes), label, [("artist", artist)], names, out, None)
+            results.append({"head": label, "rest_detected": bool(rest), **out})
+        rows.append({"name": name, "conditions": cond.as_dict(),
+                     **summarise(results, "artist", [h[0] for h in heads])})
+    return {"seeds": list(seeds), "rise": RISE, "top": TOP, "rows": rows}
+
+
+def print_sweep(out: dict) -> None:
+    print(f"\nThe artists' row (ICT seeds {out['seeds'][0]}-{out['seeds'][-1]}) by render condition: "
+          f"channels read (rise >= {out['rise']}, top {out['top']}), emotions read per head")
+    short = [c.replace("mouth", "m.").replace("Left", "L").replace("Right", "R") for c in CHANNELS]
+    print("| condition | reading | emotions | " + " | ".join(short) + " |")
+    print("|---|---|---|" + "---|" * len(CHANNELS))
+    for row in out["rows"]:
+        cells = [str(row["channels"][c][0]) for c in CHANNELS]
+        print(f"| {row['name']} | {row['reading']:.2f} | {row['emotions_read_per_head']:.1f} | " + " | ".join(cells) + " |")
 
 
 def print_table(out: dict) -> None:
@@ -305,10 +510,26 @@ def print_table(out: dict) -> None:
     for name in EMOTIONS:
         print(f"| {name} | " + " | ".join("{}/{}".format(*s["emotions"][name]) for _, s in cols) + " |")
     print("| **emotions read per head** | " + " | ".join(f"{s['emotions_read_per_head']:.1f} of 6" for _, s in cols) + " |")
-    print("\nper head (ours): channel rises")
-    for r in heads:
-        cells = [f"{n}={r['ours'][n]['rise']}" + ("*" if r["ours"][n]["read"] else "") for n in CHANNELS if n in r["ours"]]
-        print(f"  {r['head']}: " + ", ".join(cells))
+    print(f"\nper head: ours / artists (+ read, . not; the channel's rise); conditions {out['conditions']}")
+    ict = [r for r in heads if r["artist"]]
+    others = [r for r in heads if not r["artist"]]
+
+    def cell(r, who, name):
+        v = r[who].get(name)
+        if v is None:
+            return "-"
+        mark = "+" if v["read"] else "."
+        return mark if name in EMOTIONS else f"{mark}{v['rise']:.2f}" if v["rise"] is not None else mark
+
+    print("| shape | " + " | ".join(r["head"] for r in ict) + " | " + " | ".join(r["head"] for r in others) + " |")
+    print("|---|" + "---|" * (len(ict) + len(others)))
+    for name in list(CHANNELS) + list(EMOTIONS):
+        cells = [f"{cell(r, 'ours', name)} / {cell(r, 'artist', name)}" for r in ict]
+        cells += [cell(r, "ours", name) for r in others]
+        print(f"| {name} | " + " | ".join(cells) + " |")
+    print("emotions read as (ours / artists): " + "; ".join(
+        r["head"] + ": " + ", ".join(f"{e}->{r['ours'][e]['as']}/{r['artist'].get(e, {}).get('as', '-')}"
+                                     for e in EMOTIONS if e in r["ours"]) for r in heads))
 
 
 def main(argv=None) -> int:
@@ -318,16 +539,32 @@ def main(argv=None) -> int:
     ap.add_argument("--no-shared", action="store_true", help="ICT identities only")
     ap.add_argument("--images", type=Path, help="save every rendered tile here (to look at them)")
     ap.add_argument("--details", type=Path, help="also write every head's readings here (JSON)")
+    ap.add_argument("--sweep", action="store_true", help="only the artists' row, under each condition of SWEEP")
+    ap.add_argument("--shading", choices=("clay", "skin"), default=CONDITIONS.shading)
+    ap.add_argument("--light", choices=tuple(LIGHTS), default=CONDITIONS.light)
+    ap.add_argument("--half", type=float, default=CONDITIONS.half, help="half image side, eye distances")
+    ap.add_argument("--pixels", type=int, default=CONDITIONS.pixels)
+    ap.add_argument("--camera", choices=("orthographic", "perspective"), default=CONDITIONS.camera)
+    ap.add_argument("--eyes", action="store_true", help="draw ICT identities' eyeballs (skin shading)")
     add_options(ap)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     seeds = list(parse_seeds(args.seeds))
-    out = reading(seeds[:1] if args.quick else seeds, shared=not (args.no_shared or args.quick), images=args.images)
-    print_table(out)
+    rec = Recorder("reading")
+    if args.sweep:
+        out = sweep(seeds[:1] if args.quick else seeds)
+        print_sweep(out)
+        for row in out["rows"]:
+            rec.add(f"artist {row['name']}", "reading", row["reading"], "1")
+    else:
+        conditions = Conditions(shading=args.shading, light=args.light, half=args.half, pixels=args.pixels,
+                                camera=args.camera, eyes=args.eyes)
+        out = reading(seeds[:1] if args.quick else seeds, shared=not (args.no_shared or args.quick),
+                      images=args.images, conditions=conditions)
+        print_table(out)
+        record(rec, out)
     if args.details:
         args.details.write_text(json.dumps(out, indent=1))
-    rec = Recorder("reading")
-    record(rec, out)
     rec.write(args.output)
     return 0
 
