@@ -521,7 +521,7 @@ def print_table(out: dict) -> None:
         mark = "+" if v["read"] else "."
         return mark if name in EMOTIONS else f"{mark}{v['rise']:.2f}" if v["rise"] is not None else mark
 
-    print("| shape | " + " | ".join(r["head"] for r in ict) + " | " + " | ".join(r["head"] for r in others) + " |")
+    print("| shape | " + " | ".join(r["head"] for r in ict + others) + " |")
     print("|---|" + "---|" * (len(ict) + len(others)))
     for name in list(CHANNELS) + list(EMOTIONS):
         cells = [f"{cell(r, 'ours', name)} / {cell(r, 'artist', name)}" for r in ict]
