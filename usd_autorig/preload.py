@@ -2,7 +2,8 @@
 preload.py
 ----------
 
-Start-up time for the command line: the modules the later stages need (MediaPipe, the
+Start-up time for the command line: the face detector's process is started first (MediaPipe
+loads there, in parallel, while the head is read), then the modules the later stages need (the
 renderer, the solver, USD, the glTF writer) are imported on one background thread while the
 head loads and its landmarks are found, so the imports overlap with file parsing, rendering and
 detection, which run in native code.
@@ -26,8 +27,8 @@ log = logging.getLogger(__name__)
 
 #: what the stages import, in the order they need it; ``module:function`` entries are imported,
 #: then called (the GL platform is chosen before pyrender loads)
-MODULES = ("usd_autorig.render.offscreen:gl_platform", "trimesh", "pyrender",
-           "usd_autorig.landmarks.detect:import_mediapipe", "usd_autorig.muscles.predictor",
+MODULES = ("usd_autorig.landmarks.detect:start_detector", "usd_autorig.render.offscreen:gl_platform", "trimesh",
+           "pyrender", "usd_autorig.muscles.predictor",
            "usd_autorig.muscles.layer", "igl", "usd_autorig.expressions.controls", "usd_autorig.simulation.model",
            "cholespy", "usd_autorig.expressions.recipes", "pxr.Usd", "pxr.UsdGeom", "pxr.UsdSkel", "pxr.UsdShade",
            "pxr.UsdUtils", "pxr.Kind", "usd_autorig.usd.asset", "usd_autorig.bake.usd", "usd_autorig.bake.gltf",

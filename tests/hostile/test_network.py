@@ -1,5 +1,6 @@
-"""No network and no compiler at run time: the landmark detector (MediaPipe, the renderer) run under
-``strace`` with an empty home folder; every socket it connects must be local, no DNS query may
+"""No network and no compiler at run time: the landmark detector (the renderer, and MediaPipe in its
+own child process, which ``strace -f`` follows) run under ``strace`` with an empty home folder;
+every socket it connects must be local, no DNS query may
 leave, no compiler or linker may be started (only the linker-cache query ``ldconfig -p`` that
 pyglet's library lookup runs, and matplotlib's one-time font listing), and nothing may be written
 under the home folder outside the documented cache folder."""
@@ -11,6 +12,7 @@ import re
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from corpus import ROOT, SAMPLE
@@ -60,21 +62,27 @@ def test_detection_opens_no_network_socket_and_spawns_no_compiler(strace, tmp_pa
     assert all(p.is_relative_to(cache) for p in written), written
 
 
-def test_the_block_is_what_keeps_the_log_off_the_network():
-    """The switch the test above proves: HTTPS pointed at the loopback's discard port."""
+def test_the_block_lives_in_the_detector_process_environment_only():
+    """The switch the test above proves: HTTPS pointed at the loopback's discard port, in the
+    environment of the detector's child process; the calling process's environment is untouched."""
     from usd_autorig.landmarks import detect
 
-    saved = {k: os.environ.get(k) for k in ("https_proxy", "HTTPS_PROXY", "all_proxy", "ALL_PROXY",
-                                            "no_proxy", "NO_PROXY")}
+    names = ("https_proxy", "HTTPS_PROXY", "all_proxy", "ALL_PROXY", "no_proxy", "NO_PROXY")
+    host = {"HTTPS_PROXY": "http://proxy.studio.example:3128", "NO_PROXY": "*", "PATH": "/usr/bin"}
+    env = detect.child_environment(host)
+    assert host == {"HTTPS_PROXY": "http://proxy.studio.example:3128", "NO_PROXY": "*", "PATH": "/usr/bin"}
+    assert all(env[k] == detect.NO_NETWORK_PROXY for k in ("https_proxy", "HTTPS_PROXY", "all_proxy", "ALL_PROXY"))
+    assert "NO_PROXY" not in env and "no_proxy" not in env and env["PATH"] == "/usr/bin"
+    assert detect.NO_NETWORK_PROXY.startswith("http://127.0.0.1:")
+
+    # and the running child really has it, while this process does not gain it
+    before = {k: os.environ.get(k) for k in names}
+    det = detect.Detector()
     try:
-        os.environ["NO_PROXY"] = "*"
-        detect.block_usage_logging()
-        assert os.environ["https_proxy"] == os.environ["HTTPS_PROXY"] == detect.NO_NETWORK_PROXY
-        assert "NO_PROXY" not in os.environ and "no_proxy" not in os.environ
-        assert detect.NO_NETWORK_PROXY.startswith("http://127.0.0.1:")
+        raw = (Path("/proc") / str(det._process.pid) / "environ").read_bytes()
+        child = dict(item.split("=", 1) for item in raw.decode("utf-8", "replace").split("\0") if "=" in item)
+        assert all(child.get(k) == detect.NO_NETWORK_PROXY for k in ("https_proxy", "HTTPS_PROXY", "ALL_PROXY"))
+        assert "NO_PROXY" not in child and "no_proxy" not in child
+        assert {k: os.environ.get(k) for k in names} == before
     finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+        det.close()

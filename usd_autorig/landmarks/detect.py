@@ -10,21 +10,30 @@ and nothing is ever fetched from a network. The bundle also holds BlazeFace
 (``face_detector.tflite``), which is run on its own to give each image a face
 score, so a view search can compare views and a failure can say how close it
 came.
+
+MediaPipe itself runs in a child process that this module starts and owns
+(:mod:`usd_autorig.landmarks.detector_process`): only that process's
+environment points HTTPS at the loopback's discard port (MediaPipe's native
+usage logging has no off switch), and only that process imports MediaPipe,
+OpenCV and matplotlib. The calling process (the command line, or a host
+application that imports the package) keeps its environment, its import
+system and its modules. The child's interpreter is ``$USD_AUTORIG_PYTHON``
+when set, else this process's ``sys.executable``.
 """
 
 from __future__ import annotations
 
 import atexit
-import contextlib
+import collections
 import hashlib
-import importlib.abc
-import io
 import logging
 import os
+import pickle
+import signal
+import subprocess
 import sys
-import tempfile
 import threading
-import zipfile
+import weakref
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -32,16 +41,23 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.errors import StageError
+from usd_autorig.errors import StageError, excerpt
 
 __all__ = [
     "MODEL_SHA256",
     "MODEL_SIZE",
+    "NO_NETWORK_PROXY",
+    "PYTHON_VARIABLE",
     "Detection",
     "Detector",
+    "DetectorProcess",
+    "cache_folder",
+    "child_environment",
     "detector",
     "model_bytes",
     "model_path",
+    "python_interpreter",
+    "start_detector",
 ]
 
 log = logging.getLogger(__name__)
@@ -123,39 +139,242 @@ class Detection:
         return self.points[:, :2] * np.array(self.size, dtype=np.float64)
 
 
-@contextlib.contextmanager
-def _native_stderr_to_log():
-    """Send what MediaPipe's C++ layers print on file descriptor 2 to our debug log.
+#: where the child's HTTPS is pointed: the loopback's discard port (nothing listens there)
+NO_NETWORK_PROXY = "http://127.0.0.1:9"
+#: the proxy variables set to :data:`NO_NETWORK_PROXY` in the child's environment
+PROXY_VARIABLES = ("https_proxy", "HTTPS_PROXY", "all_proxy", "ALL_PROXY")
+#: the proxy exemptions removed from the child's environment
+NO_PROXY_VARIABLES = ("no_proxy", "NO_PROXY")
+#: the environment variable naming the child's Python interpreter (for hosts whose
+#: ``sys.executable`` is not one: a DCC's main binary)
+PYTHON_VARIABLE = "USD_AUTORIG_PYTHON"
+#: version of the request/reply protocol spoken with :mod:`usd_autorig.landmarks.detector_process`
+PROTOCOL = 1
+#: seconds the child is given to close its graphs and exit before it is killed
+CLOSE_TIMEOUT = 20.0
 
-    MediaPipe writes TensorFlow Lite and glog chatter straight to fd 2 while it
-    builds and first runs its graphs; no option silences it, and a pipeline
-    step's stderr must stay readable. ``-v`` shows it again.
+
+def cache_folder() -> Path:
+    """The one folder the tool's dependencies may cache in: ``$USD_AUTORIG_CACHE``, else
+    ``$XDG_CACHE_HOME/usd_autorig``, else ``~/.cache/usd_autorig``. Only matplotlib's font list
+    lives there (MediaPipe's drawing helpers import pyplot, in the detector's process); the
+    renderer keeps no shader cache."""
+    if os.environ.get("USD_AUTORIG_CACHE"):
+        return Path(os.environ["USD_AUTORIG_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "usd_autorig"
+
+
+def child_environment(environ: dict[str, str] | None = None) -> dict[str, str]:
+    """The detector process's environment: ``environ`` (default: this process's) with HTTPS
+    pointed at :data:`NO_NETWORK_PROXY`, the proxy exemptions removed, and matplotlib caching under
+    :func:`cache_folder` unless ``MPLCONFIGDIR`` says otherwise. ``environ`` is not modified.
+
+    MediaPipe's C library posts usage logs from a thread of its own, periodically while a task
+    lives and once while it is closed, and offers no switch to turn that off; its HTTP client
+    honours these variables, so the log is never resolved nor sent
+    (``tests/hostile/test_network.py`` traces the sockets).
     """
-    try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):  # no real stderr (e.g. captured): nothing to hide
-        yield
-        return
-    sys.stderr.flush()
-    saved = os.dup(fd)
-    with tempfile.TemporaryFile() as sink:
-        os.dup2(sink.fileno(), fd)
+    env = dict(os.environ if environ is None else environ)
+    for name in PROXY_VARIABLES:
+        env[name] = NO_NETWORK_PROXY
+    for name in NO_PROXY_VARIABLES:
+        env.pop(name, None)
+    env.setdefault("MPLCONFIGDIR", str(cache_folder() / "matplotlib"))
+    return env
+
+
+def python_interpreter() -> str:
+    """The interpreter the detector process runs: ``$USD_AUTORIG_PYTHON`` when set, else
+    ``sys.executable`` when that is a Python (a DCC's ``sys.executable`` may be the application).
+
+    Raises
+    ------
+    StageError
+        When neither names a Python interpreter.
+    """
+    chosen = os.environ.get(PYTHON_VARIABLE, "").strip()
+    if chosen:
+        return chosen
+    exe = sys.executable or ""
+    if not os.path.basename(exe).lower().startswith("python"):
+        raise StageError(f"cannot start the face detector: this process's interpreter ({exe or 'unknown'}) "
+                         f"is not a Python; set {PYTHON_VARIABLE} to a Python that has usd_autorig installed")
+    return exe
+
+
+def _exit_status(code: int | None) -> str:
+    if code is None:
+        return "stopped answering"
+    if code < 0:
         try:
-            yield
-        finally:
-            os.dup2(saved, fd)
-            os.close(saved)
-            sink.seek(0)
-            text = sink.read().decode("utf-8", errors="replace").strip()
-            if text:
-                log.debug("mediapipe: %s", text)
+            return f"was killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"was killed by signal {-code}"
+    return f"exited with code {code}"
+
+
+class DetectorProcess:
+    """A child process running MediaPipe's tasks in one mode, spoken to over its pipes.
+
+    The process is started at construction and opens its graphs while the caller goes on;
+    :meth:`ready` waits for that, and the first :meth:`call` does too. Requests are serialised by a
+    lock. See :mod:`usd_autorig.landmarks.detector_process` for the protocol.
+
+    Parameters
+    ----------
+    mode : {"image", "video"}
+        ``image``: the Face Landmarker and BlazeFace in IMAGE mode; ``video``: the Face
+        Landmarker in VIDEO mode (timestamps in ms).
+    path : str or Path, optional
+        The model bundle (default: the shipped one); checked by size and SHA-256 in the child.
+    min_confidence : float
+        MediaPipe's face detection / presence (and, in video mode, tracking) threshold.
+
+    Raises
+    ------
+    StageError
+        When the process cannot be started.
+    """
+
+    def __init__(self, mode: str, path: str | Path | None = None, min_confidence: float = 0.3):
+        python = python_interpreter()
+        root = Path(__file__).resolve().parents[2]  # the folder holding the usd_autorig package
+        self.mode = mode
+        self._lock = threading.Lock()
+        self._tail: collections.deque[str] = collections.deque(maxlen=20)
+        try:
+            # cwd: the package's own folder, so `-m` resolves this package's copy (and never a
+            # module lying in the caller's working folder)
+            self._proc = subprocess.Popen([python, "-m", "usd_autorig.landmarks.detector_process"],
+                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                          cwd=str(root), env=child_environment(), close_fds=True)
+        except OSError as error:
+            raise StageError(f"cannot start the face detector process with {python}: "
+                             f"{error.strerror or error}") from error
+        self._drain = threading.Thread(target=_read_stderr, args=(self._proc.stderr, self._tail),
+                                       name="usd_autorig-detector-stderr", daemon=True)
+        self._drain.start()
+        self._finalizer = weakref.finalize(self, _shut_down, self._proc, self._drain)
+        model = None if path is None else str(Path(path).absolute())
+        self._opened = False
+        self._broken: str | None = None
+        with self._lock:
+            self._send(("open", PROTOCOL, mode, model, float(min_confidence)))
+
+    @property
+    def alive(self) -> bool:
+        """Whether the process is running and answering."""
+        return self._broken is None and self._proc.poll() is None
+
+    @property
+    def pid(self) -> int:
+        """The child's process id."""
+        return self._proc.pid
+
+    def _died(self) -> StageError:
+        try:
+            code = self._proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            code = None
+        self._drain.join(timeout=2)
+        # an exit with a status (a Python error) ends with its last line; a signal leaves only chatter
+        last = self._tail[-1] if code is not None and code > 0 and self._tail else ""
+        self._broken = f"the face detector process {_exit_status(code)}" + (f": {excerpt(last, 200)}" if last else "")
+        return StageError(self._broken)
+
+    def _send(self, request: tuple) -> None:
+        try:
+            pickle.dump(request, self._proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            self._proc.stdin.flush()
+        except (BrokenPipeError, OSError, ValueError):
+            raise self._died() from None
+
+    def _receive(self):
+        try:
+            reply = pickle.load(self._proc.stdout)
+        except (EOFError, OSError, ValueError, pickle.UnpicklingError):
+            raise self._died() from None
+        if reply[0] == "error":  # the child exits after an error: this process is done
+            error = StageError(reply[1], reply[2])
+            self._broken = str(error)
+            self._finalizer()
+            raise error
+        return reply[1]
+
+    def _await_open(self) -> None:
+        if self._broken is not None:
+            raise StageError(self._broken)
+        if not self._opened:
+            self._receive()
+            self._opened = True
+
+    def ready(self) -> None:
+        """Wait until the process has loaded MediaPipe and built its graphs.
+
+        Raises
+        ------
+        StageError
+            The model failed its check, MediaPipe failed, or the process died.
+        """
+        with self._lock:
+            self._await_open()
+
+    def call(self, op: str, *args):
+        """Send one request and return its reply's value (see the protocol).
+
+        Raises
+        ------
+        StageError
+            MediaPipe raised (the message names it; the process then ends) or the process died.
+        """
+        with self._lock:
+            self._await_open()
+            self._send((op, *args))
+            return self._receive()
+
+    def close(self) -> None:
+        """End the process: its stdin is closed, it closes its graphs and exits (killed after
+        :data:`CLOSE_TIMEOUT` seconds)."""
+        with self._lock:
+            self._finalizer()
+
+
+def _read_stderr(stream, tail: collections.deque) -> None:
+    """The child's stderr, line by line, to the debug log (its last lines kept in ``tail`` for an
+    error message)."""
+    for raw in iter(stream.readline, b""):
+        line = raw.decode("utf-8", errors="replace").rstrip()
+        if line:
+            tail.append(line)
+            log.debug("mediapipe: %s", line)
+    stream.close()
+
+
+def _shut_down(proc: subprocess.Popen, drain: threading.Thread) -> None:
+    for stream in (proc.stdin,):
+        try:
+            stream.close()
+        except OSError:
+            pass
+    try:
+        proc.wait(timeout=CLOSE_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    proc.stdout.close()
+    drain.join(timeout=2)
+
+
+def _rgb(rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    return np.ascontiguousarray(np.asarray(rgb, dtype=np.uint8)[..., :3])
 
 
 class Detector:
-    """The Face Landmarker and BlazeFace, loaded once.
+    """The Face Landmarker and BlazeFace, loaded once in a :class:`DetectorProcess`.
 
-    Use :func:`detector` for the process-wide instance. Calls are serialised by
-    a lock (MediaPipe graphs are not re-entrant).
+    Use :func:`detector` for the process-wide instance. Calls are serialised (MediaPipe graphs
+    are not re-entrant).
 
     Parameters
     ----------
@@ -163,49 +382,35 @@ class Detector:
         The model bundle (default: the shipped one); checked by checksum.
     min_confidence : float
         Face detection / presence threshold passed to MediaPipe.
+    wait : bool
+        Wait for the model to load (errors are raised here); False returns at once and the first
+        call waits (and raises).
+
+    Raises
+    ------
+    StageError
+        The process cannot start, the model fails its check, or MediaPipe fails to load it.
     """
 
-    def __init__(self, path: str | Path | None = None, min_confidence: float = 0.3):
-        mp = import_mediapipe()
-        from mediapipe.tasks.python import BaseOptions, vision
-
-        data = model_bytes(path)
-        with zipfile.ZipFile(io.BytesIO(data)) as bundle:
-            face_detector = bundle.read("face_detector.tflite")
-        self._mp = mp
-        self._lock = threading.Lock()
+    def __init__(self, path: str | Path | None = None, min_confidence: float = 0.3, *, wait: bool = True):
         self.min_confidence = float(min_confidence)
-        with _native_stderr_to_log():
-            self._build(vision, BaseOptions, data, face_detector)
-        self.closed = False
+        self._closed = False
+        self._owner = os.getpid()
+        self._process = DetectorProcess("image", path, self.min_confidence)
+        if wait:
+            self._process.ready()
 
-    def _build(self, vision, BaseOptions, data: bytes, face_detector: bytes) -> None:
-        self._landmarker = vision.FaceLandmarker.create_from_options(
-            vision.FaceLandmarkerOptions(
-                base_options=BaseOptions(model_asset_buffer=data),
-                running_mode=vision.RunningMode.IMAGE,
-                num_faces=1,
-                min_face_detection_confidence=self.min_confidence,
-                min_face_presence_confidence=self.min_confidence,
-                output_face_blendshapes=True,
-                output_facial_transformation_matrixes=True,
-            )
-        )
-        self._blazeface = vision.FaceDetector.create_from_options(
-            vision.FaceDetectorOptions(
-                base_options=BaseOptions(model_asset_buffer=face_detector),
-                running_mode=vision.RunningMode.IMAGE,
-                min_detection_confidence=0.05,
-            )
-        )
+    @property
+    def closed(self) -> bool:
+        """Whether the detector is closed, or its process is gone (a new one is needed)."""
+        return self._closed or self._owner != os.getpid() or not self._process.alive
 
     def close(self) -> None:
-        """Release MediaPipe's graphs."""
-        if not self.closed:
-            with _native_stderr_to_log():
-                self._landmarker.close()
-                self._blazeface.close()
-            self.closed = True
+        """End the detector's process (MediaPipe's graphs are released there)."""
+        if not self._closed:
+            self._closed = True
+            if self._owner == os.getpid():
+                self._process.close()
 
     def __enter__(self) -> Detector:
         return self
@@ -213,9 +418,10 @@ class Detector:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _image(self, rgb: NDArray[np.uint8]):
-        rgb = np.ascontiguousarray(np.asarray(rgb, dtype=np.uint8)[..., :3])
-        return self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=rgb)
+    def _call(self, op: str, *args):
+        if self._closed or self._owner != os.getpid():
+            raise StageError("the face detector is closed")
+        return self._process.call(op, *args)
 
     def faces(self, rgb: NDArray[np.uint8]) -> tuple[float, NDArray[np.float64] | None]:
         """BlazeFace's best face on an (h, w, 3) uint8 RGB image.
@@ -227,18 +433,7 @@ class Detector:
         box : (4,) float64 or None
             The face's pixel box ``(x0, y0, x1, y1)`` (x right, y down).
         """
-        if self.closed:
-            raise StageError("the face detector is closed")
-        with self._lock, _native_stderr_to_log():
-            result = self._blazeface.detect(self._image(rgb))
-        best, box = 0.0, None
-        for d in result.detections:
-            score = max((c.score for c in d.categories), default=0.0)
-            if score > best:
-                b = d.bounding_box
-                best = float(score)
-                box = np.array([b.origin_x, b.origin_y, b.origin_x + b.width, b.origin_y + b.height], dtype=np.float64)
-        return best, box
+        return self._call("faces", _rgb(rgb))
 
     def face_score(self, rgb: NDArray[np.uint8]) -> float:
         """BlazeFace's best face score on an (h, w, 3) uint8 RGB image, 0 if none."""
@@ -259,94 +454,45 @@ class Detector:
         Detection or None
             None when MediaPipe finds no face.
         """
-        if self.closed:
-            raise StageError("the face detector is closed")
-        image = self._image(rgb)
-        with self._lock, _native_stderr_to_log():
-            result = self._landmarker.detect(image)
-        if not result.face_landmarks:
+        found = self._call("detect", _rgb(rgb), bool(score))
+        if found is None:
             return None
-        marks = result.face_landmarks[0]
-        points = np.array([(p.x, p.y, p.z) for p in marks], dtype=np.float64)
+        points, face_score, blend, transform, size = found
         if len(points) != N_DENSE:
             raise StageError(f"the face landmarker returned {len(points)} points, expected {N_DENSE}")
-        blend = {}
-        if result.face_blendshapes:
-            blend = {c.category_name: float(c.score) for c in result.face_blendshapes[0]}
-        transform = np.eye(4)
-        if result.facial_transformation_matrixes:
-            transform = np.asarray(result.facial_transformation_matrixes[0], dtype=np.float64).reshape(4, 4)
-        h, w = image.height, image.width
-        face_score = self.face_score(rgb) if score else 0.0
-        return Detection(points, face_score, blend, transform, (int(w), int(h)))
-
-
-#: where HTTPS is pointed while MediaPipe runs: the loopback's discard port (nothing listens)
-NO_NETWORK_PROXY = "http://127.0.0.1:9"
-
-
-class _NoAudioDevices(importlib.abc.MetaPathFinder):
-    """Declines ``sounddevice`` while MediaPipe's package imports its (unused) audio recorder:
-    importing it runs ``ctypes.util.find_library("portaudio")``, which spawns ldconfig, gcc and ld."""
-
-    def find_spec(self, name, path, target=None):
-        if name == "sounddevice":
-            raise ImportError("sounddevice is not imported by usd_autorig (no audio is recorded)")
-
-
-def block_usage_logging() -> None:
-    """Keep MediaPipe's native usage logging off the network.
-
-    MediaPipe's C library posts usage logs to ``play.googleapis.com`` from a thread of its own
-    and offers no switch to turn that off (no option of ``BaseOptions``, no environment
-    variable). Its HTTP client honours the standard proxy variables, so HTTPS is pointed at
-    :data:`NO_NETWORK_PROXY` and ``NO_PROXY`` is cleared: the log is never resolved nor sent
-    (``tests/hostile/test_network.py`` traces the sockets). This sets those variables for the
-    whole process; the tool itself never uses the network.
-    """
-    for name in ("https_proxy", "HTTPS_PROXY", "all_proxy", "ALL_PROXY"):
-        os.environ[name] = NO_NETWORK_PROXY
-    for name in ("no_proxy", "NO_PROXY"):
-        os.environ.pop(name, None)
-
-
-def cache_folder() -> Path:
-    """The one folder the tool's dependencies may cache in: ``$USD_AUTORIG_CACHE``, else
-    ``$XDG_CACHE_HOME/usd_autorig``, else ``~/.cache/usd_autorig``. Only matplotlib's font list
-    lives there (MediaPipe's drawing helpers import pyplot); the renderer keeps no shader cache."""
-    if os.environ.get("USD_AUTORIG_CACHE"):
-        return Path(os.environ["USD_AUTORIG_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "usd_autorig"
-
-
-def import_mediapipe():
-    """Import MediaPipe with its tasks API (the face landmarker) and return the package, with its
-    usage logging blocked (:func:`block_usage_logging`), without its audio device library, and
-    matplotlib (which its drawing helpers import) caching under :func:`cache_folder`."""
-    block_usage_logging()
-    if "matplotlib" not in sys.modules and "MPLCONFIGDIR" not in os.environ:
-        os.environ["MPLCONFIGDIR"] = str(cache_folder() / "matplotlib")
-    blocker = _NoAudioDevices()
-    sys.meta_path.insert(0, blocker)
-    try:
-        import mediapipe
-        import mediapipe.tasks.python.vision  # noqa: F401 - the face landmarker
-    finally:
-        sys.meta_path.remove(blocker)
-    return mediapipe
+        return Detection(points, face_score, blend, transform, size)
 
 
 _DETECTOR: Detector | None = None
 _DETECTOR_LOCK = threading.Lock()
 
 
-def detector() -> Detector:
-    """The process-wide :class:`Detector` (the model is loaded and checked once)."""
+def _shared(wait: bool) -> Detector:
     global _DETECTOR
     with _DETECTOR_LOCK:
         if _DETECTOR is None or _DETECTOR.closed:
             log.debug("loading %s from %s", MODEL_NAME, model_path())
-            _DETECTOR = Detector()
+            _DETECTOR = Detector(wait=False)
             atexit.register(_DETECTOR.close)
-        return _DETECTOR
+        shared = _DETECTOR
+    if wait:
+        shared._process.ready()
+    return shared
+
+
+def detector() -> Detector:
+    """The process-wide :class:`Detector` (the model is loaded and checked once), loaded.
+
+    Raises
+    ------
+    StageError
+        As :class:`Detector`.
+    """
+    return _shared(wait=True)
+
+
+def start_detector() -> None:
+    """Start the process-wide detector's process without waiting for it (what
+    :mod:`usd_autorig.preload` calls, so the model loads while the head does); errors are raised
+    by the first :func:`detector` call."""
+    _shared(wait=False)

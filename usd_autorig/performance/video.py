@@ -123,9 +123,7 @@ def read_video_take(path: str | Path, *, fps: float | None = None, min_confidenc
     NoFaceError
         No frame shows a face.
     """
-    from mediapipe.tasks.python import BaseOptions
-
-    from usd_autorig.landmarks.detect import _native_stderr_to_log, import_mediapipe, model_bytes
+    from usd_autorig.landmarks.detect import DetectorProcess
 
     path = Path(path)
     if path.is_dir():
@@ -134,40 +132,24 @@ def read_video_take(path: str | Path, *, fps: float | None = None, min_confidenc
         rate, frames = _video_frames(path, fps)
     else:
         raise InputError("does not exist", path)
-    mp = import_mediapipe()
-    from mediapipe.tasks.python import vision
-
-    options = vision.FaceLandmarkerOptions(
-        base_options=BaseOptions(model_asset_buffer=model_bytes()),
-        running_mode=vision.RunningMode.VIDEO,
-        num_faces=1,
-        min_face_detection_confidence=min_confidence,
-        min_face_presence_confidence=min_confidence,
-        min_tracking_confidence=min_confidence,
-        output_face_blendshapes=True,
-    )
     names: tuple[str, ...] | None = None
     rows: list[np.ndarray] = []
     found: list[bool] = []
-    with _native_stderr_to_log():
-        landmarker = vision.FaceLandmarker.create_from_options(options)
+    process = DetectorProcess("video", min_confidence=min_confidence)  # MediaPipe runs there
     try:
         for f, rgb in enumerate(frames):
-            image = mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
-            with _native_stderr_to_log():
-                result = landmarker.detect_for_video(image, int(round(f * 1000.0 / rate)))
-            if result.face_blendshapes:
-                cats = [c for c in result.face_blendshapes[0] if c.category_name != NEUTRAL]
+            categories = process.call("frame", np.ascontiguousarray(rgb), int(round(f * 1000.0 / rate)))
+            if categories:
+                cats = [(name, score) for name, score in categories if name != NEUTRAL]
                 if names is None:
-                    names = tuple(canonical_name(c.category_name) for c in cats)
-                rows.append(np.array([c.score for c in cats], dtype=np.float32))
+                    names = tuple(canonical_name(name) for name, _ in cats)
+                rows.append(np.array([score for _, score in cats], dtype=np.float32))
                 found.append(True)
             else:
                 rows.append(None)
                 found.append(False)
     finally:
-        with _native_stderr_to_log():
-            landmarker.close()
+        process.close()
     if names is None:
         raise NoFaceError(f"no face in any of its {len(rows)} frames", path)
     first = next(r for r in rows if r is not None)
