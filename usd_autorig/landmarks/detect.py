@@ -281,6 +281,7 @@ class DetectorProcess:
         # an exit with a status (a Python error) ends with its last line; a signal leaves only chatter
         last = self._tail[-1] if code is not None and code > 0 and self._tail else ""
         self._broken = f"the face detector process {_exit_status(code)}" + (f": {excerpt(last, 200)}" if last else "")
+        self._finalizer()  # its pipes are closed (and a process that stopped answering is ended)
         return StageError(self._broken)
 
     def _send(self, request: tuple) -> None:
