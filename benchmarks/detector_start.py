@@ -3,10 +3,10 @@
 Each run is a fresh ``usdautorig rig`` of the bundled sample face in one process, the two variants
 alternating run by run (so whatever else the machine does weighs on both alike):
 
-* ``preload``: as shipped, :func:`usd_autorig.landmarks.detect.start_detector` is the first entry of
-  :data:`usd_autorig.preload.MODULES`, so MediaPipe loads in its own process while the head is read;
-* ``first detection``: the same preload without that entry, so the process starts when the
-  landmark stage first asks for a detection.
+* ``preload``: :func:`usd_autorig.landmarks.detect.start_detector` put first in the CLI's preload
+  (:data:`usd_autorig.preload.MODULES`), so MediaPipe loads in its own process while the head is read;
+* ``first detection``: as shipped, the process starts when the landmark stage first asks for a
+  detection.
 
 Measured per run: the seconds the main thread waits for the detector's process to be ready (the
 first reply it reads), and the whole rig's wall time.
@@ -34,8 +34,8 @@ SAMPLE = ROOT / "samples" / "meshmonk_face" / "face.ply"
 _RUN = r'''
 import json, sys, threading, time
 import usd_autorig.preload as preload
-if sys.argv[1] == "first detection":
-    preload.preload.__defaults__ = (tuple(m for m in preload.MODULES if "start_detector" not in m),)
+if sys.argv[1] == "preload":
+    preload.preload.__defaults__ = (("usd_autorig.landmarks.detect:start_detector", *preload.MODULES),)
 import usd_autorig.landmarks.detect as detect
 waits = []
 await_open = detect.DetectorProcess._await_open

@@ -2,11 +2,14 @@
 preload.py
 ----------
 
-Start-up time for the command line: the face detector's process is started first (MediaPipe
-loads there, in parallel, while the head is read), then the modules the later stages need (the
-renderer, the solver, USD, the glTF writer) are imported on one background thread while the
-head loads and its landmarks are found, so the imports overlap with file parsing, rendering and
-detection, which run in native code.
+Start-up time for the command line: the modules the later stages need (the renderer, the
+solver, USD, the glTF writer) are imported on one background thread while the head loads and its
+landmarks are found, so the imports overlap with file parsing, rendering and detection, which run
+in native code. MediaPipe is not among them: it loads in the face detector's own process
+(:mod:`usd_autorig.landmarks.detect`), which the landmark stage starts when it first needs it.
+Starting that process here instead, first thing, was measured (``benchmarks/detector_start.py``):
+the stage then waits less for it, but the whole rig took longer on a 2-core machine, where the
+detector's start competes with these imports and the head's own work.
 
 This is the one place that does it, and it is a switch: ``usdautorig rig`` turns it on; the
 Python API (:func:`usd_autorig.pipeline.rig`) leaves it off unless asked (``preload=True``), so
@@ -27,8 +30,7 @@ log = logging.getLogger(__name__)
 
 #: what the stages import, in the order they need it; ``module:function`` entries are imported,
 #: then called (the GL platform is chosen before pyrender loads)
-MODULES = ("usd_autorig.landmarks.detect:start_detector", "usd_autorig.render.offscreen:gl_platform", "trimesh",
-           "pyrender", "usd_autorig.muscles.predictor",
+MODULES = ("usd_autorig.render.offscreen:gl_platform", "trimesh", "pyrender", "usd_autorig.muscles.predictor",
            "usd_autorig.muscles.layer", "igl", "usd_autorig.expressions.controls", "usd_autorig.simulation.model",
            "cholespy", "usd_autorig.expressions.recipes", "pxr.Usd", "pxr.UsdGeom", "pxr.UsdSkel", "pxr.UsdShade",
            "pxr.UsdUtils", "pxr.Kind", "usd_autorig.usd.asset", "usd_autorig.bake.usd", "usd_autorig.bake.gltf",

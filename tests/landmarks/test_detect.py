@@ -31,6 +31,7 @@ from usd_autorig.landmarks.detect import (
     model_bytes,
     model_path,
     python_interpreter,
+    start_detector,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -256,3 +257,12 @@ def test_mediapipe_imports_as_itself_in_the_child():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=child_environment(dict(os.environ, PYTHONPATH=str(ROOT))))
     assert out.stdout.split("\n")[:2] == ["", "False"], out.stdout
+
+
+def test_start_detector_starts_the_shared_process_without_waiting():
+    first = detector()
+    first.close()
+    start_detector()  # returns at once; the next detector() call waits for the load
+    shared = detector()
+    assert shared is not first and not shared.closed
+    assert shared.detect(np.full((64, 64, 3), 40, dtype=np.uint8)) is None

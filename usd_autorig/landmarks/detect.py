@@ -493,7 +493,7 @@ def detector() -> Detector:
 
 
 def start_detector() -> None:
-    """Start the process-wide detector's process without waiting for it (what
-    :mod:`usd_autorig.preload` calls, so the model loads while the head does); errors are raised
+    """Start the process-wide detector's process without waiting for it, for a host that wants
+    MediaPipe loaded before its first detection (e.g. when its plug-in loads); errors are raised
     by the first :func:`detector` call."""
     _shared(wait=False)
