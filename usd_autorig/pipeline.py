@@ -490,6 +490,7 @@ def _run(input_path, output, gltf, preview, hero, report_path, selection, predic
                        "settled_vertices": {n: k for n, k in sorted(sim.settled.items()) if k},
                        "skull_guarded_points": {n: k for n, k in sorted(sim.guarded.items()) if k},
                        "folded_triangles": {n: k for n, k in sorted(sim.folded.items()) if k},
+                       "folded_faces": {n: list(f) for n, f in sorted(sim.folded_faces.items()) if f},
                        "correctives": {r.name: r.corrective_of for r in recipes if r.corrective_of}},
         "seconds": dict(progress.seconds),
         "warnings": list(dict.fromkeys(list(head.warnings) + trap.messages)),

@@ -182,3 +182,38 @@ def test_every_library_shape_on_a_shared_head_has_no_fold_and_keeps_the_skin_off
             s, tri, _c, _n = igl.signed_distance(np.ascontiguousarray((v + d)[skin]), moved if jaw else sv, faces,
                                                  pseudo)
             assert not np.any((s < 0) & ~rim[tri] & was_front), (name, "jaw" if jaw else "cranium")
+
+
+@pytest.mark.parametrize("seed", [1002, 1003])
+def test_jaw_open_parts_separate_lips_on_a_held_out_ict_identity(shared_data, tmp_path, seed):
+    """ICT identities calibration never saw, rigged as ``usdautorig rig`` does: the lips are found to be
+    separate surfaces and jawOpen opens the inner-lip gap (Multi-PIE 61-67, 62-66, 63-65) by at least
+    0.3 eye distances with no folded triangle. Seed 1002 has overlapping lips (the lower lip's edge
+    tucked behind the upper one); seed 1003's open mouth used to be shut at its sides by a rigid patch
+    of the fold repair spanning both lips round a corner."""
+    from usd_autorig.expressions.controls import controls_from_mediapipe
+    from usd_autorig.expressions.recipes import library
+    from usd_autorig.io.load import load
+    from usd_autorig.landmarks.stage import detect_landmarks
+    from usd_autorig.muscles.layer import build_muscles
+    from usd_autorig.training.estimator import MusclePredictor
+
+    data = np.load(shared_data / "heads" / "ict_facekit" / "ict_facekit_model.npz")
+    w = np.random.default_rng(seed).standard_normal(len(data["identity_names"])).astype(np.float32)
+    v = (data["neutral"] + np.tensordot(w, data["identity_modes"], 1))[:11248]
+    quads = data["quads"][:11144]
+    lines = [f"v {p[0]:.6f} {p[1]:.6f} {p[2]:.6f}" for p in v]
+    lines += ["f " + " ".join(str(int(i) + 1) for i in q[: 4 if q[3] >= 0 else 3]) for q in quads]
+    (tmp_path / "head.obj").write_text("\n".join(lines) + "\n")
+    head = load(tmp_path / "head.obj")
+    marks = detect_landmarks(head)
+    layer = build_muscles(head, marks, predictor=MusclePredictor.load_default())
+    jaw_open = next(r for r in library([m.name for m in layer.muscles]) if r.name == "jawOpen")
+    model = build_model(head.vertices, head.faces, layer.muscles, layer.skull, controls_from_mediapipe(marks.dense))
+    assert model.report().lips_separate
+    d = model.solve([jaw_open])[0]
+    lm, x = data["landmarks_multipie68"], head.vertices
+    eyes = np.linalg.norm(x[lm[36:42]].mean(axis=0) - x[lm[42:48]].mean(axis=0))
+    gap = np.mean([np.linalg.norm((x + d)[lm[a]] - (x + d)[lm[b]]) for a, b in ((61, 67), (62, 66), (63, 65))])
+    assert gap / eyes >= 0.3
+    assert model.report().folded["jawOpen"] == 0

@@ -46,9 +46,22 @@ class LipAnalysis:
     geodesic_ratio: float
 
 
+def _front_most(v: NDArray, used: NDArray, probe: NDArray, up: NDArray, forward: NDArray, reach: float,
+                fallback: int) -> int:
+    """The vertex (of ``used``) seen first from the front at ``probe``: the one furthest along ``forward``
+    among those within ``reach`` of the probe across the view (``fallback`` when there is none)."""
+    fw = np.asarray(forward, float) / max(float(np.linalg.norm(forward)), 1e-30)
+    rel = v[used] - probe
+    across = rel - np.outer(rel @ fw, fw)
+    near = np.flatnonzero(np.einsum("ij,ij->i", across, across) <= reach * reach)
+    if len(near) == 0:
+        return fallback
+    return int(used[near[np.argmax(rel[near] @ fw)]])
+
+
 def analyse_lips(
     vertices: NDArray, faces: NDArray, graph, upper: NDArray, lower: NDArray, width: float, radius: float,
-    up: NDArray | None = None,
+    up: NDArray | None = None, forward: NDArray | None = None,
 ) -> LipAnalysis:
     """Label the two sides of a mouth (or an eye) and tell whether they are separate.
 
@@ -69,6 +82,13 @@ def analyse_lips(
         the upper and below the lower midpoint (6 % of ``width``): on a closed
         mouth the detected inner-lip points nearly coincide and would otherwise
         both land on the same lip.
+    forward : (3,) float, optional
+        The direction the face looks. With it (and ``up``) each probe is taken on the
+        surface seen from the front (the front-most vertex within 4 % of ``width`` of the
+        probe across the view), not the nearest one: where the lips overlap (the lower
+        lip's edge tucked behind the upper one), or the detected points lie inside the
+        lip's volume, the nearest vertex can be on a lip's inner side, from where the
+        surface runs through the mouth to the other lip and the two look fused.
     """
     v = np.asarray(vertices, float)
     n = len(v)
@@ -79,6 +99,8 @@ def analyse_lips(
         step = 0.06 * width * np.asarray(up, float) / max(float(np.linalg.norm(up)), 1e-30)
         probe_u, probe_l = probe_u + step, probe_l - step
     iu, il = int(used[tree.query(probe_u)[1]]), int(used[tree.query(probe_l)[1]])
+    if up is not None and forward is not None:
+        iu, il = (_front_most(v, used, p, up, forward, 0.04 * width, i) for p, i in ((probe_u, iu), (probe_l, il)))
     d = csgraph.dijkstra(graph, indices=[iu, il], limit=3 * radius)
     straight = max(float(np.linalg.norm(v[iu] - v[il])), 1e-3 * width)
     g = float(d[0, il])

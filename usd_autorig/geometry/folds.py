@@ -3,9 +3,11 @@ folds.py
 --------
 
 Folded (inverted) triangles of a deformed surface: how they are found and how
-they are settled. A triangle is folded when its normal points against the summed
-normals of the triangles sharing a vertex with it (the surface turned inside out
-locally). :class:`FoldPatches` settles folds by rigid patches
+they are settled. A triangle is folded when its unit normal is more than 90 degrees
+from the mean unit normal of its one-ring, the triangles sharing a vertex with it
+(each counted once per shared corner): the surface turned over against its
+neighbours, whatever their size (a sum of area-weighted normals let one large
+neighbour hide a crumpled strip of small ones). :class:`FoldPatches` settles folds by rigid patches
 (``docs/expressions.md``, fold repair); :func:`inverted_triangles` is the
 quality measure of the expression benchmark and tests.
 """
@@ -20,7 +22,7 @@ from usd_autorig.geometry.align import kabsch_rotations
 from usd_autorig.geometry.polygons import index_ranges
 from usd_autorig.geometry.surface import edge_adjacency
 
-__all__ = ["FoldPatches", "folded_over", "fold_flags", "inverted_triangles"]
+__all__ = ["FoldPatches", "FoldTest", "folded_over", "fold_flags", "inverted_triangles", "new_folds"]
 
 
 def _best_rigid(p: NDArray, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
@@ -30,13 +32,23 @@ def _best_rigid(p: NDArray, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     return kabsch_rotations((p - pc)[None], q - qc)[0], pc, qc
 
 
+def _unit_components(normals: tuple[NDArray, NDArray, NDArray]) -> tuple[NDArray, NDArray, NDArray]:
+    """The three components of unnormalised normals scaled to unit length (zero where degenerate)."""
+    length = np.sqrt(normals[0] ** 2 + normals[1] ** 2 + normals[2] ** 2)
+    inv = np.divide(1.0, length, out=np.zeros_like(length), where=length > 0)
+    return normals[0] * inv, normals[1] * inv, normals[2] * inv
+
+
 def folded_over(x: NDArray, tris: NDArray, inc, inc_t) -> NDArray[np.bool_]:
-    """(m, S) bool: triangles ``tris`` (m, 3) whose normal points against the summed normals of the
-    triangles sharing a vertex with them, at positions ``x`` (3, n, S); ``inc`` is their (m, n)
-    vertex incidence and ``inc_t`` its transpose (the fold test of :func:`inverted_triangles`)."""
+    """(m, S) bool: triangles ``tris`` (m, 3) whose unit normal is more than 90 degrees from the mean
+    unit normal of the triangles sharing a vertex with them (each counted once per shared corner),
+    at positions ``x`` (3, n, S); ``inc`` is their (m, n) vertex incidence and ``inc_t`` its
+    transpose (the fold test of :func:`inverted_triangles`). A triangle that collapsed to zero
+    area counts as folded."""
     a, b, c = x[:, tris[:, 0]], x[:, tris[:, 1]], x[:, tris[:, 2]]
     e1, e2 = b - a, c - a
-    normals = (e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0])
+    normals = _unit_components((e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                                e1[0] * e2[1] - e1[1] * e2[0]))
     return sum(k * (inc @ (inc_t @ k) - 3.0 * k) for k in normals) <= 0
 
 
@@ -72,12 +84,17 @@ class FoldPatches:
     not degenerate, and with every triangle around them in ``tris``), ``movable``
     (k,) the vertices a repair may move, ``unit`` the face size in the units of
     ``rest`` (patch sizes are fractions of it, so they do not depend on the mesh
-    resolution).
+    resolution). ``side`` (k,) int, optional, splits the surface in two (0: the upper lip, 1: the
+    lower lip, -1: either, e.g. deep inside the mouth): a patch never joins vertices of sides 0
+    and 1 directly, so each lip gets its own rigid motion (one rigid motion for a patch round a
+    mouth corner would average the two lips and shut the mouth).
     """
 
-    def __init__(self, rest: NDArray, tris: NDArray, counted: NDArray, movable: NDArray, unit: float = 1.0):
+    def __init__(self, rest: NDArray, tris: NDArray, counted: NDArray, movable: NDArray, unit: float = 1.0,
+                 side: NDArray | None = None):
         k, t = len(rest), len(tris)
         self.rest, self.tris, self.movable = rest, tris, movable
+        self.side = None if side is None else np.asarray(side, np.int64)
         rows = np.repeat(np.arange(t), 3)
         self.inc = coo_matrix((np.ones(3 * t), (rows, tris.ravel())), shape=(t, k)).tocsr()
         self.inc_t = self.inc.T.tocsr()
@@ -105,6 +122,13 @@ class FoldPatches:
             out = _marked(len(self.rest), out, _row_entries(self.adj, out))
         return out
 
+    def unsplit(self) -> FoldPatches:
+        """The same patches without the split into sides (a shallow copy sharing every array)."""
+        out = object.__new__(FoldPatches)
+        out.__dict__.update(self.__dict__)
+        out.side = None
+        return out
+
     def _subgraph(self, keep: NDArray) -> csr_matrix:
         """The edge adjacency among the vertices ``keep`` (sorted indices), in their order."""
         lut = np.full(len(self.rest), -1, np.int64)
@@ -112,6 +136,9 @@ class FoldPatches:
         length = np.diff(self.adj.indptr)[keep]
         col = lut[_row_entries(self.adj, keep)]
         inside = col >= 0
+        if self.side is not None:  # no edge between the two sides
+            a, b = self.side[np.repeat(keep, length)], self.side[keep[np.maximum(col, 0)]]
+            inside &= (a == b) | (a < 0) | (b < 0)
         # entries come row by row: the kept ones of each row make that row of the sub-matrix
         row = np.repeat(np.arange(len(keep)), length)
         indptr = np.zeros(len(keep) + 1, np.int64)
@@ -133,7 +160,7 @@ class FoldPatches:
         va = _marked(len(pos), self.tris[tri_a].ravel())
         tri_b = _marked(len(self.tris), _row_entries(self.inc_t, va))  # every triangle around them
         t = self.tris[tri_b]
-        nb = _normals(pos, t)  # three (len(tri_b),) components
+        nb = _unit_components(_normals(pos, t))  # three (len(tri_b),) components
         lut = np.full(len(pos), -1, np.int64)
         lut[va] = np.arange(len(va))
         corner = lut[t.T.ravel()]  # corner by corner, as (3 t,)
@@ -253,8 +280,37 @@ class FoldPatches:
         return x, moved, counts
 
 
+class FoldTest:
+    """The fold test of one mesh, built once for many shapes: which triangles a shape folds over.
+
+    ``vertices`` (n, 3) float are the rest positions, ``faces`` (m, 3) int the triangles (all of
+    them: skin and parts). A triangle counts when it is neither degenerate nor folded at rest.
+    """
+
+    def __init__(self, vertices: NDArray, faces: NDArray):
+        self.rest = np.asarray(vertices, float)
+        self.faces = f = np.asarray(faces, np.int64)
+        inc = coo_matrix((np.ones(3 * len(f)), (np.repeat(np.arange(len(f)), 3), f.ravel())),
+                         shape=(len(f), len(self.rest))).tocsr()
+        self.inc, self.inc_t = inc, inc.T.tocsr()
+        v = self.rest
+        ok = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1) > 0
+        self.counted = ok & ~self._flags(v)
+
+    def _flags(self, positions: NDArray) -> NDArray[np.bool_]:
+        return folded_over(np.asarray(positions, float).T[:, :, None], self.faces, self.inc, self.inc_t)[:, 0]
+
+    def folds(self, displacement: NDArray) -> NDArray[np.int64]:
+        """Sorted indices into ``faces`` of the counted triangles folded over at rest + ``displacement`` (n, 3)."""
+        d = np.asarray(displacement, float)
+        if len(self.faces) == 0 or not np.any(d[self.faces] != 0):
+            return np.zeros(0, np.int64)
+        return np.flatnonzero(self._flags(self.rest + d) & self.counted)
+
+
 def fold_flags(vertices: NDArray, faces: NDArray) -> NDArray[np.bool_]:
-    """(m,) bool: triangles whose normal points against the summed normals of the triangles around them."""
+    """(m,) bool: triangles whose unit normal is more than 90 degrees from the mean unit normal of
+    their one-ring (:func:`folded_over`)."""
     v = np.asarray(vertices, float)
     f = np.asarray(faces, np.int64)
     inc = coo_matrix((np.ones(3 * len(f)), (np.repeat(np.arange(len(f)), 3), f.ravel())), shape=(len(f), len(v))).tocsr()
@@ -275,9 +331,10 @@ def inverted_triangles(vertices: NDArray, faces: NDArray, displacement: NDArray)
     Returns
     -------
     folded : int
-        Triangles folded over in the deformed surface (their normal points against
-        the normals of the triangles around them) that were not folded at rest: the
-        mesh turned inside out locally. This is the quality target (0).
+        Triangles folded over in the deformed surface (their unit normal more than
+        90 degrees from the mean normal of their one-ring, :func:`folded_over`) that
+        were not folded at rest: the mesh turned over locally. This is the quality
+        target (0).
     turned : int
         Triangles whose normal turned more than 90 degrees from its rest normal
         (also counts large legitimate rotations, e.g. inside the mouth corners
@@ -289,6 +346,13 @@ def inverted_triangles(vertices: NDArray, faces: NDArray, displacement: NDArray)
     n0 = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     n1 = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
     ok = np.linalg.norm(n0, axis=1) > 0
-    folded = fold_flags(w, f) & ~fold_flags(v, f) & ok
+    folded = len(new_folds(v, f, displacement))
     turned = (np.einsum("ij,ij->i", n0, n1) <= 0) & ok
-    return int(folded.sum()), int(turned.sum())
+    return folded, int(turned.sum())
+
+
+def new_folds(vertices: NDArray, faces: NDArray, displacement: NDArray) -> NDArray[np.int64]:
+    """Indices into ``faces`` (m, 3) of the triangles folded over (:func:`fold_flags`) at
+    ``vertices + displacement`` (n, 3) that were neither folded nor degenerate at rest
+    ``vertices`` (n, 3): the folds a shape makes, sorted."""
+    return FoldTest(vertices, faces).folds(displacement)

@@ -101,7 +101,7 @@ class FaceParts:
         if working is not None:
             cw = working
             lips = analyse_lips(rest, skin_faces, graph, cw.lip_upper, cw.lip_lower, cw.mouth_width,
-                                0.8 * cw.mouth_width, up=cw.up)
+                                0.8 * cw.mouth_width, up=cw.up, forward=cw.forward)
             lids = tuple(
                 analyse_lips(rest, skin_faces, graph, cw.lid_upper[i], cw.lid_lower[i], cw.eye_width,
                              0.9 * cw.eye_width, up=cw.up)

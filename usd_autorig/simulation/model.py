@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from usd_autorig.expressions.actuators import PSEUDO_ACTUATORS, ActuatorField, edge_graph, parse_token
 from usd_autorig.expressions.controls import FaceControls
 from usd_autorig.expressions.recipes import muscle_gains
+from usd_autorig.geometry.folds import FoldTest
 from usd_autorig.geometry.surface import vertex_normals
 from usd_autorig.muscles.model import Skull
 from usd_autorig.simulation.bones import BoneTargets, SkullBacking
@@ -102,6 +103,10 @@ class SkinModel:
     relaxed, settled, folded, guarded : dict[str, int]
         Per solved shape: vertices the fold repair relaxed, vertices moved by a rigid patch,
         triangles still folded after the repair, skin points the skull guard moved.
+    folded_faces : dict[str, (k,) int64]
+        Per solved shape, the triangles (indices into the head's faces) its final displacement
+        folds over (:class:`usd_autorig.geometry.folds.FoldTest` on every triangle of the head,
+        skin and parts, in file space); ``folded`` counts them.
     factor_seconds : float
         Seconds to build and factor the model.
     """
@@ -139,15 +144,28 @@ class SkinModel:
         self.backing = SkullBacking.build(skull, frame, v0, self.local)
         membrane = Membrane.build(v0, touching, self.local, s)
         self.system = FactoredSystem.build(membrane, self.local, self.bones, self.backing, support, s)
-        self.repair = FoldRepair.build(v0, fs, self.local, s)
+        self.repair = FoldRepair.build(v0, fs, self.local, s, self._lip_sides(cw))
         self.guard = SkullGuard.build(self.backing, self.bones, self.repair, s)
+        self.fold_test = FoldTest(v_file, f_all)
         self.relaxed: dict[str, int] = {}
         self.folded: dict[str, int] = {}
         self.settled: dict[str, int] = {}
         self.guarded: dict[str, int] = {}
+        self.folded_faces: dict[str, NDArray[np.int64]] = {}
         self.factor_seconds = time.perf_counter() - t0
         log.debug("skin model: %d region vertices, %d triangles, %.2fs", int(region.sum()),
                   len(membrane.triangles), self.factor_seconds)
+
+    def _lip_sides(self, cw) -> NDArray[np.int64] | None:
+        """(n,) int64 where the lips are separate surfaces: 1 on the lower lip's side (label at least
+        one half), 0 on the upper's, -1 deeper than 0.1 face sizes behind the mouth (the mouth's
+        inside, which joins the two); None otherwise."""
+        lips = self.parts.lips
+        if cw is None or lips is None or not lips.separate:
+            return None
+        side = (lips.lower >= 0.5).astype(np.int64)
+        side[(self.rest - cw.mouth_centre) @ cw.forward < -0.1] = -1
+        return side
 
     def field(self, token: str) -> ActuatorField | None:
         """The actuator field of a token (working frame), or None when the rig lacks its muscle."""
@@ -200,14 +218,16 @@ class SkinModel:
         out = []
         for shapes, stats in done:
             out.extend(shapes)
-            for name, (relaxed, settled, folded, guarded) in stats.items():
+            for name, (relaxed, settled, folds, guarded) in stats.items():
                 self.relaxed[name], self.settled[name] = relaxed, settled
-                self.folded[name], self.guarded[name] = folded, guarded
+                self.folded[name], self.guarded[name] = len(folds), guarded
+                self.folded_faces[name] = folds
         return [d - out[b] if b is not None else d for d, b in zip(out, bases)]
 
     def _solve_batch(self, recipes) -> tuple[list[NDArray], dict]:
         """Solve one batch: per recipe the (n, 3) file-space displacement, and per name the
-        (relaxed, settled, folded, guarded) counts of its repairs."""
+        (relaxed, settled, guarded) counts of its repairs and, third, the triangles it leaves folded
+        over ((k,) int64, by the fold test on the whole head)."""
         local, free = self.local.vertices, self.local.free
         # every array of the solve is component-major, (3, vertices, shapes): contiguous per component
         bones = np.stack([self.bones.targets(r, local).T for r in recipes], -1)  # (3, nl, S)
@@ -215,7 +235,7 @@ class SkinModel:
         x = self.system.iterate(bones, offs)
         x, relaxed, _ = self.repair.relax(x)
         x, guarded = self.guard.apply(x, bones, recipes)
-        x, settled, folded = self.repair.settle(
+        x, settled, _ = self.repair.settle(
             x, finish=lambda xx, j, changed: self.guard.apply(xx, bones[:, :, j : j + 1], recipes[j : j + 1],
                                                               changed)[0])
         results, stats = [], {}
@@ -224,9 +244,9 @@ class SkinModel:
         for k, r in enumerate(recipes):
             disp = np.zeros((self.n, 3))
             disp[moved] = (x[:, free, k].T - v0[moved]) * self.frame.scale
-            disp, fol_moved, fol_left = self.parts.settle(self.parts.move(disp, r))
+            disp, fol_moved, _ = self.parts.settle(self.parts.move(disp, r))
             results.append(disp)
-            stats[r.name] = (int(relaxed[k]), int(settled[k] + fol_moved), int(folded[k] + fol_left), int(guarded[k]))
+            stats[r.name] = (int(relaxed[k]), int(settled[k] + fol_moved), self.fold_test.folds(disp), int(guarded[k]))
         return results, stats
 
     def report(self) -> SimulationReport:
@@ -243,6 +263,7 @@ class SkinModel:
             factor_seconds=self.factor_seconds,
             relaxed=dict(self.relaxed),
             folded=dict(self.folded),
+            folded_faces={n: tuple(int(i) for i in f) for n, f in self.folded_faces.items()},
             settled=dict(self.settled),
             guarded=dict(self.guarded),
             eye_vertices=(self.parts.parts.eyes[0].copy(), self.parts.parts.eyes[1].copy()),

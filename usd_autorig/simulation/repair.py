@@ -25,6 +25,9 @@ __all__ = ["FoldRepair"]
 
 log = logging.getLogger(__name__)
 
+#: the (core, blend) sizes (face sizes) of the second, unsplit settle round a mouth corner
+_SMALL_STEPS = ((0.02, 0.05), (0.04, 0.1), (0.06, 0.15))
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class FoldRepair:
@@ -52,18 +55,29 @@ class FoldRepair:
 
     @classmethod
     def build(cls, rest: NDArray[np.float64], skin_faces: NDArray[np.int64], local: LocalVertices,
-              settings: SolverSettings) -> FoldRepair:
-        """The repair of ``skin_faces`` (k, 3) int64 at ``rest`` (n, 3) float64 working frame."""
+              settings: SolverSettings, lip_side: NDArray[np.int64] | None = None) -> FoldRepair:
+        """The repair of ``skin_faces`` (k, 3) int64 at ``rest`` (n, 3) float64 working frame.
+        ``lip_side`` (n,) int64, given where the lips are separate surfaces: 0 on the upper lip, 1 on
+        the lower, -1 where either (deep in the mouth): a rigid patch stays on one lip
+        (:class:`usd_autorig.geometry.folds.FoldPatches`)."""
         pos = local.position
         ext = pos[skin_faces[np.all(pos[skin_faces] >= 0, axis=1)]]
-        patches = FoldPatches(rest[local.vertices], ext, np.ones(len(ext), bool), local.is_free)
+        side = None if lip_side is None else np.asarray(lip_side)[local.vertices]
+        patches = FoldPatches(rest[local.vertices], ext, np.ones(len(ext), bool), local.is_free, side=side)
         degree = np.maximum(np.asarray(patches.adj.sum(axis=1)).ravel(), 1.0)
         return cls(settings, local, ext, patches, degree)
 
     def settle(self, x: NDArray[np.float64], finish=None):
         """Settle the folds left at positions ``x`` (3, nl, S) with rigid patches
-        (:meth:`FoldPatches.settle`): the positions, and per shape the vertices moved and the folds left."""
-        return self.patches.settle(x, finish=finish)
+        (:meth:`FoldPatches.settle`): the positions, and per shape the vertices moved and the folds left.
+        Where the patches are split by lip, the folds they leave (mostly right at a mouth corner, where
+        the two lips meet) get a second settle with small unsplit patches (``_SMALL_STEPS``: larger ones
+        round a corner would average the lips and shut the mouth), from the first one's result."""
+        x, moved, left = self.patches.settle(x, finish=finish)
+        if self.patches.side is not None and left.any():
+            x, again, left = self.patches.unsplit().settle(x, finish=finish, steps=_SMALL_STEPS)
+            moved = moved + again
+        return x, moved, left
 
     def relax(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
         """Reduce folded triangles by relaxing the displacement around them.

@@ -94,7 +94,11 @@ class SimulationReport:
     relaxed : dict[str, int]
         Per shape, how many vertices the fold repair relaxed (0: none folded).
     folded : dict[str, int]
-        Per shape, triangles still folded over after the repair (target 0).
+        Per shape, triangles still folded over after the repair (target 0): their unit normal
+        more than 90 degrees from the mean normal of their one-ring, tested on the final shape
+        over every triangle of the head (:class:`usd_autorig.geometry.folds.FoldTest`).
+    folded_faces : dict[str, tuple of int]
+        Per shape, those triangles (indices into the head's triangles).
     settled : dict[str, int]
         Per shape, how many vertices were moved by a rigid patch because relaxing
         did not unfold them (0: none).
@@ -120,6 +124,7 @@ class SimulationReport:
     notes: dict = field(default_factory=dict)
     relaxed: dict = field(default_factory=dict)
     folded: dict = field(default_factory=dict)
+    folded_faces: dict = field(default_factory=dict)
     settled: dict = field(default_factory=dict)
     guarded: dict = field(default_factory=dict)
     eye_vertices: tuple | None = field(default=None, repr=False)
