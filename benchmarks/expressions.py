@@ -17,12 +17,14 @@
    its midpoint subdivisions (56k, 225k triangles), with its skull.
 4. **Fold repair**: solve seconds and folded triangles for several repair settings, side by
    side on the rigged sample subdivided once.
+7. **Mouth** (``--only mouth``, not in the default set): the jawOpen lip gap, folds and creases of
+   the mouth shapes on held-out identities, against ICT's artist shapes (``benchmarks/mouth.py``).
 6. **Reading** (``--only reading``, not in the default set): does an independent reader, MediaPipe's
    blendshape head, recognise each shape on renders of held-out identities (``benchmarks/reading.py``)?
 5. **Factor**: SuperLU against the CHOLMOD Cholesky factor on the solve's matrix, side by side:
    factorisation and 24-right-hand-side solve seconds.
 
-    PYTHONPATH=. python benchmarks/expressions.py [--only agreement,quality,speed,repair,factor,reading]
+    PYTHONPATH=. python benchmarks/expressions.py [--only agreement,quality,speed,repair,factor,reading,mouth]
         [--seeds 1000:1005] [-o OUT.json] [--quick]
 
 ``-o``: the results in the schema of ``benchmarks/harness.py``.
@@ -393,6 +395,11 @@ def main(argv=None) -> int:
             print(f"| {r['triangles']} | {r['free_vertices']} | {r['superlu_factor_seconds']:.3f} | "
                   f"{r['cholmod_factor_seconds']:.3f} | {r['factor_ratio']:.1f}x | {1e3 * r['superlu_solve_seconds']:.1f} | "
                   f"{1e3 * r['cholmod_solve_seconds']:.1f} | {r['solve_ratio']:.1f}x |")
+    if "mouth" in parts:
+        import mouth as mouth_bench  # benchmarks/mouth.py, beside this file
+
+        res["mouth"] = mouth_bench.mouth(seeds)
+        mouth_bench.print_table(res["mouth"])
     if "reading" in parts:
         import reading as reader  # benchmarks/reading.py, beside this file
 
@@ -422,6 +429,8 @@ def main(argv=None) -> int:
             rec.add(case, k.removesuffix("_seconds"), r[k], "s")
     if "reading" in res:
         reader.record(rec, res["reading"])
+    if "mouth" in res:
+        mouth_bench.record(rec, res["mouth"])
     rec.write(args.output)
     return 0
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from usd_autorig.geometry.folds import FoldTest, fold_flags, inverted_triangles
+from usd_autorig.geometry.folds import FoldTest, bent_edges, fold_flags, inverted_triangles
 
 
 def _grid(n: int = 9):
@@ -86,3 +86,24 @@ def test_rigid_motions_and_smooth_rolls_fold_nothing_but_a_pleat_is_found():
     found = test.folds(pleat - v)
     assert len(found) > 0
     np.testing.assert_array_equal(found, np.flatnonzero(_reference(pleat, f)))
+
+
+def test_bent_edges_counts_creases_not_smooth_bends():
+    v, f = _grid(21)
+    # a smooth roll over many rings bends each edge by a few degrees only
+    angle = np.radians(120) * v[:, 0]
+    r = 1 / np.radians(120)
+    rolled = np.c_[r * np.sin(angle), v[:, 1], r * (1 - np.cos(angle))]
+    assert bent_edges(v, f, rolled - v) == 0
+    # a sharp crease along x = 0.5: the half beyond it turns up by 60 degrees about that line
+    crease = v.copy()
+    beyond = v[:, 0] > 0.5
+    t = np.radians(60)
+    crease[beyond, 0] = 0.5 + (v[beyond, 0] - 0.5) * np.cos(t)
+    crease[beyond, 2] = (v[beyond, 0] - 0.5) * np.sin(t)
+    bent = bent_edges(v, f, crease - v)
+    # exactly the 20 edges along the crease line (each cell on either side stays flat)
+    on_line = np.isclose(v[:, 0], 0.5)
+    assert bent == bent_edges(v, f, crease - v, mask=on_line | beyond) == 20
+    assert bent_edges(v, f, crease - v, degrees=70) == 0
+    assert bent_edges(v, f, crease - v, mask=v[:, 0] < 0.4) == 0

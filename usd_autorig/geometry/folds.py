@@ -22,7 +22,7 @@ from usd_autorig.geometry.align import kabsch_rotations
 from usd_autorig.geometry.polygons import index_ranges
 from usd_autorig.geometry.surface import edge_adjacency
 
-__all__ = ["FoldPatches", "FoldTest", "folded_over", "fold_flags", "inverted_triangles", "new_folds"]
+__all__ = ["FoldPatches", "FoldTest", "bent_edges", "folded_over", "fold_flags", "inverted_triangles", "new_folds"]
 
 
 def _best_rigid(p: NDArray, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
@@ -356,3 +356,40 @@ def new_folds(vertices: NDArray, faces: NDArray, displacement: NDArray) -> NDArr
     ``vertices + displacement`` (n, 3) that were neither folded nor degenerate at rest
     ``vertices`` (n, 3): the folds a shape makes, sorted."""
     return FoldTest(vertices, faces).folds(displacement)
+
+
+def bent_edges(vertices: NDArray, faces: NDArray, displacement: NDArray, degrees: float = 20.0,
+               mask: NDArray | None = None) -> int:
+    """How many edges a shape bends: interior edges (two triangles) whose dihedral angle changes by
+    more than ``degrees`` between rest ``vertices`` (n, 3) and ``vertices + displacement`` (n, 3)
+    (the crease measure of the expression benchmark). ``mask`` (n,) bool, optional: only edges
+    with both ends in it. Triangles degenerate at rest or posed are left out."""
+    v = np.asarray(vertices, float)
+    f = np.asarray(faces, np.int64)
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    owner = np.tile(np.arange(len(f)), 3)
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    edges, owner = edges[order], owner[order]
+    same = np.all(edges[1:] == edges[:-1], axis=1)
+    first = np.flatnonzero(same)
+    # interior edges: exactly two triangles (an edge shared three times or more is left out)
+    single = np.ones(len(first), bool)
+    single[1:] &= first[1:] != first[:-1] + 1
+    single[:-1] &= first[:-1] + 1 != first[1:]
+    first = first[single]
+    a, b = owner[first], owner[first + 1]
+    e = edges[first]
+    if mask is not None:
+        keep = np.asarray(mask, bool)[e].all(axis=1)
+        a, b = a[keep], b[keep]
+
+    def angles(x):
+        n = np.cross(x[f[:, 1]] - x[f[:, 0]], x[f[:, 2]] - x[f[:, 0]])
+        length = np.linalg.norm(n, axis=1)
+        unit = np.divide(n, length[:, None], out=np.zeros_like(n), where=length[:, None] > 0)
+        return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", unit[a], unit[b]), -1.0, 1.0))), length
+
+    rest, l0 = angles(v)
+    posed, l1 = angles(v + np.asarray(displacement, float))
+    ok = (l0[a] > 0) & (l0[b] > 0) & (l1[a] > 0) & (l1[b] > 0)
+    return int(np.count_nonzero(ok & (np.abs(posed - rest) > degrees)))
