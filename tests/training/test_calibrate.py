@@ -150,3 +150,13 @@ def test_fit_recovers_known_recipes_on_a_synthetic_target(ict_head):
     # same inputs -> the same JSON bytes
     again, info2 = fit_recipes([head], names=[r.name for r in truth], refine=1, refine_heads=1)
     assert recipes_to_json(again, {"g": info2["_gains"]}) == recipes_to_json(recipes, {"g": gains})
+
+
+def test_every_mouth_shape_may_roll_and_turn_its_lips_in_and_out():
+    from usd_autorig.expressions.actuators import LIP_TURNS
+
+    rolls = {"pseudo:lip_roll_lower", "pseudo:lip_roll_upper", *LIP_TURNS}
+    for name in ("mouthFunnel", "mouthRollLower", "mouthShrugLower", "mouthPressLeft"):
+        assert rolls <= set(_tokens(_terms(name))), name
+    for name in ("jawOpen", "browDownLeft", "eyeBlinkRight"):
+        assert not {t for t in _tokens(_terms(name)) if t.startswith("pseudo:lip_")}, name

@@ -22,8 +22,12 @@ name with optional qualifiers, ``name[:mode][:sector]``:
 
 Pseudo-actuators start with ``pseudo:`` and are built from the face
 controls instead of a muscle record: ``pseudo:puff_L``/``_R`` (cheek
-pressure), ``pseudo:lip_roll_upper``/``_lower``, ``pseudo:lip_shift_L``/``_R``
-(sideways shift of the mouth).
+pressure), ``pseudo:lip_roll_upper``/``_lower`` (the lip swung into the mouth about the
+straight lip line), ``pseudo:lip_turn_upper``/``_lower`` and ``pseudo:lip_turn_out_upper``/``_lower``
+(the lip's cross-section turned about its own long axis, into the mouth or out of it),
+``pseudo:lip_shift_L``/``_R`` (sideways shift of the mouth). The lip turns are evaluated on
+demand (they are not in :data:`PSEUDO_ACTUATORS`, whose fields every model prepares), so a
+library that does not use them solves as before.
 """
 
 from __future__ import annotations
@@ -45,6 +49,8 @@ __all__ = [
     "SPHINCTER_MODES",
     "SECTORS",
     "PSEUDO_ACTUATORS",
+    "LIP_TURNS",
+    "LIP_TURN_DEGREES",
     "parse_token",
     "edge_graph",
     "muscle_field",
@@ -352,7 +358,10 @@ def pseudo_field(
 
     ``pseudo:puff_R``/``_L`` push the cheek out along the normals;
     ``pseudo:lip_roll_upper``/``_lower`` roll the lip about the lip line into
-    the mouth; ``pseudo:lip_shift_R``/``_L`` shift the mouth region sideways.
+    the mouth; ``pseudo:lip_turn_upper``/``_lower`` turn the lip's cross-section about its own
+    long axis into the mouth, ``pseudo:lip_turn_out_upper``/``_lower`` out of it
+    (:data:`LIP_TURNS`, :func:`_lip_turn`); ``pseudo:lip_shift_R``/``_L`` shift the mouth region
+    sideways.
     """
     c = controls
     v = np.asarray(vertices, float)
@@ -390,4 +399,57 @@ def pseudo_field(
         angle = np.radians(45.0) * w[idx] * (-1.0 if upper else 1.0)
         moved = rotate_about(v[idx], contact, c.left, angle)
         return idx, w[idx], moved - v[idx]
+    if token in LIP_TURNS:
+        return _lip_turn(v, c, lips, token.endswith("upper"), outward="_out_" in token)
     raise ValueError(f"unknown pseudo-actuator {token!r}")
+
+
+#: the lip turns: a lip's cross-section turned about its own long axis, into the mouth or out of it
+LIP_TURNS = ("pseudo:lip_turn_upper", "pseudo:lip_turn_lower", "pseudo:lip_turn_out_upper",
+             "pseudo:lip_turn_out_lower")
+#: how far a lip turns at activation 1, degrees
+LIP_TURN_DEGREES = 45.0
+
+
+def _lip_turn(v: NDArray, c: FaceControls, lips: LipAnalysis | None, upper: bool,
+              outward: bool = False) -> tuple[NDArray, NDArray, NDArray]:
+    """The lip turn: each cross-section of one lip turns about the lip's own long axis near the seam.
+
+    The seam is modelled as the curve through the inner-lip midpoint and the two mouth corners
+    (lateral offset ``s`` along ``left``, a quadratic set-back toward the corners, so it follows
+    the dental arch); a vertex turns about the tangent of that curve at its own ``s``, around a
+    pivot 4 % of the mouth width behind the seam (the lip's core), by the same angle over the
+    whole lip (a rigid turn of the cross-section, not a shear), fading out along the lip toward
+    the corners and, beyond the lip (0.22 to 0.45 mouth widths from the pivot), onto the skin
+    around it. The lower lip turns into the mouth for a positive angle, the upper lip for a
+    negative one (rolling in; ``outward``: the other way, the lip everted as in a funnel or a
+    pucker); its side is the lower-lip label of ``lips``. Returns
+    (index (k,), weight (k,), displacement (k, 3)), working units.
+    """
+    width = c.mouth_width
+    mid = 0.5 * (c.lip_upper + c.lip_lower)
+    left = c.left / max(float(np.linalg.norm(c.left)), 1e-30)
+    corner = np.asarray(c.mouth_corners, float) - mid
+    half = max(0.5 * float((corner[1] - corner[0]) @ left), 1e-6 * width)
+    set_back = (corner - np.outer(corner @ left, left)).mean(axis=0)  # the corners' mean offset across
+    rel = v - mid
+    s = rel @ left
+    t = np.clip(s / half, -1.5, 1.5)
+    pivot = mid + np.outer(s, left) + np.outer(t * t, set_back) - 0.04 * width * c.forward
+    tangent = left + np.outer(2.0 * t / half, set_back)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    arm = v - pivot
+    across = arm - np.einsum("ij,ij->i", arm, tangent)[:, None] * tangent
+    rho = np.linalg.norm(across, axis=1)
+    along = smoothstep((1.1 - np.abs(t)) / 0.6)
+    beyond = 1.0 - smoothstep((rho - 0.22 * width) / (0.23 * width))
+    lower_label = lips.lower if lips is not None else ((v - c.mouth_centre) @ c.up < 0).astype(float)
+    side = (1.0 - lower_label) if upper else lower_label
+    inside = (v - c.mouth_centre) @ c.forward > -0.25 * c.face_size
+    w = along * beyond * side * inside
+    idx = np.flatnonzero(w > 1e-4)
+    angle = np.radians(LIP_TURN_DEGREES) * w[idx] * (-1.0 if upper else 1.0) * (-1.0 if outward else 1.0)
+    k, p = tangent[idx], across[idx]  # turn the part across the axis (the part along it stays)
+    cos, sin = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    turned = p * cos + np.cross(k, p) * sin
+    return idx, w[idx], turned - p

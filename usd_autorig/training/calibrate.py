@@ -35,7 +35,7 @@ from scipy.linalg import cho_factor, solve_triangular
 from scipy.optimize import lsq_linear
 
 from usd_autorig.errors import InputError
-from usd_autorig.expressions.actuators import SPHINCTER_MODES, parse_token
+from usd_autorig.expressions.actuators import LIP_TURNS, SPHINCTER_MODES, parse_token
 from usd_autorig.expressions.recipes import ARKIT_52, Recipe, default_recipes, recipes_to_json
 
 __all__ = [
@@ -182,7 +182,7 @@ def basis_terms(default: Recipe, muscle_names, sphincters=()) -> list[BasisTerm]
         if t.startswith("pseudo:") or parse_token(t)[0] in names:
             tokens.add(t)
     if name.startswith("mouth"):  # every lip shape may roll the lips in or out of the mouth
-        tokens.update(("pseudo:lip_roll_lower", "pseudo:lip_roll_upper"))
+        tokens.update(("pseudo:lip_roll_lower", "pseudo:lip_roll_upper") + LIP_TURNS)
     for m in names:
         if side is not None and _mirror_name(m) is not None and not m.endswith(side):
             continue

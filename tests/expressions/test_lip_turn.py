@@ -1,0 +1,52 @@
+"""The lip turn turns the lip's cross-section rigidly about its long axis, into the mouth or out of it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from skin_scenes import sheet
+from usd_autorig.expressions.actuators import LIP_TURN_DEGREES, pseudo_field
+from usd_autorig.expressions.controls import face_controls
+
+
+def _mouth_on_a_sheet():
+    """A flat sheet facing +z with the face points of a mouth across its middle (width 0.8)."""
+    v, f = sheet(61, 2.0)
+    c = face_controls(
+        eye_corners=[[(-0.15, 0.6, 0.0), (-0.55, 0.6, 0.0)], [(0.15, 0.6, 0.0), (0.55, 0.6, 0.0)]],
+        lid_upper=[(-0.35, 0.65, 0.0), (0.35, 0.65, 0.0)], lid_lower=[(-0.35, 0.55, 0.0), (0.35, 0.55, 0.0)],
+        mouth_corners=[(-0.4, 0.0, 0.0), (0.4, 0.0, 0.0)], lip_upper=(0.0, 0.005, 0.0), lip_lower=(0.0, -0.005, 0.0),
+        chin=(0.0, -0.8, 0.0), jaw_joints=[(-0.9, 0.4, -0.8), (0.9, 0.4, -0.8)])
+    return v, f, c
+
+
+def test_the_roll_turns_each_cross_section_rigidly_in_or_out():
+    v, _f, c = _mouth_on_a_sheet()
+    normals = np.tile([0.0, 0.0, 1.0], (len(v), 1))
+    for token, below, inward in (("pseudo:lip_turn_lower", True, True), ("pseudo:lip_turn_upper", False, True),
+                                 ("pseudo:lip_turn_out_lower", True, False), ("pseudo:lip_turn_out_upper", False, False)):
+        idx, w, d = pseudo_field(token, v, normals, c, None)
+        assert len(idx) and np.isfinite(d).all()
+        on_lip = (v[idx, 1] < 1e-9) if below else (v[idx, 1] > -1e-9)
+        assert on_lip.all()  # one lip only
+        # into the mouth the lip's surface moves back (-z), rolled out it comes forward (all but a
+        # sliver at the seam, which turns about the pivot behind it)
+        away = np.abs(v[idx, 1]) > 0.05
+        assert np.all(d[(w > 0.5) & away, 2] < 0) if inward else np.all(d[(w > 0.5) & away, 2] > 0)
+        # the lip's middle (weight 1): points of one cross-section (the same x) keep their distances,
+        # and the chord between two of them turns by the roll angle about the lip's axis (x)
+        full = w > 1 - 1e-9
+        cols = {}
+        for k in np.flatnonzero(full):
+            cols.setdefault(round(float(v[idx[k], 0]), 6), []).append(k)
+        pairs = [(ks[0], ks[-1]) for x, ks in cols.items() if len(ks) >= 2 and abs(x) < 0.1]
+        assert pairs
+        for a, b in pairs:
+            before = v[idx[b]] - v[idx[a]]
+            after = before + d[b] - d[a]
+            assert np.isclose(np.linalg.norm(after), np.linalg.norm(before), rtol=1e-9)
+            assert abs(after[0] - before[0]) < 1e-9  # nothing moves along the lip's axis at the middle
+            angle = np.degrees(np.arccos(np.clip(before @ after / (before @ before), -1.0, 1.0)))
+            assert np.isclose(angle, LIP_TURN_DEGREES, atol=1e-6)
+        # it fades out smoothly toward the corners and away from the lip
+        assert w.min() < 0.05 and np.all((w >= 0) & (w <= 1))
