@@ -45,6 +45,8 @@ def test_rig_validates_on_each_source(rigged, name):
     assert "tongueOut" in report["shapes"]["approximated"] or "tongueOut" in report["shapes"]["unsupported"]
     sim = report["simulation"]
     assert sim["factor_seconds"] > 0 and sim["solve_seconds"] > 0 and sim["region_vertices"] > 0
+    # no shape folds a triangle over (one-ring test, every triangle): none counted, none listed
+    assert sim["folded_triangles"] == {} and sim["folded_faces"] == {}
     if name == "meshmonk_template":  # its lips are closed over: said in the report, not hidden
         assert sim["lips_separate"] is False
         assert any("fused" in w for w in report["warnings"])
