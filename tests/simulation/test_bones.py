@@ -179,7 +179,7 @@ def _margins_on_sphere(c, centre, radius, weight):
     xl, _, al = _polar(lower, c, 1, centre)
     k = len(upper)
     margins = LidMargins(np.arange(k), np.arange(k, 2 * k), xu, ru, au, np.maximum(au - np.interp(xu, xl, al), 0.0),
-                         weight(xu / hw), 0.2 * hw, centre, np.zeros(2 * k))
+                         weight(xu / hw), 0.2 * hw, centre, np.zeros(2 * k), xl, np.zeros(k), np.zeros(2 * k))
     return margins, points, lower, hw
 
 
@@ -216,30 +216,47 @@ def test_the_contact_puts_each_upper_margin_point_on_the_lower_margin_and_nothin
         assert not t0.any() and not s0.any()
 
 
-def test_the_closing_lid_follows_by_its_weight_over_the_margins_out_to_the_corners():
-    """The follow of the closing lid: 1 on the margin wherever its weight is above the floor (the lid
-    weight's lateral taper does not stop the margin short), the weight's ratio to the margin's above
-    it, never more than 1, 0 where the lid has no weight."""
-    from usd_autorig.simulation.bones import FOLLOW_FLOOR, _lid_follow, _polar
+def test_the_closing_lid_follows_by_its_weight_over_the_margins_and_never_past_the_margin():
+    """The follow of a closing lid: in [0, 1], 0 where the lid has no weight; the margin and the skin
+    at its level or beyond it on the lid's own side (the lid's thickness) move as the margin does,
+    whatever their weight: 1 where the margin's weight is above the floor, fading toward the corners;
+    the skin above takes its weight over the margin's, and never more than the margin below it."""
+    from usd_autorig.simulation.bones import FOLLOW_FLOOR, _from_polar, _lid_follow
 
     _v, _f, _ms, c = sphere_head()
+    centre = c.eye_centres[1]
+    k = 21
+    ux = np.linspace(-0.15, 0.15, k)
+    uw = np.cos(np.linspace(-1.4, 1.4, k)) ** 2
+    margin = _from_polar(ux, np.full(k, 0.2), np.full(k, 0.3), c, 1, centre)
     rng = np.random.default_rng(2)
-    pts = c.eye_centres[1] + rng.normal(size=(300, 3)) * 0.1
-    x = _polar(pts, c, 1)[0]
-    ux = np.linspace(-0.15, 0.15, 11)
-    uw = np.cos(np.linspace(-1.4, 1.4, 11)) ** 2
-    w = rng.uniform(0.0, 1.0, 300) * (rng.uniform(size=300) > 0.2)
-    f = _lid_follow(pts, c, 1, w, ux, uw)
-    assert ((f >= 0) & (f <= 1)).all() and not f[w == 0].any()
-    ref = np.maximum(np.interp(x, ux, uw), FOLLOW_FLOOR * uw.max())
-    np.testing.assert_allclose(f, np.where(w > 0, np.minimum(w / ref, 1.0), 0.0))
-    on_margin = _lid_follow(c.eye_centres[1] + np.outer(ux, c.left), c, 1, uw, ux, uw)
-    np.testing.assert_allclose(on_margin[uw >= FOLLOW_FLOOR * uw.max()], 1.0)
+    x = rng.uniform(-0.15, 0.15, 400)
+    a = 0.3 + rng.uniform(-0.1, 0.5, 400)
+    pts = _from_polar(x, np.full(400, 0.2), a, c, 1, centre)
+    w = rng.uniform(0.0, 1.0, 400) * (rng.uniform(size=400) > 0.2)
+    own = rng.uniform(size=400) > 0.3
+    band = 0.05
+    every = np.concatenate([margin, pts])
+    f = _lid_follow(every, c, 1, np.r_[uw, w], np.arange(k), centre, band, np.r_[np.ones(k, bool), own])
+    fm, fp = f[:k], f[k:]
+    assert ((f >= 0) & (f <= 1)).all() and not fp[w == 0].any()
+    np.testing.assert_allclose(fm[uw >= 1.5 * FOLLOW_FLOOR * uw.max()], 1.0)
+    assert fm[0] < 0.5 and fm[-1] < 0.5  # the corners fade
+    # the margin below each point: a point at the margin's level at its lateral offset
+    below = _from_polar(x, np.full(400, 0.2), np.full(400, 0.3), c, 1, centre)
+    taper = _lid_follow(np.concatenate([margin, below]), c, 1, np.r_[uw, np.ones(400)], np.arange(k), centre, band,
+                        np.ones(k + 400, bool))[k:]
+    assert (fp <= taper + 1e-9).all()  # never more than the margin at the same lateral offset
+    level = own & (a < 0.3 + band) & (w > 0)
+    np.testing.assert_allclose(fp[level], taper[level], atol=1e-9)
+    above = (w > 0) & ~level
+    ratio = np.minimum(w / np.maximum(np.interp(x, ux, uw), 1e-9), 1.0)
+    np.testing.assert_allclose(fp[above], (ratio * taper)[above], atol=1e-9)
 
 
 def test_a_blink_on_a_shared_head_closes_the_lids_without_passing_through_the_lower_one(ict_model):
     """ICT-FaceKit identity 3 (shared data): eyeBlink solved through the whole model closes each eye's
-    gap at the Multi-PIE lid points by more than 0.8 (the issue's target is 0.9; ICT's own artist
+    gap at the Multi-PIE lid points by more than 0.85 (the issue's target is 0.9; ICT's own artist
     shape closes 0.79 / 0.85 of it here), folds no triangle, and no upper-margin vertex ends below
     the lower margin at its lateral offset (the contact), measured about the lid axis."""
     from usd_autorig.simulation.bones import _polar
@@ -250,7 +267,7 @@ def test_a_blink_on_a_shared_head_closes_the_lids_without_passing_through_the_lo
     shapes = model.solve(recipes)
     cw = model.bones.controls
     for i, (eye, r, d) in enumerate(zip(("Right", "Left"), recipes, shapes)):
-        assert lid_closure(h, d)[eye] > 0.8
+        assert lid_closure(h, d)[eye] > 0.85
         assert model.folded[r.name] == 0
         m = model.bones.margins[i]
         now = model.rest + d / model.frame.scale

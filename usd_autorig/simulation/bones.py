@@ -29,12 +29,17 @@ __all__ = ["moves_jaw", "LidMargins", "BoneTargets", "SkullBacking"]
 
 #: attachment weight of the lid-margin vertices, in lid weights (a lid's middle has 1): the margins
 #: hold their contact against the membrane that the closing lid stretches
-CONTACT_WEIGHT = 4.0
+CONTACT_WEIGHT = 12.0
 
 
 #: the share of its gap a closing upper margin covers at eyeBlink 1: its contact target stops a
 #: sliver short of the lower margin, so the triangles across the corners of the opening keep their side
 SEAL = 0.97
+
+#: the share of the gap the lower lid rises at eyeBlink 1 (a rigger's blink: the upper lid travels
+#: most, the lower rises a little, and they meet on a curve below the eye's mid-height; the canthi,
+#: where the gap is nothing, stay put)
+RISE = 0.35
 
 #: below this fraction of the margin's largest lid weight (toward the corners) the lid above the
 #: margin follows by its own weight over this floor instead of over the margin's, so the closing
@@ -43,13 +48,29 @@ SEAL = 0.97
 FOLLOW_FLOOR = 0.3
 
 
-def _lid_follow(rest: NDArray[np.float64], cw: FaceControls, side: int, upper_weight: NDArray[np.float64],
-                upper_x: NDArray[np.float64], margin_weight: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(n,) float64: :attr:`LidMargins.follow` of eye ``side`` (``rest`` (n, 3) working frame, the
-    upper-lid weights (n,), the upper margin's lateral offsets and weights (k,), by increasing offset)."""
-    x = _polar(rest, cw, side)[0]
-    ref = np.maximum(np.interp(x, upper_x, margin_weight), max(FOLLOW_FLOOR * float(margin_weight.max()), 1e-9))
-    return np.where(upper_weight > 0, np.minimum(upper_weight / ref, 1.0), 0.0)
+def _lid_follow(rest: NDArray[np.float64], cw: FaceControls, side: int, weight: NDArray[np.float64],
+                margin: NDArray[np.int64], centre: NDArray[np.float64], band: float,
+                own: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """(n,) float64: how much of its margin's motion each head vertex takes (:attr:`LidMargins.follow`,
+    :attr:`LidMargins.lower_follow`) for one lid of eye ``side``: ``rest`` (n, 3) working frame, the
+    lid's weights (n,), its ``margin`` vertices (k,) by increasing lateral offset, the lid axis's
+    ``centre`` (3,), ``band`` (radians, signed: positive for the upper lid, negative for the lower)
+    and ``own`` (n,) bool, the vertices on that lid's side of the opening (the lid analysis's).
+
+    The lid's weight over the margin's at the same lateral offset (the fall-off from the margin to
+    the orbital rim, without the lid's lateral taper), times the taper toward the corners: the
+    margin's own weight there (smoothed along the eye) over :data:`FOLLOW_FLOOR` of its largest, so
+    no point above the margin closes more than the margin below it. The skin at the margin's level
+    or beyond it (within ``band`` of its angle, or past it: the lid's thickness wrapping back into
+    the socket) moves with the margin, whatever its own weight (an inner-lid point of a little more
+    weight than the margin's would otherwise turn past it and fold the edge over)."""
+    x, _, a = _polar(rest, cw, side, centre)
+    xm, wm, am = x[margin], weight[margin], a[margin]
+    ref = np.maximum(np.interp(x, xm, wm), 1e-9)
+    width = 0.1 * max(float(xm[-1] - xm[0]), 1e-9)
+    taper = np.minimum(np.interp(x, xm, _along(xm, wm, width)) / max(FOLLOW_FLOOR * float(wm.max()), 1e-9), 1.0)
+    level = own & (np.sign(band) * (a - np.interp(x, xm, am)) < abs(band))
+    return np.where(weight > 0, np.where(level, 1.0, np.minimum(weight / ref, 1.0)) * taper, 0.0)
 
 
 def _along(x: NDArray[np.float64], values: NDArray[np.float64], width: float) -> NDArray[np.float64]:
@@ -136,6 +157,14 @@ class LidMargins:
         orbital rim, without the lid's lateral taper, so every margin vertex lands whatever its
         weight), fading where the margin's weight is under :data:`FOLLOW_FLOOR` of its largest
         (toward the corners); 0 off the upper lid.
+    lower_x : (m,) float64
+        The lower-margin vertices' lateral offsets (by increasing offset).
+    lower_gap : (m,) float64
+        The rest gap (radians about the lid axis) from each lower-margin vertex up to the upper
+        margin at its lateral offset, smoothed along the eye (0 at the canthi).
+    lower_follow : (n,) float64
+        Per head vertex, how much of the lower margin's rise it takes, in [0, 1]: as ``follow``
+        with the lower-lid weights; 0 off the lower lid.
     """
 
     upper: NDArray[np.int64]
@@ -148,6 +177,9 @@ class LidMargins:
     smoothing: float
     centre: NDArray[np.float64]
     follow: NDArray[np.float64]
+    lower_x: NDArray[np.float64]
+    lower_gap: NDArray[np.float64]
+    lower_follow: NDArray[np.float64]
 
     @classmethod
     def find(cls, rest: NDArray[np.float64], skin: NDArray[np.bool_], cw: FaceControls, side: int, lids,
@@ -193,8 +225,20 @@ class LidMargins:
         xu, ru, au = _polar(rest[up_i], cw, side, centre)
         xl, _, al = _polar(rest[lo_i], cw, side, centre)
         close = np.maximum(au - np.interp(xu, xl, al), 0.0)
-        fol = _lid_follow(rest, cw, side, upper_weight, xu, upper_weight[up_i])
-        return cls(up_i, lo_i, xu, ru, au, close, upper_weight[up_i], 0.2 * hw, centre, fol)
+        band = 0.1 * float(np.median(close)) if len(close) else 0.0
+        fol = _lid_follow(rest, cw, side, upper_weight, up_i, centre, band, lids.lower < 0.5)
+        gap = np.maximum(_along(xl, np.interp(xl, xu, au) - al, 0.2 * hw), 0.0)
+        # the rise fades to nothing at the lower margin's ends (the canthi stay put)
+        ends = np.clip(np.minimum(xl - xl[0], xl[-1] - xl) / (0.25 * max(xl[-1] - xl[0], 1e-9)), 0.0, 1.0)
+        gap = gap * ends * ends * (3.0 - 2.0 * ends)
+        lfol = _lid_follow(rest, cw, side, lower_weight, lo_i, centre, -band, lids.lower >= 0.5)
+        return cls(up_i, lo_i, xu, ru, au, close, upper_weight[up_i], 0.2 * hw, centre, fol, xl, gap, lfol)
+
+    def rise(self, cw: FaceControls, side: int, x: NDArray[np.float64], follow: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(k,) float64: the angle (radians about the lid axis through :attr:`centre`, negative: up) the
+        lower lid turns at eyeBlink 1 at points of lateral offsets ``x`` (k,) that take ``follow``
+        (k,) of the lower margin's rise: :data:`RISE` of the rest gap at that offset."""
+        return -RISE * np.interp(x, self.lower_x, self.lower_gap) * follow
 
     def closing(self, lower_now: NDArray[np.float64], cw: FaceControls, side: int, x: NDArray[np.float64],
                 follow: NDArray[np.float64],
@@ -224,6 +268,12 @@ class LidMargins:
         mid = self.weight >= 0.5 * self.weight.max()
         turn = np.clip(turn, 0.0, turn[mid].max())
         step = np.clip(step, step[mid].min(), step[mid].max())
+        if angle is not None:
+            # the picks of a thick margin alternate between its rows, and so would their turns: the lid
+            # turns by a smooth profile over the largest turn nearby, and the contact below stops every
+            # point on the lower margin's curve (a map monotonic in the angle: no triangle turns over)
+            near = np.abs(self.upper_x[:, None] - self.upper_x[None, :]) < self.smoothing
+            turn = _along(self.upper_x, np.where(near, turn[None, :], 0.0).max(axis=1), self.smoothing)
         turn_at = np.interp(x, self.upper_x, turn) * follow
         if angle is not None:
             low_at = np.maximum(np.interp(x, xl, _along(xl, al, self.smoothing)), np.interp(x, xl, al))
@@ -300,9 +350,21 @@ class BoneTargets:
         for m in self.margins:
             if m is not None:
                 w = np.maximum(w, m.follow)
+                w = np.maximum(w, m.lower_follow)
                 w[m.upper] = CONTACT_WEIGHT
                 w[m.lower] = CONTACT_WEIGHT
         return w
+
+    @property
+    def margin_vertices(self) -> NDArray[np.bool_]:
+        """(n,) bool: the lid-margin vertices of the eyes with margins (their contact holds a closed
+        eye shut: the fold repair keeps them where the solve put them)."""
+        held = np.zeros(len(self.rest), bool)
+        for m in self.margins:
+            if m is not None:
+                held[m.upper] = True
+                held[m.lower] = True
+        return held
 
     def targets(self, r: Recipe, vertices: NDArray[np.int64]) -> NDArray[np.float64]:
         """(k, 3) float64: the rest positions of ``vertices`` (k,) int64 (head indices) moved by the
@@ -329,8 +391,15 @@ class BoneTargets:
             self._turn(out, i, wl[vertices], lower, r)
             w = wu[vertices]
             if t > 0 and m is not None:
+                # the lower lid rises toward the shared closing curve, about the margins' sphere
+                lf = m.lower_follow[vertices]
+                self._turn(out, i, lf, min(t, 1.0) * m.rise(cw, i, _polar(v0, cw, i, m.centre)[0], lf), r,
+                           centre=m.centre, yaw=False)
                 lower_now = self._turn(self.rest[m.lower].copy(), i, wl[m.lower],
                                        self._lower_angle(r, i, wl[m.lower]), r)
+                lower_now = self._turn(lower_now, i, m.lower_follow[m.lower],
+                                       min(t, 1.0) * m.rise(cw, i, m.lower_x, m.lower_follow[m.lower]),
+                                       r, centre=m.centre, yaw=False)
                 follow = m.follow[vertices]
                 px, _, pa = _polar(v0, cw, i, m.centre)
                 turn, step = m.closing(lower_now, cw, i, px, follow, pa)
@@ -347,12 +416,13 @@ class BoneTargets:
 
     def _turn(self, p: NDArray[np.float64], side: int, w: NDArray[np.float64], angle: NDArray[np.float64],
               r: Recipe, step: NDArray[np.float64] | None = None,
-              centre: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+              centre: NDArray[np.float64] | None = None, yaw: bool = True) -> NDArray[np.float64]:
         """Turn the points ``p`` (k, 3) of lid weights ``w`` (k,) in place about eye ``side``'s lid
-        axis by ``angle`` (k,) (radians, positive down), move them from the axis by ``step`` (k,)
-        and turn them about ``up`` with the gaze's yaw; returns ``p``."""
+        axis (through ``centre``, default the eyeball centre) by ``angle`` (k,) (radians, positive
+        down), move them from the axis by ``step`` (k,) and, with ``yaw``, turn them about ``up``
+        with the gaze's yaw; returns ``p``."""
         cw = self.controls
-        yaw = np.radians(r.eye_yaw[side])
+        yaw = np.radians(r.eye_yaw[side]) if yaw else 0.0
         idx = np.flatnonzero(w > 0)
         if len(idx) == 0 or (not angle[idx].any() and yaw == 0 and (step is None or not step[idx].any())):
             return p

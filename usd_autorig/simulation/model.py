@@ -142,7 +142,7 @@ class SkinModel:
         membrane = Membrane.build(v0, touching, self.local, s)
         self.system = FactoredSystem.build(membrane, self.local, self.bones, self.backing, support, s,
                                            fields.brow_support(depressors=False))
-        self.repair = FoldRepair.build(v0, fs, self.local, s)
+        self.repair = FoldRepair.build(v0, fs, self.local, s, self.bones.margin_vertices)
         self.guard = SkullGuard.build(self.backing, self.bones, self.repair, s)
         self.relaxed: dict[str, int] = {}
         self.folded: dict[str, int] = {}

@@ -26,6 +26,11 @@ __all__ = ["FoldRepair"]
 
 log = logging.getLogger(__name__)
 
+#: when the relaxation leaves a shape folded with the held vertices moving only at the folds and
+#: the ring around them, it is relaxed again with them free these many rings around the folds, in
+#: turn, then everywhere
+HELD_LOOSE_RINGS = (4, 10)
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class FoldRepair:
@@ -44,6 +49,11 @@ class FoldRepair:
     mean : (nl, nl) CSR float64
         The neighbour-mean operator of that adjacency
         (:func:`~usd_autorig.geometry.surface.neighbour_mean`).
+    held : (nl,) bool
+        The local vertices the repair holds where the solve put them (the lid margins in contact:
+        a relaxation or a rigid patch across a closed eye would blend the two lids' motion and undo
+        the blink): no rigid patch moves them, and the relaxation only those of the triangles
+        folded before it and the ring around them.
     """
 
     settings: SolverSettings
@@ -51,15 +61,18 @@ class FoldRepair:
     triangles: NDArray[np.int64]
     patches: FoldPatches
     mean: csr_matrix
+    held: NDArray[np.bool_]
 
     @classmethod
     def build(cls, rest: NDArray[np.float64], skin_faces: NDArray[np.int64], local: LocalVertices,
-              settings: SolverSettings) -> FoldRepair:
-        """The repair of ``skin_faces`` (k, 3) int64 at ``rest`` (n, 3) float64 working frame."""
+              settings: SolverSettings, held: NDArray[np.bool_] | None = None) -> FoldRepair:
+        """The repair of ``skin_faces`` (k, 3) int64 at ``rest`` (n, 3) float64 working frame, keeping
+        the head vertices of ``held`` (n,) bool (default none) where the solve put them."""
         pos = local.position
         ext = pos[skin_faces[np.all(pos[skin_faces] >= 0, axis=1)]]
+        hold = np.zeros(len(local.vertices), bool) if held is None else held[local.vertices]
         patches = FoldPatches(rest[local.vertices], ext, np.ones(len(ext), bool), local.is_free)
-        return cls(settings, local, ext, patches, neighbour_mean(patches.adj))
+        return cls(settings, local, ext, patches, neighbour_mean(patches.adj), hold)
 
     def settle(self, x: NDArray[np.float64], finish=None):
         """Settle the folds left at positions ``x`` (3, nl, S) with rigid patches
@@ -79,6 +92,18 @@ class FoldRepair:
         positions and, per shape, how many vertices were relaxed and how many
         triangles stay folded.
         """
+        x, relaxed, count = self._relax(x, 1)
+        for loose in (*HELD_LOOSE_RINGS, None):
+            if not (self.held.any() and count.any()):
+                break
+            x, again, count = self._relax(x, loose)
+            relaxed = relaxed + again
+        return x, relaxed, count
+
+    def _relax(self, x: NDArray[np.float64], loose_rings: int | None) -> tuple[NDArray[np.float64], NDArray[np.int64],
+                                                                               NDArray[np.int64]]:
+        """:meth:`relax` with the held vertices moving only within ``loose_rings`` rings of the folds
+        the solve left (None: everywhere)."""
         rounds = self.settings.untangle_rounds
         relaxed = np.zeros(x.shape[2], np.int64)
         bad = self.patches.folded(x) & self.patches.counted[:, None]
@@ -119,11 +144,16 @@ class FoldRepair:
         folded = folds(cur)
         outside = best_count[todo] - folded.sum(axis=0)  # folds no patch can reach stay as they are
         mark = np.zeros((len(sub_v), len(todo)), bool)
+        # a held vertex moves only at the folds the solve left (their corners and the rings around them)
+        loose = (inc_t @ folded.astype(np.float64)) > 0
+        for _ in range(loose_rings or 0):
+            loose |= (sadj @ loose.astype(np.float64)) > 0
+        movable = movable[:, None] & (~self.held[sub_v][:, None] | loose | (loose_rings is None))
         for rnd in range(rounds):
             mark |= (inc_t @ folded.astype(np.float64)) > 0
             for _ in range(growth[rnd]):
                 mark |= (sadj @ mark.astype(np.float64)) > 0
-            mark &= movable[:, None]
+            mark &= movable
             # vertex-major (ns, 3, T), so that one product per sweep relaxes all three components; only
             # the rows some shape marked change
             d = laplacian_smooth((cur - rest).transpose(1, 0, 2), sadj, self.settings.untangle_smoothing,
@@ -140,6 +170,6 @@ class FoldRepair:
             going = count > 0  # shapes without folds are done
             if not going.any():
                 break
-            todo, cur, folded, mark, outside = (todo[going], cur[:, :, going], folded[:, going], mark[:, going],
-                                                outside[going])
+            todo, cur, folded, mark, outside, movable = (todo[going], cur[:, :, going], folded[:, going],
+                                                         mark[:, going], outside[going], movable[:, going])
         return x, relaxed, best_count
