@@ -276,3 +276,28 @@ def test_a_blink_on_a_shared_head_closes_the_lids_without_passing_through_the_lo
         order = np.argsort(xl)
         inner = np.abs(xu - np.median(xu)) < 0.3 * np.ptp(xu)
         assert (au[inner] >= np.interp(xu[inner], xl[order], al[order]) - np.radians(1.0)).all()
+
+
+def test_a_blink_raises_the_lower_lid_to_meet_the_upper_and_keeps_the_canthi(ict_model):
+    """At eyeBlink 1 the lower margin's middle rises by RISE of its gap to the upper margin (about the
+    lid axis), its ends (the canthi) do not move, and half a blink leaves the lower lid where it was
+    (the rise starts from half closed on)."""
+    from usd_autorig.simulation.bones import RISE, _polar
+
+    _h, model = ict_model
+    bones, cw = model.bones, model.bones.controls
+    for i in range(2):
+        m = bones.margins[i]
+        shut = Recipe("blink", "arkit", eyelid_upper=(1.0, 0.0) if i == 0 else (0.0, 1.0))
+        half = Recipe("half", "arkit", eyelid_upper=(0.5, 0.0) if i == 0 else (0.0, 0.5))
+        _, _, a0 = _polar(model.rest[m.lower], cw, i, m.centre)
+        _, _, a1 = _polar(bones.targets(shut, m.lower), cw, i, m.centre)
+        _, _, au = _polar(model.rest[m.upper], cw, i, m.centre)
+        gap = np.interp(m.lower_x, m.upper_x, au) - a0
+        x = m.lower_x
+        middle = np.abs(x - 0.5 * (x[0] + x[-1])) < 0.2 * (x[-1] - x[0])
+        rise = (a1 - a0)[middle] / gap[middle]
+        assert (rise > 0.6 * RISE).all() and (rise < 1.4 * RISE).all()
+        assert abs(a1[0] - a0[0]) < 1e-9 and abs(a1[-1] - a0[-1]) < 1e-9
+        _, _, ah = _polar(bones.targets(half, m.lower), cw, i, m.centre)
+        assert (np.abs(ah - a0)[middle] < 0.02 * gap[middle]).all()

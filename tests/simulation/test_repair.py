@@ -55,3 +55,33 @@ def test_rigid_patches_settle_a_fold_and_keep_the_motion_around_it():
     far = np.linalg.norm(v - v[centre], axis=1) > 12 * edge
     np.testing.assert_allclose(out[:, far, 0].T, rigid[far], atol=1e-12)
     assert np.linalg.norm(out[:, centre, 0] - rigid[centre]) < 0.5 * edge  # was 3 edges off: back with the sheet
+
+
+def test_the_relaxation_holds_the_held_vertices_away_from_the_folds():
+    """A fold by a row of held vertices (a lid margin): the relaxation unfolds it moving the held
+    ones only at the fold and the ring around it, so held vertices a few rings away keep their
+    solved motion."""
+    from usd_autorig.simulation.repair import FoldRepair
+
+    v, f = sheet(41)
+    model = build_model(v, f, [waters_muscle()], None, None)
+    loc = model.local.vertices
+    rest = model.rest[loc].T[:, :, None].copy()
+    p = model.rest[loc]
+    centre = int(np.argmin(np.linalg.norm(p - p.mean(axis=0), axis=1)))
+    edge = np.linalg.norm(v[1] - v[0]) / model.frame.scale
+    # the row through the fold, moved up as a whole (the margin's motion), then the fold
+    row = (np.abs(p[:, 1] - p[centre, 1]) < 0.1 * edge) & model.local.is_free
+    x = rest.copy()
+    x[2, row, 0] += 0.5 * edge
+    x[0, centre, 0] += 3.0 * edge
+    held = np.zeros(model.n, bool)
+    held[loc[row]] = True
+    skin = f[np.isin(f, loc).all(axis=1)]
+    held_repair = FoldRepair.build(model.rest, skin, model.local, model.settings, held)
+    out, relaxed, left = held_repair.relax(x.copy())
+    assert left[0] == 0 and relaxed[0] > 0
+    far = row & (np.linalg.norm(p - p[centre], axis=1) > 4 * edge)
+    assert far.sum() > 10
+    np.testing.assert_array_equal(out[:, far, 0], x[:, far, 0])
+    assert row[centre] and np.abs(out[:, centre, 0] - x[:, centre, 0]).max() > 0.5 * edge  # the fold itself moves

@@ -393,12 +393,16 @@ class BoneTargets:
             if t > 0 and m is not None:
                 # the lower lid rises toward the shared closing curve, about the margins' sphere
                 lf = m.lower_follow[vertices]
-                self._turn(out, i, lf, min(t, 1.0) * m.rise(cw, i, _polar(v0, cw, i, m.centre)[0], lf), r,
+                # the lower lid rises only as the lids shut (from half closed on): a lid lowered by the
+                # gaze (eyeLookDown's upper lid half way) leaves the lower one where the gaze puts it
+                u = min(max(2.0 * t - 1.0, 0.0), 1.0)
+                rise = u * u * (3.0 - 2.0 * u)
+                self._turn(out, i, lf, rise * m.rise(cw, i, _polar(v0, cw, i, m.centre)[0], lf), r,
                            centre=m.centre, yaw=False)
                 lower_now = self._turn(self.rest[m.lower].copy(), i, wl[m.lower],
                                        self._lower_angle(r, i, wl[m.lower]), r)
                 lower_now = self._turn(lower_now, i, m.lower_follow[m.lower],
-                                       min(t, 1.0) * m.rise(cw, i, m.lower_x, m.lower_follow[m.lower]),
+                                       rise * m.rise(cw, i, m.lower_x, m.lower_follow[m.lower]),
                                        r, centre=m.centre, yaw=False)
                 follow = m.follow[vertices]
                 px, _, pa = _polar(v0, cw, i, m.centre)

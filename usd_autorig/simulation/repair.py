@@ -50,10 +50,12 @@ class FoldRepair:
         The neighbour-mean operator of that adjacency
         (:func:`~usd_autorig.geometry.surface.neighbour_mean`).
     held : (nl,) bool
-        The local vertices the repair holds where the solve put them (the lid margins in contact:
-        a relaxation or a rigid patch across a closed eye would blend the two lids' motion and undo
-        the blink): no rigid patch moves them, and the relaxation only those of the triangles
-        folded before it and the ring around them.
+        The local vertices the relaxation holds where the solve put them as far as it can (the lid
+        margins in contact: a relaxation growing along a closed eye blends the two lids' motion and
+        undoes the blink): first it moves only those of the triangles folded before it and the ring
+        around them, then those within :data:`HELD_LOOSE_RINGS` rings, then every one, each step
+        only for the shapes still folded. The rigid patches may move them (held, a patch that
+        cannot settle a fold at the canthus leaves it folded).
     """
 
     settings: SolverSettings
