@@ -54,8 +54,10 @@ class FoldRepair:
         margins in contact: a relaxation growing along a closed eye blends the two lids' motion and
         undoes the blink): first it moves only those of the triangles folded before it and the ring
         around them, then those within :data:`HELD_LOOSE_RINGS` rings, then every one, each step
-        only for the shapes still folded. The rigid patches may move them (held, a patch that
-        cannot settle a fold at the canthus leaves it folded).
+        only for the shapes still folded. The rigid patches move them only for a shape whose folds
+        the patches around them (:attr:`around`) cannot settle.
+    around : FoldPatches or None
+        The fold patches with the held vertices fixed (None when none is held): tried first.
     """
 
     settings: SolverSettings
@@ -64,6 +66,7 @@ class FoldRepair:
     patches: FoldPatches
     mean: csr_matrix
     held: NDArray[np.bool_]
+    around: FoldPatches | None = None
 
     @classmethod
     def build(cls, rest: NDArray[np.float64], skin_faces: NDArray[np.int64], local: LocalVertices,
@@ -74,12 +77,22 @@ class FoldRepair:
         ext = pos[skin_faces[np.all(pos[skin_faces] >= 0, axis=1)]]
         hold = np.zeros(len(local.vertices), bool) if held is None else held[local.vertices]
         patches = FoldPatches(rest[local.vertices], ext, np.ones(len(ext), bool), local.is_free)
-        return cls(settings, local, ext, patches, neighbour_mean(patches.adj), hold)
+        around = FoldPatches(rest[local.vertices], ext, np.ones(len(ext), bool), local.is_free & ~hold) \
+            if hold.any() else None
+        return cls(settings, local, ext, patches, neighbour_mean(patches.adj), hold, around)
 
     def settle(self, x: NDArray[np.float64], finish=None):
         """Settle the folds left at positions ``x`` (3, nl, S) with rigid patches
-        (:meth:`FoldPatches.settle`): the positions, and per shape the vertices moved and the folds left."""
-        return self.patches.settle(x, finish=finish)
+        (:meth:`FoldPatches.settle`): the positions, and per shape the vertices moved and the folds left.
+        Patches that leave the held vertices where they are go first; a shape they leave folded is
+        settled again with them movable."""
+        if self.around is None:
+            return self.patches.settle(x, finish=finish)
+        x, moved, left = self.around.settle(x, finish=finish)
+        if left.any():
+            x, again, left = self.patches.settle(x, finish=finish)
+            moved = moved + again
+        return x, moved, left
 
     def relax(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
         """Reduce folded triangles by relaxing the displacement around them.
