@@ -41,10 +41,10 @@ SEAL = 0.97
 #: where the gap is nothing, stay put)
 RISE = 0.35
 
-#: below this fraction of the margin's largest lid weight (toward the corners) the lid above the
-#: margin follows by its own weight over this floor instead of over the margin's, so the closing
-#: fades smoothly into the canthi (a floor of 0.1 closed a little more, and on one of ten held-out
-#: ICT eyes folded a corner the fold repair then undid with most of the blink)
+#: below this fraction of the margin's largest lid weight (toward the corners) the margin, and the
+#: lid above it with it, closes by its weight over this floor, so the closing fades smoothly into
+#: the canthi (a floor of 0.1 closed a little more, and on one of ten held-out ICT eyes folded a
+#: corner the fold repair then undid with most of the blink)
 FOLLOW_FLOOR = 0.3
 
 
@@ -152,11 +152,12 @@ class LidMargins:
         The lid axis's centre for the closing (:func:`_lid_centre`, working frame): the centre of
         the sphere both margins lie on, so the closing lid slides over the eyeball.
     follow : (n,) float64
-        Per head vertex, how much of the margin's closing it takes, in [0, 1]: its upper-lid weight
-        over the margin's at the same lateral offset (the fall-off from the margin up to the
-        orbital rim, without the lid's lateral taper, so every margin vertex lands whatever its
-        weight), fading where the margin's weight is under :data:`FOLLOW_FLOOR` of its largest
-        (toward the corners); 0 off the upper lid.
+        Per head vertex, how much of the margin's closing it takes, in [0, 1] (:func:`_lid_follow`):
+        its upper-lid weight over the margin's at the same lateral offset (the fall-off from the
+        margin up to the orbital rim, without the lid's lateral taper, so every margin vertex lands
+        whatever its weight; 1 at the margin's level and below it on the upper lid's side), times
+        the margin's fade where its weight is under :data:`FOLLOW_FLOOR` of its largest (toward the
+        corners); 0 off the upper lid.
     lower_x : (m,) float64
         The lower-margin vertices' lateral offsets (by increasing offset).
     lower_gap : (m,) float64
