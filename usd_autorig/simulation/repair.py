@@ -26,6 +26,11 @@ __all__ = ["FoldRepair"]
 
 log = logging.getLogger(__name__)
 
+#: when the relaxation leaves a shape folded with the held vertices moving only at the folds and
+#: the ring around them, it is relaxed again with them free these many rings around the folds, in
+#: turn, then everywhere
+HELD_LOOSE_RINGS = (4, 10)
+
 #: the (core, blend) sizes (face sizes) of the second, unsplit settle round a mouth corner
 _SMALL_STEPS = ((0.02, 0.05), (0.04, 0.1), (0.06, 0.15))
 
@@ -47,6 +52,15 @@ class FoldRepair:
     mean : (nl, nl) CSR float64
         The neighbour-mean operator of that adjacency
         (:func:`~usd_autorig.geometry.surface.neighbour_mean`).
+    held : (nl,) bool
+        The local vertices the relaxation holds where the solve put them as far as it can (the lid
+        margins in contact: a relaxation growing along a closed eye blends the two lids' motion and
+        undoes the blink): first it moves only those of the triangles folded before it and the ring
+        around them, then those within :data:`HELD_LOOSE_RINGS` rings, then every one, each step
+        only for the shapes still folded. The rigid patches move them only for a shape whose folds
+        the patches around them (:attr:`around`) cannot settle.
+    around : FoldPatches or None
+        The fold patches with the held vertices fixed (None when none is held): tried first.
     """
 
     settings: SolverSettings
@@ -54,27 +68,42 @@ class FoldRepair:
     triangles: NDArray[np.int64]
     patches: FoldPatches
     mean: csr_matrix
+    held: NDArray[np.bool_]
+    around: FoldPatches | None = None
 
     @classmethod
     def build(cls, rest: NDArray[np.float64], skin_faces: NDArray[np.int64], local: LocalVertices,
-              settings: SolverSettings, lip_side: NDArray[np.int64] | None = None) -> FoldRepair:
+              settings: SolverSettings, lip_side: NDArray[np.int64] | None = None,
+              held: NDArray[np.bool_] | None = None) -> FoldRepair:
         """The repair of ``skin_faces`` (k, 3) int64 at ``rest`` (n, 3) float64 working frame.
         ``lip_side`` (n,) int64, given where the lips are separate surfaces: 0 on the upper lip, 1 on
         the lower, -1 where either (deep in the mouth): a rigid patch stays on one lip
-        (:class:`usd_autorig.geometry.folds.FoldPatches`)."""
+        (:class:`usd_autorig.geometry.folds.FoldPatches`). ``held`` (n,) bool (default none): the
+        head vertices kept where the solve put them as far as the repair can (:attr:`held`)."""
         pos = local.position
         ext = pos[skin_faces[np.all(pos[skin_faces] >= 0, axis=1)]]
         side = None if lip_side is None else np.asarray(lip_side)[local.vertices]
+        hold = np.zeros(len(local.vertices), bool) if held is None else held[local.vertices]
         patches = FoldPatches(rest[local.vertices], ext, np.ones(len(ext), bool), local.is_free, side=side)
-        return cls(settings, local, ext, patches, neighbour_mean(patches.adj))
+        around = FoldPatches(rest[local.vertices], ext, np.ones(len(ext), bool), local.is_free & ~hold, side=side) \
+            if hold.any() else None
+        return cls(settings, local, ext, patches, neighbour_mean(patches.adj), hold, around)
 
     def settle(self, x: NDArray[np.float64], finish=None):
         """Settle the folds left at positions ``x`` (3, nl, S) with rigid patches
         (:meth:`FoldPatches.settle`): the positions, and per shape the vertices moved and the folds left.
-        Where the patches are split by lip, the folds they leave (mostly right at a mouth corner, where
-        the two lips meet) get a second settle with small unsplit patches (``_SMALL_STEPS``: larger ones
-        round a corner would average the lips and shut the mouth), from the first one's result."""
-        x, moved, left = self.patches.settle(x, finish=finish)
+        Patches that leave the held vertices where they are go first; a shape they leave folded is
+        settled again with them movable. Where the patches are split by lip, the folds they leave
+        (mostly right at a mouth corner, where the two lips meet) get a second settle with small
+        unsplit patches (``_SMALL_STEPS``: larger ones round a corner would average the lips and shut
+        the mouth), from the first one's result."""
+        moved = np.zeros(x.shape[2], np.int64)
+        if self.around is not None:
+            x, moved, left = self.around.settle(x, finish=finish)
+            if not left.any():
+                return x, moved, left
+        x, again, left = self.patches.settle(x, finish=finish)
+        moved = moved + again
         if self.patches.side is not None and left.any():
             x, again, left = self.patches.unsplit().settle(x, finish=finish, steps=_SMALL_STEPS)
             moved = moved + again
@@ -93,6 +122,18 @@ class FoldRepair:
         positions and, per shape, how many vertices were relaxed and how many
         triangles stay folded.
         """
+        x, relaxed, count = self._relax(x, 1)
+        for loose in (*HELD_LOOSE_RINGS, None):
+            if not (self.held.any() and count.any()):
+                break
+            x, again, count = self._relax(x, loose)
+            relaxed = relaxed + again
+        return x, relaxed, count
+
+    def _relax(self, x: NDArray[np.float64], loose_rings: int | None) -> tuple[NDArray[np.float64], NDArray[np.int64],
+                                                                               NDArray[np.int64]]:
+        """:meth:`relax` with the held vertices moving only within ``loose_rings`` rings of the folds
+        the solve left (None: everywhere)."""
         rounds = self.settings.untangle_rounds
         relaxed = np.zeros(x.shape[2], np.int64)
         bad = self.patches.folded(x) & self.patches.counted[:, None]
@@ -133,11 +174,16 @@ class FoldRepair:
         folded = folds(cur)
         outside = best_count[todo] - folded.sum(axis=0)  # folds no patch can reach stay as they are
         mark = np.zeros((len(sub_v), len(todo)), bool)
+        # a held vertex moves only at the folds the solve left (their corners and the rings around them)
+        loose = (inc_t @ folded.astype(np.float64)) > 0
+        for _ in range(loose_rings or 0):
+            loose |= (sadj @ loose.astype(np.float64)) > 0
+        movable = movable[:, None] & (~self.held[sub_v][:, None] | loose | (loose_rings is None))
         for rnd in range(rounds):
             mark |= (inc_t @ folded.astype(np.float64)) > 0
             for _ in range(growth[rnd]):
                 mark |= (sadj @ mark.astype(np.float64)) > 0
-            mark &= movable[:, None]
+            mark &= movable
             # vertex-major (ns, 3, T), so that one product per sweep relaxes all three components; only
             # the rows some shape marked change
             d = laplacian_smooth((cur - rest).transpose(1, 0, 2), sadj, self.settings.untangle_smoothing,
@@ -154,6 +200,6 @@ class FoldRepair:
             going = count > 0  # shapes without folds are done
             if not going.any():
                 break
-            todo, cur, folded, mark, outside = (todo[going], cur[:, :, going], folded[:, going], mark[:, going],
-                                                outside[going])
+            todo, cur, folded, mark, outside, movable = (todo[going], cur[:, :, going], folded[:, going],
+                                                         mark[:, going], outside[going], movable[:, going])
         return x, relaxed, best_count
