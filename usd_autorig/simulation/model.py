@@ -240,7 +240,8 @@ class SkinModel:
         x, guarded = self.guard.apply(x, bones, recipes)
         x, settled, _ = self.repair.settle(
             x, finish=lambda xx, j, changed: self.guard.apply(xx, bones[:, :, j : j + 1], recipes[j : j + 1],
-                                                              changed)[0])
+                                                              changed)[0],
+            split=np.array([r.jaw_open > 0 for r in recipes]))
         results, stats = [], {}
         moved = local[free]
         v0 = self.rest

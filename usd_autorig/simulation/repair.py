@@ -89,23 +89,49 @@ class FoldRepair:
             if hold.any() else None
         return cls(settings, local, ext, patches, neighbour_mean(patches.adj), hold, around)
 
-    def settle(self, x: NDArray[np.float64], finish=None):
+    def settle(self, x: NDArray[np.float64], finish=None, split: NDArray[np.bool_] | None = None):
         """Settle the folds left at positions ``x`` (3, nl, S) with rigid patches
         (:meth:`FoldPatches.settle`): the positions, and per shape the vertices moved and the folds left.
         Patches that leave the held vertices where they are go first; a shape they leave folded is
         settled again with them movable. Where the patches are split by lip, the folds they leave
         (mostly right at a mouth corner, where the two lips meet) get a second settle with small
         unsplit patches (``_SMALL_STEPS``: larger ones round a corner would average the lips and shut
-        the mouth), from the first one's result."""
+        the mouth), from the first one's result.
+
+        ``split`` (S,) bool, optional (default: every shape): the shapes whose patches are split by
+        lip, those that part the lips (an open jaw). A shape with the lips together settles with
+        unsplit patches: there the two lips move as one surface, and a patch cut along the seam
+        would settle each half apart and tear the mouth corner the shape pulls."""
+        if self.patches.side is None or split is None or np.all(split):
+            return self._settle(x, finish, True)
+        split = np.asarray(split, bool)
+        if not split.any():
+            return self._settle(x, finish, False)
+        x = x.copy()
         moved = np.zeros(x.shape[2], np.int64)
-        if self.around is not None:
-            x, moved, left = self.around.settle(x, finish=finish)
+        left = np.zeros(x.shape[2], np.int64)
+        for flag in (True, False):
+            idx = np.flatnonzero(split == flag)
+            sub_finish = None if finish is None else (lambda xx, j, changed, idx=idx: finish(xx, idx[j], changed))
+            xs, m, k = self._settle(np.ascontiguousarray(x[:, :, idx]), sub_finish, flag)
+            x[:, :, idx], moved[idx], left[idx] = xs, m, k
+        return x, moved, left
+
+    def _settle(self, x: NDArray[np.float64], finish, split_lips: bool):
+        """:meth:`settle` of shapes that all part the lips (``split_lips``) or all keep them together."""
+        around, patches = self.around, self.patches
+        if not split_lips and patches.side is not None:
+            around = None if around is None else around.unsplit()
+            patches = patches.unsplit()
+        moved = np.zeros(x.shape[2], np.int64)
+        if around is not None:
+            x, moved, left = around.settle(x, finish=finish)
             if not left.any():
                 return x, moved, left
-        x, again, left = self.patches.settle(x, finish=finish)
+        x, again, left = patches.settle(x, finish=finish)
         moved = moved + again
-        if self.patches.side is not None and left.any():
-            x, again, left = self.patches.unsplit().settle(x, finish=finish, steps=_SMALL_STEPS)
+        if split_lips and patches.side is not None and left.any():
+            x, again, left = patches.unsplit().settle(x, finish=finish, steps=_SMALL_STEPS)
             moved = moved + again
         return x, moved, left
 
