@@ -48,11 +48,17 @@ def test_model_is_shipped_with_licence_and_notice():
     assert MODEL_SHA256 in notice and "3,758,596" in notice and "MediaPipe" in notice
 
 
-def test_checksum_mismatch_is_a_clear_error(tmp_path):
-    bad = tmp_path / "face_landmarker.task"
+def _corrupted_model(folder, at: int):
+    """A copy of the shipped model bundle in ``folder`` with the byte at ``at`` flipped."""
+    bad = folder / "face_landmarker.task"
     data = bytearray(model_path().read_bytes())
-    data[1000] ^= 0xFF
+    data[at] ^= 0xFF
     bad.write_bytes(bytes(data))
+    return bad
+
+
+def test_checksum_mismatch_is_a_clear_error(tmp_path):
+    bad = _corrupted_model(tmp_path, 1000)
     with pytest.raises(StageError) as info:
         model_bytes(bad)
     assert "checksum" in str(info.value) and str(bad) in str(info.value)
@@ -103,10 +109,7 @@ def test_detector_is_shared():
 
 
 def test_checksum_mismatch_in_the_process_is_a_clear_error(tmp_path):
-    bad = tmp_path / "face_landmarker.task"
-    data = bytearray(model_path().read_bytes())
-    data[2000] ^= 0xFF
-    bad.write_bytes(bytes(data))
+    bad = _corrupted_model(tmp_path, 2000)
     with pytest.raises(StageError) as info:
         Detector(bad)
     message = str(info.value)

@@ -14,6 +14,8 @@ quality measure of the expression benchmark and tests.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import coo_matrix, csgraph, csr_matrix
@@ -122,8 +124,7 @@ class FoldPatches:
 
     def unsplit(self) -> FoldPatches:
         """The same patches without the split into sides (a shallow copy sharing every array)."""
-        out = object.__new__(FoldPatches)
-        out.__dict__.update(self.__dict__)
+        out = copy.copy(self)
         out.side = None
         return out
 

@@ -75,38 +75,30 @@ class _Graphs:
         data = model_bytes(model_path)
         self.mode = mode
         self.tasks = []
+        if mode not in ("image", "video"):
+            raise ValueError(f"unknown detector mode {mode!r}")
+        # the same landmarker in both modes; a video also tracks, an image also gives the face transform
+        per_mode = ({"running_mode": vision.RunningMode.IMAGE, "output_facial_transformation_matrixes": True}
+                    if mode == "image" else
+                    {"running_mode": vision.RunningMode.VIDEO, "min_tracking_confidence": min_confidence})
+        self.landmarker = vision.FaceLandmarker.create_from_options(vision.FaceLandmarkerOptions(
+            base_options=BaseOptions(model_asset_buffer=data),
+            num_faces=1,
+            min_face_detection_confidence=min_confidence,
+            min_face_presence_confidence=min_confidence,
+            output_face_blendshapes=True,
+            **per_mode,
+        ))
+        self.tasks.append(self.landmarker)
         if mode == "image":
             with zipfile.ZipFile(io.BytesIO(data)) as bundle:
                 face_detector = bundle.read("face_detector.tflite")
-            self.landmarker = vision.FaceLandmarker.create_from_options(vision.FaceLandmarkerOptions(
-                base_options=BaseOptions(model_asset_buffer=data),
-                running_mode=vision.RunningMode.IMAGE,
-                num_faces=1,
-                min_face_detection_confidence=min_confidence,
-                min_face_presence_confidence=min_confidence,
-                output_face_blendshapes=True,
-                output_facial_transformation_matrixes=True,
-            ))
-            self.tasks.append(self.landmarker)
             self.blazeface = vision.FaceDetector.create_from_options(vision.FaceDetectorOptions(
                 base_options=BaseOptions(model_asset_buffer=face_detector),
                 running_mode=vision.RunningMode.IMAGE,
                 min_detection_confidence=0.05,
             ))
             self.tasks.append(self.blazeface)
-        elif mode == "video":
-            self.landmarker = vision.FaceLandmarker.create_from_options(vision.FaceLandmarkerOptions(
-                base_options=BaseOptions(model_asset_buffer=data),
-                running_mode=vision.RunningMode.VIDEO,
-                num_faces=1,
-                min_face_detection_confidence=min_confidence,
-                min_face_presence_confidence=min_confidence,
-                min_tracking_confidence=min_confidence,
-                output_face_blendshapes=True,
-            ))
-            self.tasks.append(self.landmarker)
-        else:
-            raise ValueError(f"unknown detector mode {mode!r}")
 
     def close(self) -> None:
         while self.tasks:
