@@ -11,7 +11,7 @@ alternating run by run (so whatever else the machine does weighs on both alike):
 Measured per run: the seconds the main thread waits for the detector's process to be ready (the
 first reply it reads), and the whole rig's wall time.
 
-    PYTHONPATH=. python benchmarks/detector_start.py [--runs 4] [--quick] [-o OUT.json]
+    PYTHONPATH=. python benchmarks/detector_start.py [--runs 4] [--head HEAD] [--quick] [-o OUT.json]
 """
 
 from __future__ import annotations
@@ -54,13 +54,13 @@ print(json.dumps({"code": code, "wait": sum(waits), "rig": time.perf_counter() -
 VARIANTS = ("preload", "first detection")
 
 
-def measure(runs: int) -> dict[str, list[dict]]:
+def measure(runs: int, head: Path = SAMPLE) -> dict[str, list[dict]]:
     out: dict[str, list[dict]] = {v: [] for v in VARIANTS}
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     with tempfile.TemporaryDirectory(prefix="usd_autorig_detector_start_") as tmp:
         for k in range(runs):
             for v in VARIANTS:
-                done = subprocess.run([sys.executable, "-c", _RUN, v, str(SAMPLE), str(Path(tmp) / f"{k}{v[0]}.usdc")],
+                done = subprocess.run([sys.executable, "-c", _RUN, v, str(head), str(Path(tmp) / f"{k}{v[0]}.usdc")],
                                       capture_output=True, text=True, env=env, cwd=tmp, check=False)
                 if done.returncode:
                     raise SystemExit(f"{v} run {k} failed: {done.stderr[-2000:]}")
@@ -71,10 +71,11 @@ def measure(runs: int) -> dict[str, list[dict]]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=None, help="runs of each variant (default 4, --quick 2)")
+    ap.add_argument("--head", type=Path, default=SAMPLE, help="the head to rig (default: the bundled sample)")
     add_options(ap)
     args = ap.parse_args(argv)
     runs = args.runs or (2 if args.quick else 4)
-    res = measure(runs)
+    res = measure(runs, args.head)
     rec = Recorder("detector_start")
     print("| child started | wait for the detector s | rig s | waits s |\n|---|---|---|---|")
     for v in VARIANTS:

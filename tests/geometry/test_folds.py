@@ -107,3 +107,24 @@ def test_bent_edges_counts_creases_not_smooth_bends():
     assert bent == bent_edges(v, f, crease - v, mask=on_line | beyond) == 20
     assert bent_edges(v, f, crease - v, degrees=70) == 0
     assert bent_edges(v, f, crease - v, mask=v[:, 0] < 0.4) == 0
+
+
+def test_many_shapes_over_several_blocks_fold_as_each_shape_alone():
+    # more triangles than one block of the element-wise work, several shapes at once, one of them at rest
+    v0, f = _grid(51)
+    rng = np.random.default_rng(7)
+    shapes = [rng.normal(0, 0.012, v0.shape) * (k > 0) for k in range(4)]
+    test = FoldTest(v0, f)
+    many = test.many(shapes)
+    assert len(many[0]) == 0 and all(len(m) for m in many[1:])
+    for d, got in zip(shapes, many):
+        v = v0 + d
+        n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+        unit = n / np.linalg.norm(n, axis=1, keepdims=True)
+        at_vertex = np.zeros_like(v)
+        for k in range(3):
+            np.add.at(at_vertex, f[:, k], unit)
+        ring = at_vertex[f].sum(axis=1) - 3 * unit  # each neighbour once per shared corner
+        want = np.flatnonzero(np.einsum("ij,ij->i", unit, ring) <= 0)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(test.folds(d), want)

@@ -36,9 +36,13 @@ def _best_rigid(p: NDArray, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
 
 def _unit_components(normals: tuple[NDArray, NDArray, NDArray]) -> tuple[NDArray, NDArray, NDArray]:
     """The three components of unnormalised normals scaled to unit length (zero where degenerate)."""
-    length = np.sqrt(normals[0] ** 2 + normals[1] ** 2 + normals[2] ** 2)
+    length = np.sqrt(normals[0] * normals[0] + normals[1] * normals[1] + normals[2] * normals[2])
     inv = np.divide(1.0, length, out=np.zeros_like(length), where=length > 0)
     return normals[0] * inv, normals[1] * inv, normals[2] * inv
+
+
+#: triangles per block of :func:`folded_over`'s element-wise work (its temporaries stay in cache)
+_BLOCK = 4096
 
 
 def folded_over(x: NDArray, tris: NDArray, inc, inc_t) -> NDArray[np.bool_]:
@@ -46,12 +50,45 @@ def folded_over(x: NDArray, tris: NDArray, inc, inc_t) -> NDArray[np.bool_]:
     unit normal of the triangles sharing a vertex with them (each counted once per shared corner),
     at positions ``x`` (3, n, S); ``inc`` is their (m, n) vertex incidence and ``inc_t`` its
     transpose (the fold test of :func:`inverted_triangles`). A triangle that collapsed to zero
-    area counts as folded."""
-    a, b, c = x[:, tris[:, 0]], x[:, tris[:, 1]], x[:, tris[:, 2]]
-    e1, e2 = b - a, c - a
-    normals = _unit_components((e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
-                                e1[0] * e2[1] - e1[1] * e2[0]))
-    return sum(k * (inc @ (inc_t @ k) - 3.0 * k) for k in normals) <= 0
+    area counts as folded.
+
+    The normals are worked out block by block of triangles (the temporaries stay in cache), every
+    array component-major and contiguous: ``take`` gathers, and element-wise work on contiguous
+    (block, S) arrays, release the interpreter lock, which the solver's other thread needs.
+    """
+    x = np.asarray(x, np.float64)
+    shapes = x.shape[2]
+    m = len(tris)
+    unit = np.empty((3, m, shapes))
+    for start in range(0, m, _BLOCK):
+        t = tris[start : start + _BLOCK]
+        a = x.take(t[:, 0], axis=1)  # (3, block, S)
+        e1 = x.take(t[:, 1], axis=1)
+        e1 -= a
+        e2 = x.take(t[:, 2], axis=1)
+        e2 -= a
+        n0, n1, n2 = (unit[k, start : start + _BLOCK] for k in range(3))
+        np.multiply(e1[1], e2[2], out=n0)
+        n0 -= e1[2] * e2[1]
+        np.multiply(e1[2], e2[0], out=n1)
+        n1 -= e1[0] * e2[2]
+        np.multiply(e1[0], e2[1], out=n2)
+        n2 -= e1[1] * e2[0]
+        length = n0 * n0
+        length += n1 * n1
+        length += n2 * n2
+        np.sqrt(length, out=length)
+        inv = np.divide(1.0, length, out=np.zeros_like(length), where=length > 0)
+        n0 *= inv
+        n1 *= inv
+        n2 *= inv
+    dot = None
+    for k in range(3):  # the unit normal's dot with the other normals of its one-ring, by component
+        ring = inc @ (inc_t @ unit[k])
+        ring -= 3.0 * unit[k]
+        ring *= unit[k]
+        dot = ring if dot is None else np.add(dot, ring, out=dot)
+    return dot <= 0
 
 
 def _normals(pos: NDArray, tris: NDArray) -> tuple[NDArray, NDArray, NDArray]:
@@ -212,8 +249,8 @@ class FoldPatches:
         return out
 
     def settle(self, x: NDArray, finish=None,
-               steps=((0.02, 0.05), (0.04, 0.1), (0.06, 0.15), (0.08, 0.2), (0.1, 0.25), (0.15, 0.3), (0.2, 0.4))
-               ) -> tuple[NDArray, NDArray, NDArray]:
+               steps=((0.02, 0.05), (0.04, 0.1), (0.06, 0.15), (0.08, 0.2), (0.1, 0.25), (0.15, 0.3), (0.2, 0.4)),
+               only: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray]:
         """Replace each patch of folded skin by its best rigid motion, blended in over a few rings.
 
         ``x`` (3, k, S) positions. For each shape with counted folds, the movable
@@ -227,10 +264,17 @@ class FoldPatches:
         changed (k,) bool) -> (3, k, 1)`` (the skull guard on the vertices the trial
         moved; it may work in place); the finished candidate is counted again and kept
         only if it still qualifies. Only the triangles a trial can change are re-tested.
-        Each shape keeps its state with the fewest folds.
+        Each shape keeps its state with the fewest folds. ``only`` (indices), optional: the shapes
+        that may be folded (the others are known to have no counted fold and are not tested).
         Returns the positions, per shape the vertices moved and the folds left.
         """
-        all_flags = self.folded(x) & self.counted[:, None]
+        if only is None:
+            all_flags = self.folded(x) & self.counted[:, None]
+        else:
+            only = np.asarray(only, np.int64)
+            all_flags = np.zeros((len(self.tris), x.shape[2]), bool)
+            if len(only):
+                all_flags[:, only] = self.folded(x[:, :, only]) & self.counted[:, None]
         counts = all_flags.sum(axis=0)
         moved = np.zeros(x.shape[2], np.int64)
         for j in np.flatnonzero(counts):
@@ -299,10 +343,20 @@ class FoldTest:
 
     def folds(self, displacement: NDArray) -> NDArray[np.int64]:
         """Sorted indices into ``faces`` of the counted triangles folded over at rest + ``displacement`` (n, 3)."""
-        d = np.asarray(displacement, float)
-        if len(self.faces) == 0 or not np.any(d[self.faces] != 0):
-            return np.zeros(0, np.int64)
-        return np.flatnonzero(self._flags(self.rest + d) & self.counted)
+        return self.many([displacement])[0]
+
+    def many(self, displacements) -> list[NDArray[np.int64]]:
+        """:meth:`folds` of several shapes (each (n, 3)), tested together."""
+        out = [np.zeros(0, np.int64) for _ in displacements]
+        # at rest no counted triangle is folded: a shape that moves nothing has none
+        moving = [j for j, d in enumerate(displacements) if len(self.faces) and np.any(np.asarray(d, float) != 0)]
+        if not moving:
+            return out
+        x = np.stack([(self.rest + np.asarray(displacements[j], float)).T for j in moving], -1)  # (3, n, S)
+        flags = folded_over(x, self.faces, self.inc, self.inc_t) & self.counted[:, None]
+        for k, j in enumerate(moving):
+            out[j] = np.flatnonzero(flags[:, k])
+        return out
 
 
 def fold_flags(vertices: NDArray, faces: NDArray) -> NDArray[np.bool_]:

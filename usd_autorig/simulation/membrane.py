@@ -23,6 +23,9 @@ from usd_autorig.simulation.settings import SolverSettings
 
 __all__ = ["project_gradients", "Membrane"]
 
+#: triangles per block of the local step's projection
+_BLOCK = 2048
+
 
 def project_gradients(fa, fb, k1: float, k2: float, lo: float, hi: float, nref, ncur):
     """Projected deformation gradients, component by component.
@@ -158,9 +161,14 @@ class Membrane:
         weighted = [(g.T @ diags(self.weight)).tocsr() for g in self.gradient_columns]
         return weighted, (weighted[0] @ self.gradient_columns[0] + weighted[1] @ self.gradient_columns[1]).tocsr()
 
-    def local_step(self, x: NDArray[np.float64], settings: SolverSettings) -> tuple[list, list]:
-        """The projected gradient columns at positions ``x`` (3, nl, S) float64: two lists (column 0,
-        column 1) of three (m, S) float64 component arrays (:func:`project_gradients`)."""
+    def local_step(self, x: NDArray[np.float64], settings: SolverSettings) -> list[NDArray[np.float64]]:
+        """The projected gradient columns at positions ``x`` (3, nl, S) float64
+        (:func:`project_gradients`): per component, a (2m, S) float64 array whose rows 0..m-1 are
+        column 0 of every triangle's projected gradient and rows m..2m-1 column 1.
+
+        The projection runs block by block over the triangles (its element-wise temporaries stay in
+        cache), each block exactly as over the whole; every array stays contiguous, so that numpy
+        releases the interpreter lock for the solver's other thread."""
         k1 = settings.membrane
         k2 = settings.membrane * settings.stiffening
         lo, hi = 1.0 - settings.strain_limit, 1.0 + settings.strain_limit
@@ -174,4 +182,12 @@ class Membrane:
         # orientation reference: the deformed surface's normal around each triangle (its neighbours')
         inc, inc_t = self.incidence, self.incidence_t
         nref = tuple(inc @ (inc_t @ c) - 3.0 * c for c in ncur)
-        return project_gradients(fa, fb, k1, k2, lo, hi, nref, ncur)
+        out = [np.empty_like(c) for c in columns]
+        for start in range(0, m, _BLOCK):
+            b = slice(start, min(start + _BLOCK, m))
+            pa, pb = project_gradients([c[b] for c in fa], [c[b] for c in fb], k1, k2, lo, hi,
+                                       [c[b] for c in nref], [c[b] for c in ncur])
+            for k in range(3):
+                out[k][b] = pa[k]
+                out[k][m + b.start : m + b.stop] = pb[k]
+        return out

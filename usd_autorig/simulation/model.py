@@ -245,12 +245,15 @@ class SkinModel:
         results, stats = [], {}
         moved = local[free]
         v0 = self.rest
+        followers = []
         for k, r in enumerate(recipes):
             disp = np.zeros((self.n, 3))
             disp[moved] = (x[:, free, k].T - v0[moved]) * self.frame.scale
             disp, fol_moved, _ = self.parts.settle(self.parts.move(disp, r))
             results.append(disp)
-            stats[r.name] = (int(relaxed[k]), int(settled[k] + fol_moved), self.fold_test.folds(disp), int(guarded[k]))
+            followers.append(fol_moved)
+        for k, (r, folds) in enumerate(zip(recipes, self.fold_test.many(results))):
+            stats[r.name] = (int(relaxed[k]), int(settled[k] + followers[k]), folds, int(guarded[k]))
         return results, stats
 
     def report(self) -> SimulationReport:

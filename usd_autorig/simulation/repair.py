@@ -128,10 +128,10 @@ class FoldRepair:
             x, moved, left = around.settle(x, finish=finish)
             if not left.any():
                 return x, moved, left
-        x, again, left = patches.settle(x, finish=finish)
+        x, again, left = patches.settle(x, finish=finish, only=None if around is None else np.flatnonzero(left))
         moved = moved + again
         if split_lips and patches.side is not None and left.any():
-            x, again, left = patches.unsplit().settle(x, finish=finish, steps=_SMALL_STEPS)
+            x, again, left = patches.unsplit().settle(x, finish=finish, steps=_SMALL_STEPS, only=np.flatnonzero(left))
             moved = moved + again
         return x, moved, left
 
@@ -152,22 +152,38 @@ class FoldRepair:
         for loose in (*HELD_LOOSE_RINGS, None):
             if not (self.held.any() and count.any()):
                 break
-            x, again, count = self._relax(x, loose)
+            x, again, count = self._relax(x, loose, count)
             relaxed = relaxed + again
         return x, relaxed, count
 
-    def _relax(self, x: NDArray[np.float64], loose_rings: int | None) -> tuple[NDArray[np.float64], NDArray[np.int64],
-                                                                               NDArray[np.int64]]:
+    def _relax(self, x: NDArray[np.float64], loose_rings: int | None, count: NDArray[np.int64] | None = None
+               ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
         """:meth:`relax` with the held vertices moving only within ``loose_rings`` rings of the folds
-        the solve left (None: everywhere)."""
+        the solve left (None: everywhere). ``count`` (S,), when known: the counted folds at ``x``
+        (only the shapes with some are tested again)."""
         rounds = self.settings.untangle_rounds
         relaxed = np.zeros(x.shape[2], np.int64)
-        bad = self.patches.folded(x) & self.patches.counted[:, None]
-        best_count = bad.sum(axis=0)
-        todo = np.flatnonzero(best_count)
+        if count is None:
+            bad = self.patches.folded(x) & self.patches.counted[:, None]
+            best_count = bad.sum(axis=0)
+            todo = np.flatnonzero(best_count)
+        else:
+            best_count = np.array(count, np.int64)
+            todo = np.flatnonzero(best_count)
+            bad = np.zeros((len(self.triangles), x.shape[2]), bool)
+            bad[:, todo] = self.patches.folded(x[:, :, todo]) & self.patches.counted[:, None]
+        growth = [1 + r // 2 for r in range(rounds)]  # rings added per round: the patch grows
+        if count is not None and len(todo):
+            # loosening the held vertices changes only the shapes whose patches can reach one: the
+            # others were relaxed as far as this relaxation takes them
+            reach = np.zeros((len(self.local.vertices), len(todo)))
+            for k, j in enumerate(todo):
+                reach[self.triangles[bad[:, j]].ravel(), k] = 1.0
+            for _ in range(sum(growth)):
+                reach += self.patches.adj @ reach
+            todo = todo[((reach > 0) & (self.held & self.local.is_free)[:, None]).any(axis=0)]
         if len(todo) == 0 or rounds <= 0:
             return x, relaxed, best_count
-        growth = [1 + r // 2 for r in range(rounds)]  # rings added per round: the patch grows
 
         def grow(mask, rings):
             out = np.zeros(len(mask), bool)

@@ -192,10 +192,10 @@ class FactoredSystem:
             n_active = len(active)
             x_active = x[:, :, active] if n_active < shapes else x
             # local step: membrane projections (rotation blended with the strain-limited stretch)
-            column0, column1 = self.membrane.local_step(x_active, s)
+            projected = self.membrane.local_step(x_active, s)  # per component (2m, S)
             rhs = rhs_fixed[:, :, active] if n_active < shapes else rhs_fixed.copy()
             for k in range(3):
-                rhs[k] += self.membrane_load @ np.concatenate([column0[k], column1[k]])
+                rhs[k] += self.membrane_load @ projected[k]
             if backing.present:
                 x_backed = x_active[:, backed]
                 d = np.einsum("jis,jis->is", x_backed - anchor[:, :, active], normal)
