@@ -54,3 +54,21 @@ def test_an_inverted_triangle_is_turned_back_to_the_expected_side():
     p = _project(f, np.array([[0.0, 0.0, 1.0]]))
     n = np.cross(p[0, :, 0], p[0, :, 1])
     assert n[2] > 0.5 and np.abs(n[:2]).max() < 1e-12
+
+
+def test_a_crease_folded_at_rest_is_not_pushed_back_and_the_rest_stays_put():
+    from usd_autorig.simulation.membrane import Membrane
+    from usd_autorig.simulation.region import LocalVertices
+    from usd_autorig.simulation.settings import SolverSettings
+
+    # a flat strip, and one triangle folded back over it at rest (a pleat, as inside an ear)
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 0, 0], [2, 1, 0], [1.6, 0.4, 0.05]], float)
+    f = np.array([[0, 1, 2], [1, 3, 2], [1, 4, 3], [4, 5, 3], [4, 6, 5]])
+    f[4] = [4, 5, 6] if np.cross(v[5] - v[4], v[6] - v[4])[2] < 0 else [4, 6, 5]  # wound against the strip
+    local = LocalVertices.around(np.ones(len(v), bool), f)
+    mem = Membrane.build(v, f, local, SolverSettings())
+    assert mem.folded_at_rest.tolist() == [False, False, False, False, True]
+    rest = v[local.vertices].T[:, :, None]  # (3, nl, 1)
+    projected = mem.local_step(rest, SolverSettings())
+    for k in range(3):  # at rest every gradient, the folded one's too, projects onto itself
+        np.testing.assert_allclose(projected[k][:, 0], (mem.gradient @ rest[k])[:, 0], atol=1e-9)

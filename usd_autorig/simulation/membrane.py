@@ -27,7 +27,7 @@ __all__ = ["project_gradients", "Membrane"]
 _BLOCK = 2048
 
 
-def project_gradients(fa, fb, k1: float, k2: float, lo: float, hi: float, nref, ncur):
+def project_gradients(fa, fb, k1: float, k2: float, lo: float, hi: float, nref, ncur, folded_at_rest=None):
     """Projected deformation gradients, component by component.
 
     ``fa`` and ``fb`` are the two columns of every triangle's 3x2 deformation
@@ -39,7 +39,9 @@ def project_gradients(fa, fb, k1: float, k2: float, lo: float, hi: float, nref, 
     and ``ncur`` the deformed ones (the columns' cross product): a triangle whose
     deformed normal points against its expected one is projected onto the closest
     *orientation-preserving* target (the edge-repulsion role of Zhang et al.'s
-    springs): inverted triangles are pushed back. Returns the projected columns in the same layout.
+    springs): inverted triangles are pushed back, except those ``folded_at_rest`` ((m,) bool,
+    optional: already against their reference at rest). Returns the projected columns in the same
+    layout.
     """
     ax, ay, az = fa
     bx, by, bz = fb
@@ -67,6 +69,8 @@ def project_gradients(fa, fb, k1: float, k2: float, lo: float, hi: float, nref, 
     pa = [fa[k] * m00 + fb[k] * m01 for k in range(3)]
     pb = [fa[k] * m01 + fb[k] * m11 for k in range(3)]
     flipped = ncur[0] * nref[0] + ncur[1] * nref[1] + ncur[2] * nref[2] < 0
+    if folded_at_rest is not None:
+        flipped &= ~np.asarray(folded_at_rest, bool)[:, None]
     if flipped.any():
         # there the second column u1 = F v1 c1 is replaced by the orientation-preserving one,
         # n_ref x u0 scaled to |u1|: P = u0 v0^T + u1' v1^T
@@ -106,6 +110,11 @@ class Membrane:
         Both columns stacked: one product gives both, per component.
     incidence, incidence_t : (m, nl) and (nl, m) CSR float64
         Triangle-vertex incidence (ones) and its transpose.
+    folded_at_rest : (m,) bool
+        Triangles whose rest normal already points against their one-ring's (a crease folded at
+        rest: inside an ear, round a nostril's rim). The local step does not take them for
+        inverted: pushing them "back" moved the skin around them with no muscle acting (up to 2 %
+        of the face size at rest on a 50k-triangle ICT head), in every shape.
     """
 
     triangles: NDArray[np.int64]
@@ -116,6 +125,7 @@ class Membrane:
     gradient: csr_matrix
     incidence: csr_matrix
     incidence_t: csr_matrix
+    folded_at_rest: NDArray[np.bool_]
 
     @classmethod
     def build(cls, rest: NDArray[np.float64], triangles: NDArray[np.int64], local: LocalVertices,
@@ -145,8 +155,14 @@ class Membrane:
             columns.append(coo_matrix((vals.ravel(), (rows, tri_loc.ravel())), shape=(m, nl)).tocsr())
         weight = area * (settings.membrane * (1.0 + settings.stiffening))
         incidence, incidence_t = triangle_incidence(nl, tri_loc)
-        return cls(tri, tri_loc, area, weight, (columns[0], columns[1]), sparse_vstack(columns).tocsr(), incidence,
-                   incidence_t)
+        gradient = sparse_vstack(columns).tocsr()
+        # the local step's orientation test at rest, computed as the local step computes it
+        f = gradient @ rest[local.vertices]  # (2m, 3): columns 0 and 1 of F at rest
+        fa, fb = f[:m].T, f[m:].T
+        ncur = (fa[1] * fb[2] - fa[2] * fb[1], fa[2] * fb[0] - fa[0] * fb[2], fa[0] * fb[1] - fa[1] * fb[0])
+        nref = [incidence @ (incidence_t @ c) - 3.0 * c for c in ncur]
+        folded = ncur[0] * nref[0] + ncur[1] * nref[1] + ncur[2] * nref[2] < 0
+        return cls(tri, tri_loc, area, weight, (columns[0], columns[1]), gradient, incidence, incidence_t, folded)
 
     def vertex_area(self, n: int) -> NDArray[np.float64]:
         """(n,) float64: a third of the area of every triangle at each of its corners (head indices)."""
@@ -186,7 +202,7 @@ class Membrane:
         for start in range(0, m, _BLOCK):
             b = slice(start, min(start + _BLOCK, m))
             pa, pb = project_gradients([c[b] for c in fa], [c[b] for c in fb], k1, k2, lo, hi,
-                                       [c[b] for c in nref], [c[b] for c in ncur])
+                                       [c[b] for c in nref], [c[b] for c in ncur], self.folded_at_rest[b])
             for k in range(3):
                 out[k][b] = pa[k]
                 out[k][m + b.start : m + b.stop] = pb[k]
