@@ -219,39 +219,57 @@ def test_the_contact_puts_each_upper_margin_point_on_the_lower_margin_and_nothin
 def test_the_closing_lid_follows_by_its_weight_over_the_margins_and_never_past_the_margin():
     """The follow of a closing lid: in [0, 1], 0 where the lid has no weight; the margin and the skin
     at its level or beyond it on the lid's own side (the lid's thickness) move as the margin does,
-    whatever their weight: 1 where the margin's weight is above the floor, fading toward the corners;
-    the skin above takes its weight over the margin's, and never more than the margin below it."""
+    whatever their weight: 1 wherever the opening's gap is above the floor (however small the lid's
+    weight there), fading only where the gap closes at the canthi; the skin above takes less the less
+    its weight is, never more than the margin below it, and fades toward the corners; a point the lid
+    analysis puts half on each lid takes less of each, and nothing at an even split."""
     from usd_autorig.simulation.bones import FOLLOW_FLOOR, _from_polar, _lid_follow
 
     _v, _f, _ms, c = sphere_head()
     centre = c.eye_centres[1]
     k = 21
     ux = np.linspace(-0.15, 0.15, k)
-    uw = np.cos(np.linspace(-1.4, 1.4, k)) ** 2
+    uw = np.cos(np.linspace(-1.4, 1.4, k)) ** 2  # the lid's weight tapers to the corners...
+    gap = np.cos(np.linspace(-np.pi / 2, np.pi / 2, k))  # ... and its gap stays open further out
     margin = _from_polar(ux, np.full(k, 0.2), np.full(k, 0.3), c, 1, centre)
     rng = np.random.default_rng(2)
     x = rng.uniform(-0.15, 0.15, 400)
     a = 0.3 + rng.uniform(-0.1, 0.5, 400)
     pts = _from_polar(x, np.full(400, 0.2), a, c, 1, centre)
     w = rng.uniform(0.0, 1.0, 400) * (rng.uniform(size=400) > 0.2)
-    own = rng.uniform(size=400) > 0.3
+    own = (rng.uniform(size=400) > 0.3).astype(np.float64)
     band = 0.05
-    every = np.concatenate([margin, pts])
-    f = _lid_follow(every, c, 1, np.r_[uw, w], np.arange(k), centre, band, np.r_[np.ones(k, bool), own])
+
+    def follow(share, points=pts, weight=w):
+        return _lid_follow(np.concatenate([margin, points]), c, 1, np.r_[uw, weight], np.arange(k), centre, band,
+                           np.r_[np.ones(k), share], gap)
+
+    f = follow(own)
     fm, fp = f[:k], f[k:]
     assert ((f >= 0) & (f <= 1)).all() and not fp[w == 0].any()
-    np.testing.assert_allclose(fm[uw >= 1.5 * FOLLOW_FLOOR * uw.max()], 1.0)
-    assert fm[0] < 0.5 and fm[-1] < 0.5  # the corners fade
+    open_gap = gap >= 1.5 * FOLLOW_FLOOR * gap.max()
+    np.testing.assert_allclose(fm[open_gap], 1.0)
+    assert (fm[open_gap] > uw[open_gap]).any()  # the margin closes where the lid's weight is small
+    assert fm[0] < 0.5 and fm[-1] < 0.5  # where the gap closes, so does the closing
     # the margin below each point: a point at the margin's level at its lateral offset
     below = _from_polar(x, np.full(400, 0.2), np.full(400, 0.3), c, 1, centre)
-    taper = _lid_follow(np.concatenate([margin, below]), c, 1, np.r_[uw, np.ones(400)], np.arange(k), centre, band,
-                        np.ones(k + 400, bool))[k:]
+    taper = follow(np.ones(400), below, np.ones(400))[k:]
     assert (fp <= taper + 1e-9).all()  # never more than the margin at the same lateral offset
-    level = own & (a < 0.3 + band) & (w > 0)
+    level = (own > 0) & (a < 0.3 + band) & (w > 0)
     np.testing.assert_allclose(fp[level], taper[level], atol=1e-9)
-    above = (w > 0) & ~level
+    above = (w > 0) & ~level & (own > 0)
     ratio = np.minimum(w / np.maximum(np.interp(x, ux, uw), 1e-9), 1.0)
-    np.testing.assert_allclose(fp[above], (ratio * taper)[above], atol=1e-9)
+    assert (fp[above] <= ratio[above] + 1e-9).all()
+    lighter = above & (a > 0.3 + 2 * band)
+    assert fp[lighter & (ratio < 0.3)].max() < fp[lighter & (ratio > 0.9)].min()
+    corner = lighter & (ratio > 0.9) & (np.abs(x) > 0.14)
+    middle = lighter & (ratio > 0.9) & (np.abs(x) < 0.05)
+    assert corner.any() and middle.any() and fp[corner].max() < fp[middle].min()
+    # half on each lid: less of each, nothing at an even split; the other lid's points: nothing
+    np.testing.assert_allclose(follow(np.full(400, 0.5))[k:], 0.0, atol=1e-12)
+    part, whole = follow(np.full(400, 0.65))[k:], follow(np.ones(400))[k:]
+    assert (part <= whole + 1e-12).all() and (part[above] < whole[above]).all()
+    assert not follow(np.zeros(400))[k:].any()
 
 
 def test_a_blink_on_a_shared_head_closes_the_lids_without_passing_through_the_lower_one(ict_model):

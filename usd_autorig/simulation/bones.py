@@ -17,7 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from usd_autorig.expressions.controls import FaceControls, eyelid_weights, jaw_weights, move_with_jaw, rotate_about
+from usd_autorig.expressions.controls import (
+    FaceControls,
+    eyelid_weights,
+    jaw_weights,
+    move_with_jaw,
+    rotate_about,
+    smoothstep,
+)
 from usd_autorig.expressions.recipes import Recipe
 from usd_autorig.geometry.surface import vertex_normals
 from usd_autorig.muscles.model import Skull
@@ -34,43 +41,80 @@ CONTACT_WEIGHT = 12.0
 
 #: the share of its gap a closing upper margin covers at eyeBlink 1: its contact target stops a
 #: sliver short of the lower margin, so the triangles across the corners of the opening keep their side
-SEAL = 0.97
+#: (0.97 left the solved margin at 0.87-0.89 of the gap on three of ten held-out ICT eyes)
+SEAL = 0.99
 
 #: the share of the gap the lower lid rises at eyeBlink 1 (a rigger's blink: the upper lid travels
 #: most, the lower rises a little, and they meet on a curve below the eye's mid-height; the canthi,
 #: where the gap is nothing, stay put)
 RISE = 0.35
 
-#: below this fraction of the margin's largest lid weight (toward the corners) the margin, and the
-#: lid above it with it, closes by its weight over this floor, so the closing fades smoothly into
-#: the canthi (a floor of 0.1 closed a little more, and on one of ten held-out ICT eyes folded a
-#: corner the fold repair then undid with most of the blink)
+#: where the opening's gap (smoothed along the eye) is under this fraction of its largest, toward
+#: the canthi, the margin closes by its gap over this floor, so the closing fades into the canthi
+#: with the gap itself (the margin's lid weight, which tapers faster than the gap, left a crescent
+#: a quarter of the eye wide open at the outer corner)
 FOLLOW_FLOOR = 0.3
+
+#: the lid above its margin takes (its weight over the margin's) to this power of the closing: the
+#: tarsal lid turns with the margin and the skin up to the brow stretches, where the plain ratio
+#: turned the whole lid up to the brow as one box whose edges stood out as ridges
+FALL = 2.0
+
+#: the lid's thickness moving with its margin lies within this share of the margin's length of it
+LEVEL_REACH = 0.1
+
+#: the share of the margin's length at each end over which the lid above it fades to nothing
+CORNER_FADE = 0.3
+
+#: how much wider than the margin's own profile (in :attr:`LidMargins.smoothing`) the turn profile
+#: of the lid high above its margin is smoothed along the eye
+BROAD = 2.5
 
 
 def _lid_follow(rest: NDArray[np.float64], cw: FaceControls, side: int, weight: NDArray[np.float64],
                 margin: NDArray[np.int64], centre: NDArray[np.float64], band: float,
-                own: NDArray[np.bool_]) -> NDArray[np.float64]:
+                share: NDArray[np.float64], gap: NDArray[np.float64]) -> NDArray[np.float64]:
     """(n,) float64: how much of its margin's motion each head vertex takes (:attr:`LidMargins.follow`,
     :attr:`LidMargins.lower_follow`) for one lid of eye ``side``: ``rest`` (n, 3) working frame, the
     lid's weights (n,), its ``margin`` vertices (k,) by increasing lateral offset, the lid axis's
-    ``centre`` (3,), ``band`` (radians, signed: positive for the upper lid, negative for the lower)
-    and ``own`` (n,) bool, the vertices on that lid's side of the opening (the lid analysis's).
+    ``centre`` (3,), ``band`` (radians, signed: positive for the upper lid, negative for the lower),
+    ``share`` (n,) in [0, 1], how much each vertex lies on that lid's side of the opening (the lid
+    analysis's label), and ``gap`` (k,), how far each margin vertex has to travel (the opening's gap
+    there, any unit: only its profile along the eye counts).
 
     The lid's weight over the margin's at the same lateral offset (the fall-off from the margin to
-    the orbital rim, without the lid's lateral taper), times the taper toward the corners: the
-    margin's own weight there (smoothed along the eye) over :data:`FOLLOW_FLOOR` of its largest, so
-    no point above the margin closes more than the margin below it. The skin at the margin's level
-    or beyond it (within ``band`` of its angle, or past it: the lid's thickness wrapping back into
-    the socket) moves with the margin, whatever its own weight (an inner-lid point of a little more
-    weight than the margin's would otherwise turn past it and fold the edge over)."""
+    the orbital rim, without the lid's lateral taper) to the power :data:`FALL`, times the taper
+    toward the corners: at the margin, the gap there (smoothed along the eye) over
+    :data:`FOLLOW_FLOOR` of its largest, so the margin closes wherever the opening is open; higher up
+    the lid, that and a smooth fade over :data:`CORNER_FADE` of the margin's length at each end,
+    whichever is less, so the lid above is one smooth sheet and no point closes more than the margin
+    below it. The skin at the margin's level or beyond it (within ``band`` of its angle or past it,
+    and within :data:`LEVEL_REACH` of the margin: the lid's thickness wrapping back into the socket)
+    moves with the margin, whatever its own weight (an inner-lid point of a little more weight than
+    the margin's would otherwise turn past it and fold the edge over). A vertex the analysis puts
+    on both lids takes a smooth share of each, nothing at an even split (the caruncle and the skin
+    of the canthi stay, where a full share of each lid's motion sheared their thin triangles over)."""
     x, _, a = _polar(rest, cw, side, centre)
     xm, wm, am = x[margin], weight[margin], a[margin]
     ref = np.maximum(np.interp(x, xm, wm), 1e-9)
     width = 0.1 * max(float(xm[-1] - xm[0]), 1e-9)
-    taper = np.minimum(np.interp(x, xm, _along(xm, wm, width)) / max(FOLLOW_FLOOR * float(wm.max()), 1e-9), 1.0)
-    level = own & (np.sign(band) * (a - np.interp(x, xm, am)) < abs(band))
-    return np.where(weight > 0, np.where(level, 1.0, np.minimum(weight / ref, 1.0)) * taper, 0.0)
+    # the margin closes wherever the opening has a gap (out to the canthi); the lid above fades
+    # smoothly toward the canthi over CORNER_FADE of the margin's length, so it stays one smooth sheet
+    edge = np.interp(x, xm, _along(xm, gap, width)) / max(FOLLOW_FLOOR * float(gap.max()), 1e-9)
+    ends = np.minimum(x - xm[0], xm[-1] - x) / (CORNER_FADE * max(float(xm[-1] - xm[0]), 1e-9))
+    sheet = smoothstep(ends)
+    # the lid's thickness is the skin next to the margin (not the skin out past the canthi, whose angle
+    # about the axis can also lie below the margin's there)
+    near = cKDTree(rest[margin]).query(rest, distance_upper_bound=LEVEL_REACH * float(xm[-1] - xm[0]))[0] < np.inf
+    level = near & (share >= 0.5) & (np.sign(band) * (a - np.interp(x, xm, am)) < abs(band))
+    rel = np.where(level, 1.0, np.minimum(weight / ref, 1.0) ** FALL)
+    edge = np.minimum(edge, 1.0)
+    sheet = np.minimum(sheet, edge)
+    taper = sheet + (edge - sheet) * rel ** 4
+    # where the lid analysis is unsure which lid a point is on (at the canthi, about the caruncle), it
+    # takes a smooth share of each lid's motion, nothing at an even split
+    side_share = smoothstep((share - 0.5) / 0.3)
+    return np.where(weight > 0, rel * taper * side_share, 0.0)
 
 
 def _along(x: NDArray[np.float64], values: NDArray[np.float64], width: float) -> NDArray[np.float64]:
@@ -156,8 +200,7 @@ class LidMargins:
         its upper-lid weight over the margin's at the same lateral offset (the fall-off from the
         margin up to the orbital rim, without the lid's lateral taper, so every margin vertex lands
         whatever its weight; 1 at the margin's level and below it on the upper lid's side), times
-        the margin's fade where its weight is under :data:`FOLLOW_FLOOR` of its largest (toward the
-        corners); 0 off the upper lid.
+        the fade toward the corners where the gap closes (:func:`_lid_follow`); 0 off the upper lid.
     lower_x : (m,) float64
         The lower-margin vertices' lateral offsets (by increasing offset).
     lower_gap : (m,) float64
@@ -190,15 +233,17 @@ class LidMargins:
         fused (nothing to close) or a margin has fewer than 3 vertices.
 
         The margin is the lid's edge seen from the front: across the eye, in lateral strips a
-        twentieth of its width wide, the upper lid's lowest skin vertex and the lower lid's highest
-        (by angle about the lid axis). On a lid modelled with thickness the skin wraps from there
+        twentieth of its width wide between the canthi, the upper lid's lowest skin vertex and the
+        lower lid's highest (by angle about the lid axis; past a canthus the lowest upper-lid vertex
+        is skin beside the eye, no margin). On a lid modelled with thickness the skin wraps from there
         back into the socket; the hole's rim lies behind and beyond the visible edge."""
         if lids is None or not lids.separate:
             return None
         corners = cw.eye_corners[side]
         hw = 0.5 * float(np.linalg.norm(corners[1] - corners[0]))
         rel = rest - 0.5 * (corners[0] + corners[1])
-        box = skin & (np.abs(rel @ cw.left) < 1.1 * hw) & (np.abs(rel @ cw.up) < 0.8 * hw) & \
+        xc = (corners - 0.5 * (corners[0] + corners[1])) @ cw.left
+        box = skin & (rel @ cw.left > xc.min()) & (rel @ cw.left < xc.max()) & (np.abs(rel @ cw.up) < 0.8 * hw) & \
             (np.abs(rel @ cw.forward) < 0.8 * hw)
         x, rad, ang = _polar(rest, cw, side)
         # the margins lie between the lid points' angles and on the front of the eye: skin that wraps
@@ -227,12 +272,12 @@ class LidMargins:
         xl, _, al = _polar(rest[lo_i], cw, side, centre)
         close = np.maximum(au - np.interp(xu, xl, al), 0.0)
         band = 0.1 * float(np.median(close)) if len(close) else 0.0
-        fol = _lid_follow(rest, cw, side, upper_weight, up_i, centre, band, lids.lower < 0.5)
+        fol = _lid_follow(rest, cw, side, upper_weight, up_i, centre, band, 1.0 - lids.lower, close)
         gap = np.maximum(_along(xl, np.interp(xl, xu, au) - al, 0.2 * hw), 0.0)
         # the rise fades to nothing at the lower margin's ends (the canthi stay put)
         ends = np.clip(np.minimum(xl - xl[0], xl[-1] - xl) / (0.25 * max(xl[-1] - xl[0], 1e-9)), 0.0, 1.0)
         gap = gap * ends * ends * (3.0 - 2.0 * ends)
-        lfol = _lid_follow(rest, cw, side, lower_weight, lo_i, centre, -band, lids.lower >= 0.5)
+        lfol = _lid_follow(rest, cw, side, lower_weight, lo_i, centre, -band, lids.lower, lower_weight[lo_i])
         return cls(up_i, lo_i, xu, ru, au, close, upper_weight[up_i], 0.2 * hw, centre, fol, xl, gap, lfol)
 
     def rise(self, cw: FaceControls, side: int, x: NDArray[np.float64], follow: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -276,6 +321,12 @@ class LidMargins:
             near = np.abs(self.upper_x[:, None] - self.upper_x[None, :]) < self.smoothing
             turn = _along(self.upper_x, np.where(near, turn[None, :], 0.0).max(axis=1), self.smoothing)
         turn_at = np.interp(x, self.upper_x, turn) * follow
+        if angle is not None:
+            # the lid above its margin turns by a profile smoothed wider along the eye the less of
+            # the margin's closing it takes (the margin lands on the lower one at every lateral
+            # offset; the lid above slides over the eyeball as one sheet, not column by column)
+            broad = np.interp(x, self.upper_x, _along(self.upper_x, turn, BROAD * self.smoothing))
+            turn_at = (follow * np.interp(x, self.upper_x, turn) + (1.0 - follow) * broad) * follow
         if angle is not None:
             low_at = np.maximum(np.interp(x, xl, _along(xl, al, self.smoothing)), np.interp(x, xl, al))
             turn_at = np.minimum(turn_at, SEAL * np.maximum(angle - low_at, 0.0))
