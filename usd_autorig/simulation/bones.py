@@ -35,8 +35,9 @@ __all__ = ["moves_jaw", "LidMargins", "BoneTargets", "SkullBacking"]
 
 
 #: attachment weight of the lid-margin vertices, in lid weights (a lid's middle has 1): the margins
-#: hold their contact against the membrane that the closing lid stretches
-CONTACT_WEIGHT = 12.0
+#: hold their contact against the membrane that the closing lid stretches (12 left the solved margin
+#: of three held-out ICT eyes at 0.86-0.89 of the gap; 20 let one MakeHuman eye's repair undo more)
+CONTACT_WEIGHT = 16.0
 
 
 #: the share of its gap a closing upper margin covers at eyeBlink 1: its contact target stops a
@@ -105,7 +106,9 @@ def _lid_follow(rest: NDArray[np.float64], cw: FaceControls, side: int, weight: 
     sheet = smoothstep(ends)
     # the lid's thickness is the skin next to the margin (not the skin out past the canthi, whose angle
     # about the axis can also lie below the margin's there)
-    near = cKDTree(rest[margin]).query(rest, distance_upper_bound=LEVEL_REACH * float(xm[-1] - xm[0]))[0] < np.inf
+    near = np.zeros(len(rest), bool)
+    lid = np.flatnonzero(weight > 0)
+    near[lid] = cKDTree(rest[margin]).query(rest[lid], distance_upper_bound=LEVEL_REACH * float(xm[-1] - xm[0]))[0] < np.inf
     level = near & (share >= 0.5) & (np.sign(band) * (a - np.interp(x, xm, am)) < abs(band))
     rel = np.where(level, 1.0, np.minimum(weight / ref, 1.0) ** FALL)
     edge = np.minimum(edge, 1.0)
