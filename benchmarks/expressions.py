@@ -463,6 +463,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="1000:1005", help="held-out ICT identity seeds (A:B or N, comma-separated)")
     add_options(ap)
     ap.add_argument("--only", default="agreement,quality,speed,repair,factor", help="comma-separated sections to run")
+    ap.add_argument("--names", default="", help="comma-separated ARKit names whose agreement rows to print too")
     args = ap.parse_args(argv)
     parts = set(args.only.split(","))
     seeds = list(parse_seeds(args.seeds))
@@ -476,6 +477,11 @@ def main(argv=None) -> int:
         print("| worst names | relative error | cosine |\n|---|---|---|")
         for n, p in a["worst"].items():
             print(f"| {n} | {p['relative_error']:.3f} | {p['cosine']:.3f} |")
+        shown = [n for n in args.names.split(",") if n in a["per_name"]]
+        if shown:
+            print("| name | relative error | cosine |\n|---|---|---|")
+            for n in shown:
+                print(f"| {n} | {a['per_name'][n]['relative_error']:.3f} | {a['per_name'][n]['cosine']:.3f} |")
         for n, c in a["lid_closure"].items():
             print(f"{n}: lid gap closed {c['ours']:.2f} (ICT's shape: {c['ict']:.2f}); per head "
                   + ", ".join(f"{o:.2f}/{t:.2f}" for o, t in zip(c["ours_per_head"], c["ict_per_head"])))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from skin_scenes import sheet
-from usd_autorig.expressions.actuators import LIP_TURN_DEGREES, pseudo_field
+from usd_autorig.expressions.actuators import LIP_ROOT_ACROSS, LIP_TURN_DEGREES, pseudo_field
 from usd_autorig.expressions.controls import face_controls
 
 
@@ -29,10 +29,17 @@ def test_the_roll_turns_each_cross_section_rigidly_in_or_out():
         assert len(idx) and np.isfinite(d).all()
         on_lip = (v[idx, 1] < 1e-9) if below else (v[idx, 1] > -1e-9)
         assert on_lip.all()  # one lip only
-        # into the mouth the lip's surface moves back (-z), rolled out it comes forward (all but a
-        # sliver at the seam, which turns about the pivot behind it)
-        away = np.abs(v[idx, 1]) > 0.05
-        assert np.all(d[(w > 0.5) & away, 2] < 0) if inward else np.all(d[(w > 0.5) & away, 2] > 0)
+        # the lip hinges at its root (LIP_ROOT_ACROSS mouth widths across it, behind the seam): turned
+        # into the mouth the lip between the seam and the root moves back (-z) and toward the other
+        # lip while the skin beyond the root comes forward; turned out, the other way round
+        across = np.abs(v[idx, 1])
+        root = LIP_ROOT_ACROSS * 0.8
+        lip, beyond = (w > 0.5) & (across < 0.8 * root), (w > 0.5) & (across > 1.5 * root)
+        toward = d[:, 1] * (1.0 if below else -1.0)  # toward the other lip
+        sign = 1.0 if inward else -1.0
+        assert lip.any() and beyond.any()
+        assert np.all(sign * d[lip, 2] < 0) and np.all(sign * toward[lip] > 0)
+        assert np.all(sign * d[beyond, 2] > 0)
         # the lip's middle (weight 1): points of one cross-section (the same x) keep their distances,
         # and the chord between two of them turns by the roll angle about the lip's axis (x)
         full = w > 1 - 1e-9

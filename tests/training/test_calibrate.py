@@ -160,3 +160,23 @@ def test_every_mouth_shape_may_roll_and_turn_its_lips_in_and_out():
         assert rolls <= set(_tokens(_terms(name))), name
     for name in ("jawOpen", "browDownLeft", "eyeBlinkRight"):
         assert not {t for t in _tokens(_terms(name)) if t.startswith("pseudo:lip_")}, name
+
+
+def test_a_fit_turns_each_lip_one_way_only():
+    from usd_autorig.training.calibrate import _bounded_fit, _one_way_fit
+
+    # columns: turn the lower lip in, turn it out, one muscle; a target that the free fit matches
+    # best by both turns at once (their sum is a third column's pull, not a turn either way)
+    rng = np.random.default_rng(3)
+    into, out, muscle = rng.normal(size=(3, 40))
+    cols = np.stack([into, out, muscle], axis=1)
+    target = 0.6 * into + 0.4 * out + 0.3 * muscle
+    keys = ["m:pseudo:lip_turn_lower", "m:pseudo:lip_turn_out_lower", "m:mentalis"]
+    gram, rhs, upper = cols.T @ cols, cols.T @ target, np.array([1.0, 1.0, 5.0])
+    free = _bounded_fit(gram, rhs, upper)
+    assert free[0] > 0.5 and free[1] > 0.3  # the free fit uses both directions
+    x = _one_way_fit(gram, rhs, upper, keys)
+    assert x[1] == 0.0 and x[0] > 0.5 and x[2] > 0.0  # the weaker direction dropped, the rest refitted
+    # with the turns in opposite lips there is no clash: the free fit stands
+    other = ["m:pseudo:lip_turn_lower", "m:pseudo:lip_turn_out_upper", "m:mentalis"]
+    np.testing.assert_allclose(_one_way_fit(gram, rhs, upper, other), free)

@@ -53,6 +53,8 @@ __all__ = [
     "APONEUROTIC_SHEETS",
     "BROW_DEPRESSORS",
     "LIP_TURNS",
+    "LIP_ROOT_ACROSS",
+    "LIP_ROOT_DEPTH",
     "LIP_TURN_DEGREES",
     "parse_token",
     "muscle_field",
@@ -438,22 +440,29 @@ LIP_TURNS = ("pseudo:lip_turn_upper", "pseudo:lip_turn_lower", "pseudo:lip_turn_
              "pseudo:lip_turn_out_lower")
 #: how far a lip turns at activation 1, degrees
 LIP_TURN_DEGREES = 45.0
+#: where a lip turns about, mouth widths: its root, this far from the seam across the lip (down for
+#: the lower lip, up for the upper) and this far behind the seam (the lip hinges where it joins the
+#: chin or the philtrum, its free edge at the seam swinging in or out; ICT-FaceKit's artist
+#: mouthRollLower lifts the lower lip's front and takes it back, the chin below forward)
+LIP_ROOT_ACROSS = 0.2
+LIP_ROOT_DEPTH = 0.12
 
 
 def _lip_turn(v: NDArray, c: FaceControls, lips: LipAnalysis | None, upper: bool,
               outward: bool = False) -> tuple[NDArray, NDArray, NDArray]:
-    """The lip turn: each cross-section of one lip turns about the lip's own long axis near the seam.
+    """The lip turn: each cross-section of one lip turns about the lip's own long axis at its root.
 
     The seam is modelled as the curve through the inner-lip midpoint and the two mouth corners
     (lateral offset ``s`` along ``left``, a quadratic set-back toward the corners, so it follows
     the dental arch); a vertex turns about the tangent of that curve at its own ``s``, around a
-    pivot 4 % of the mouth width behind the seam (the lip's core), by the same angle over the
-    whole lip (a rigid turn of the cross-section, not a shear), fading out along the lip toward
-    the corners and, beyond the lip (0.22 to 0.45 mouth widths from the pivot), onto the skin
-    around it. The lower lip turns into the mouth for a positive angle, the upper lip for a
-    negative one (rolling in; ``outward``: the other way, the lip everted as in a funnel or a
-    pucker); its side is the lower-lip label of ``lips``. Returns
-    (index (k,), weight (k,), displacement (k, 3)), working units.
+    pivot at the lip's root (:data:`LIP_ROOT_ACROSS` mouth widths from the seam across the lip,
+    :data:`LIP_ROOT_DEPTH` behind it), by the same angle over the whole lip (a rigid turn of the
+    cross-section, not a shear), fading out along the lip toward the corners and, beyond the lip
+    (0.25 to 0.45 mouth widths from the pivot), onto the skin around it. Turning in, the lip's free
+    edge (at the seam) goes back into the mouth and its front turns toward the other lip, while
+    the skin beyond the root (the chin, the philtrum) comes forward; ``outward``: the other way,
+    the lip everted as in a funnel or a pucker. Its side is the lower-lip label of ``lips``.
+    Returns (index (k,), weight (k,), displacement (k, 3)), working units.
     """
     width = c.mouth_width
     mid = 0.5 * (c.lip_upper + c.lip_lower)
@@ -464,20 +473,21 @@ def _lip_turn(v: NDArray, c: FaceControls, lips: LipAnalysis | None, upper: bool
     rel = v - mid
     s = rel @ left
     t = np.clip(s / half, -1.5, 1.5)
-    pivot = mid + np.outer(s, left) + np.outer(t * t, set_back) - 0.04 * width * c.forward
+    root = (LIP_ROOT_ACROSS * (1.0 if upper else -1.0)) * c.up - LIP_ROOT_DEPTH * c.forward
+    pivot = mid + np.outer(s, left) + np.outer(t * t, set_back) + width * root
     tangent = left + np.outer(2.0 * t / half, set_back)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     arm = v - pivot
     across = arm - np.einsum("ij,ij->i", arm, tangent)[:, None] * tangent
     rho = np.linalg.norm(across, axis=1)
     along = smoothstep((1.1 - np.abs(t)) / 0.6)
-    beyond = 1.0 - smoothstep((rho - 0.22 * width) / (0.23 * width))
+    beyond = 1.0 - smoothstep((rho - 0.25 * width) / (0.2 * width))
     lower_label = lips.lower if lips is not None else ((v - c.mouth_centre) @ c.up < 0).astype(float)
     side = (1.0 - lower_label) if upper else lower_label
     inside = (v - c.mouth_centre) @ c.forward > -0.25 * c.face_size
     w = along * beyond * side * inside
     idx = np.flatnonzero(w > 1e-4)
-    angle = np.radians(LIP_TURN_DEGREES) * w[idx] * (-1.0 if upper else 1.0) * (-1.0 if outward else 1.0)
+    angle = np.radians(LIP_TURN_DEGREES) * w[idx] * (1.0 if upper else -1.0) * (-1.0 if outward else 1.0)
     k, p = tangent[idx], across[idx]  # turn the part across the axis (the part along it stays)
     cos, sin = np.cos(angle)[:, None], np.sin(angle)[:, None]
     turned = p * cos + np.cross(k, p) * sin

@@ -308,6 +308,53 @@ def _bounded_fit(gram: NDArray, rhs: NDArray, upper: NDArray) -> NDArray:
     return lsq_linear(a, b, bounds=(np.zeros(k), upper), method="bvls").x
 
 
+#: per lip, the pseudo-actuators that turn it into the mouth and those that turn it out of it: a
+#: fit may use one direction per lip, never both (a turn in and a turn out of the same lip sum to a
+#: pull of the whole cross-section toward its pivot, which thins the lip instead of turning it)
+LIP_DIRECTIONS = (
+    (("m:pseudo:lip_roll_upper", "m:pseudo:lip_turn_upper"), ("m:pseudo:lip_turn_out_upper",)),
+    (("m:pseudo:lip_roll_lower", "m:pseudo:lip_turn_lower"), ("m:pseudo:lip_turn_out_lower",)),
+)
+
+
+def _one_way_fit(gram: NDArray, rhs: NDArray, upper: NDArray, keys: list[str]) -> NDArray:
+    """:func:`_bounded_fit` with each lip turned one way only (:data:`LIP_DIRECTIONS`).
+
+    Where the free fit turns a lip both into and out of the mouth, the direction with the smaller
+    summed coefficient is dropped and the fit repeated without it.
+
+    Parameters
+    ----------
+    gram : (k, k) float64
+    rhs : (k,) float64
+    upper : (k,) float64
+        Upper bounds of the coefficients.
+    keys : list of str
+        The k basis terms' keys (:attr:`BasisTerm.key`).
+
+    Returns
+    -------
+    (k,) float64
+        The coefficients, zero on dropped terms.
+    """
+    col = {k: i for i, k in enumerate(keys)}
+    allowed = np.ones(len(keys), bool)
+    for _ in range(len(LIP_DIRECTIONS) + 1):
+        i = np.flatnonzero(allowed)
+        x = np.zeros(len(keys))
+        x[i] = _bounded_fit(gram[np.ix_(i, i)], rhs[i], upper[i])
+        clash = False
+        for into, out in LIP_DIRECTIONS:
+            a = [col[k] for k in into if k in col]
+            b = [col[k] for k in out if k in col]
+            if x[a].sum() > 1e-3 and x[b].sum() > 1e-3:
+                allowed[b if x[b].sum() < x[a].sum() else a] = False
+                clash = True
+        if not clash:
+            break
+    return x
+
+
 def _travel_length(muscle) -> float:
     """Reference length for :data:`MAX_SKIN_TRAVEL` (file units)."""
     if muscle.kind == "sphincter":
@@ -401,6 +448,7 @@ def fit_recipes(heads: list[CalibrationHead], names=None, settings=None, refine:
 
     bounds = {n: np.array([upper(t) for t in term_sets[n]]) for n in names}
     idx = {n: np.array([col[t.key] for t in term_sets[n]]) for n in names}
+    keys_of = {n: [t.key for t in term_sets[n]] for n in names}
     correction = {n: np.zeros(nk) for n in names}
     step = dict.fromkeys(names, 1.0)
     scale_up = len(heads) / max(n_refine, 1)
@@ -410,7 +458,7 @@ def fit_recipes(heads: list[CalibrationHead], names=None, settings=None, refine:
     for rnd in range(refine + 1):
         for n in names:
             i = idx[n]
-            coefs[n] = _bounded_fit(gram[np.ix_(i, i)], (rhs[n] - correction[n])[i], bounds[n])
+            coefs[n] = _one_way_fit(gram[np.ix_(i, i)], (rhs[n] - correction[n])[i], bounds[n], keys_of[n])
         if n_refine == 0:
             break
         # solve the fitted recipes for real (unscaled activations, no gains) on the refinement heads
