@@ -40,7 +40,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.expressions.actuators import PSEUDO_ACTUATORS, ActuatorField, parse_token
+from usd_autorig.expressions.actuators import LIP_TURNS, PSEUDO_ACTUATORS, ActuatorField, parse_token
 from usd_autorig.expressions.controls import FaceControls
 from usd_autorig.expressions.recipes import muscle_gains
 from usd_autorig.geometry.folds import FoldTest
@@ -131,8 +131,11 @@ class SkinModel:
         self.actuators = fields = ActuatorFields(v0, vertex_normals(v0, fs), graph, skin, cw, self.parts.lips,
                                                  working, dict(gains or {}))
         # the matrix uses the fields of whole muscles and pseudo-actuators; qualified tokens
-        # (modes, sectors) reach a subset of their muscle's skin and are evaluated on demand
-        base = {parse_token(t)[0] for t in tokens} | set(working) | (set(PSEUDO_ACTUATORS) if cw is not None else set())
+        # (modes, sectors) reach a subset of their muscle's skin and are evaluated on demand, and so
+        # are the lip turns (cut to the region the others make, as calibration fitted them), so a
+        # library that uses them leaves every other shape as it was
+        base = ({parse_token(t)[0] for t in tokens if t not in LIP_TURNS} | set(working)
+                | (set(PSEUDO_ACTUATORS) if cw is not None else set()))
         for tok in sorted(base):
             fields.field(tok)
         support = fields.support()
