@@ -57,3 +57,20 @@ def test_the_roll_turns_each_cross_section_rigidly_in_or_out():
             assert np.isclose(angle, LIP_TURN_DEGREES, atol=1e-6)
         # it fades out smoothly toward the corners and away from the lip
         assert w.min() < 0.05 and np.all((w >= 0) & (w <= 1))
+
+
+def test_a_library_using_the_turns_leaves_the_other_shapes_as_they_were():
+    """The turns' fields are cut to the region the other actuators make (as calibration fitted
+    them): a model prepared for a recipe that turns a lip solves every other recipe as before."""
+    from usd_autorig.expressions.actuators import LIP_TURNS, PSEUDO_ACTUATORS
+    from usd_autorig.expressions.recipes import Recipe
+    from usd_autorig.simulation.model import build_model
+
+    v, f, c = _mouth_on_a_sheet()
+    roll = Recipe("roll", "custom", ("pseudo:lip_roll_lower",), (1.0,))
+    turn = Recipe("turn", "custom", ("pseudo:lip_turn_lower",), (1.0,))
+    plain = build_model(v, f, [], None, c, tokens=list(PSEUDO_ACTUATORS))
+    with_turns = build_model(v, f, [], None, c, tokens=list(PSEUDO_ACTUATORS) + list(LIP_TURNS))
+    (a,), (b, t) = plain.solve([roll]), with_turns.solve([roll, turn])
+    np.testing.assert_allclose(a, b, atol=1e-12)
+    assert np.abs(t).max() > 1e-3  # the turn itself moves the lip
