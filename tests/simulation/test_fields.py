@@ -6,7 +6,24 @@ import numpy as np
 
 from skin_scenes import sheet, waters_muscle
 from usd_autorig.expressions.actuators import muscle_field
+from usd_autorig.expressions.lips import falloff
 from usd_autorig.geometry.surface import vertex_normals
+
+
+def test_the_fall_off_meets_zero_with_zero_slope_and_keeps_the_cosines_strength():
+    """The fields' fall-off: 1 at the centre, 0 from the edge on, falling all the way, with a slope
+    that goes to zero at the edge (no kink where a field's reach ends; a plain cosine's slope there
+    is pi/2), and nearly the plain cosine's integral (the calibrated recipes keep their strength)."""
+    r = np.linspace(0.0, 1.2, 120001)
+    f = falloff(r)
+    assert f[0] == 1.0 and np.all(f[r >= 1.0] == 0.0) and np.all(np.diff(f) <= 1e-15)
+    slope = -np.gradient(f, r)
+    near_edge = (r > 0.999) & (r < 1.0)
+    assert slope[near_edge].max() < 0.02  # a plain cosine: pi/2
+    assert slope.max() < 2.0  # no steep step inside either
+    inside = r <= 1.0
+    cosine = np.cos(np.pi / 2 * r[inside])
+    assert np.trapezoid(f[inside], r[inside]) > 0.95 * np.trapezoid(cosine, r[inside])
 
 
 def test_waters_field_profile_on_flat_sheet():
@@ -19,9 +36,9 @@ def test_waters_field_profile_on_flat_sheet():
     axis = (m.insertion - o) / m.length
     mu = np.arccos(np.clip(rel @ axis / dist, -1, 1))
     omega = np.radians(m.influence_angle)
-    ang = np.cos(mu / omega * np.pi / 2)
+    ang = falloff(mu / omega)
     rs, rf = m.start_radius, m.falloff_radius
-    rad = np.where(dist <= rs, np.cos((1 - dist / rs) * np.pi / 2), np.cos((dist - rs) / (rf - rs) * np.pi / 2))
+    rad = np.where(dist <= rs, falloff(1 - dist / rs), falloff((dist - rs) / (rf - rs)))
     np.testing.assert_allclose(fld.weight, ang * rad, atol=1e-9)
     # every moved vertex is inside the cone and the fall-off radius; it moves toward the origin in the sheet
     assert np.all(mu <= omega + 1e-9) and np.all(dist <= rf + 1e-9)
@@ -59,18 +76,18 @@ def test_frontalis_lifts_the_brow_and_draws_the_galea_forward_with_no_step():
     # ... and nothing moves past its end: the reach is the fibres plus the galea
     assert u.max() <= 0.5 * (1 + GALEA_LENGTH) + 1e-9
     # no step where the fibres meet the galea or where the galea ends: along the column (grid step
-    # 0.1 zone lengths) neighbours differ by at most what the fibres' cosine changes over one step
-    # (pi / 20 of the peak), and the last vertices of the galea move almost nothing
+    # 0.1 zone lengths) neighbours differ by at most what the fibres' fall-off changes over one step
+    # (its largest step over a tenth of its reach), and the last vertices of the galea move almost nothing
     dense = fld.dense(len(v))[:, 1]
     up = np.flatnonzero((np.abs(v[:, 0]) < 1e-9) & (v[:, 1] >= -0.5 - 1e-9))
     along = dense[up[np.argsort(v[up, 1])]]
-    assert np.abs(np.diff(along)).max() <= 1.02 * np.sin(np.pi / 20) * along.max()
+    assert np.abs(np.diff(along)).max() <= 1.02 * np.abs(np.diff(falloff(np.linspace(0, 1, 11)))).max() * along.max()
     # across the fibres: full weight over the zone's width (0.3), fading to nothing at twice its half
     # width (the bellies meet their neighbours), with no step at the edge
     brow = np.abs(p[:, 1] + 0.5) < 1e-9
     assert fld.weight[brow & (np.abs(p[:, 0]) < 0.15 + 1e-9)].min() > 0.99
     assert np.abs(p[:, 0]).max() < 0.3
-    np.testing.assert_allclose(fld.weight[brow & (np.abs(p[:, 0]) > 0.25 - 1e-9)], np.cos(np.pi / 3), atol=1e-6)
+    np.testing.assert_allclose(fld.weight[brow & (np.abs(p[:, 0]) > 0.25 - 1e-9)], falloff(2 / 3), atol=1e-6)
 
 
 def test_a_sheet_that_is_not_the_frontalis_keeps_its_zone():

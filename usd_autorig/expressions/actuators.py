@@ -41,7 +41,7 @@ from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
 from usd_autorig.expressions.controls import FaceControls, rotate_about
-from usd_autorig.expressions.lips import LipAnalysis, smoothstep
+from usd_autorig.expressions.lips import LipAnalysis, falloff, smoothstep
 from usd_autorig.geometry.surface import edge_lengths
 from usd_autorig.muscles.model import Muscle
 
@@ -200,12 +200,8 @@ def _linear(m: Muscle, v: NDArray, nrm: NDArray, tree: cKDTree, graph) -> tuple[
     axis = (ins - o) / length
     cosmu = np.divide(rel @ axis, dist, out=np.ones_like(dist), where=dist > 0)
     mu = np.arccos(np.clip(cosmu, -1, 1))
-    ang = np.where(mu <= omega, np.cos(mu / omega * np.pi / 2), 0.0)
-    rad = np.where(
-        dist <= rs,
-        np.cos((1 - dist / rs) * np.pi / 2),
-        np.where(dist <= rf, np.cos((dist - rs) / (rf - rs) * np.pi / 2), 0.0),
-    )
+    ang = falloff(mu / omega)
+    rad = np.where(dist <= rs, falloff(1 - dist / rs), falloff((dist - rs) / (rf - rs)))
     w = ang * rad
     keep = w > 1e-4
     idx, p, w = idx[keep], p[keep], w[keep]
@@ -243,20 +239,20 @@ def _sheet(m: Muscle, v: NDArray, nrm: NDArray, tree: cKDTree, graph) -> tuple[N
     # signed weight along the fibres: 1 at the insertion, 0 at the origin line (the skin pulled
     # toward the origin); over the galea, negative (drawn toward the insertion) as a smooth bump
     # with zero slope at both ends, so the field has no step and no kink
-    along = np.where(u <= lz, np.cos(np.pi / 2 * np.clip(u / lz, 0.0, 1.0)), 0.0)
+    along = falloff(u / lz)
     if galea > 0:
         s_g = np.clip((u - lz) / galea, 0.0, 1.0)
         along = np.where(u <= lz, along, -GALEA_DRAW * np.sin(np.pi * s_g) ** 2)
-    ru = np.where(u >= 0, along, np.where(-u <= margin, np.cos(np.pi / 2 * np.minimum(-u / margin, 1.0)), 0.0))
+    ru = np.where(u >= 0, along, falloff(-u / margin))
     if galea > 0:
         # the frontalis bellies have no lateral edge of their own: medially they meet each other
         # (and the procerus) over the glabella, laterally the next belly; full weight across the
         # zone's width, then a cosine fall-off over as much again
         edge = np.clip((np.abs(lat) - width / 2) / (width / 2), 0.0, 1.0)
-        rv = np.where(np.abs(lat) <= width, np.cos(np.pi / 2 * edge), 0.0)
+        rv = falloff(edge)
     else:
-        rv = np.where(np.abs(lat) <= width / 2, np.cos(np.pi / 2 * np.abs(lat) / (width / 2)), 0.0)
-    signed = ru * rv * (np.abs(depth) < 0.6 * (lz + galea))
+        rv = falloff(np.abs(lat) / (width / 2))
+    signed = ru * rv * (1.0 - smoothstep((np.abs(depth) / (0.6 * (lz + galea)) - 0.8) / 0.4))
     w = np.abs(signed)
     keep = w > 1e-4
     idx, w, signed, u = idx[keep], w[keep], signed[keep], u[keep]
@@ -309,8 +305,8 @@ def _sphincter(
     rel = v[idx] - c
     x, y, z = rel @ xh, rel @ yh, rel @ zh
     r = np.sqrt((x / (s * a)) ** 2 + (y / (s * b)) ** 2)
-    f = np.where(r <= 1, np.cos(np.pi / 2 * np.minimum(r, 1)), 0.0)
-    f = f * np.clip(1.5 - np.abs(z) / (s * max(depth, 1e-12) * 1.5), 0, 1)
+    f = falloff(r)
+    f = f * smoothstep(1.5 - np.abs(z) / (s * max(depth, 1e-12) * 1.5))
     f = f * _sector_weight(np.c_[x, y], sector, 0.25 * b)
     if mode in SPHINCTER_MODES:
         kx, ky, kz = SPHINCTER_MODES[mode]
@@ -410,10 +406,10 @@ def pseudo_field(
     x = lr @ c.left / (0.5 * c.mouth_width * 1.1)
     y = lr @ c.up / (0.5 * c.mouth_width * 0.8)
     r = np.sqrt(x * x + y * y)
-    f = np.where(r < 1, np.cos(np.pi / 2 * np.minimum(r, 1)), 0.0) * (lr @ c.forward > -0.25 * c.face_size)
+    f = falloff(r) * (lr @ c.forward > -0.25 * c.face_size)
     if token in ("pseudo:lip_shift_R", "pseudo:lip_shift_L"):
         r2 = r / 1.6
-        f2 = np.where(r2 < 1, np.cos(np.pi / 2 * np.minimum(r2, 1)), 0.0) * (lr @ c.forward > -0.25 * c.face_size)
+        f2 = falloff(r2) * (lr @ c.forward > -0.25 * c.face_size)
         sign = -1.0 if token.endswith("_R") else 1.0
         idx = np.flatnonzero(f2 > 1e-4)
         return idx, f2[idx], (sign * 0.25 * c.mouth_width * f2[idx])[:, None] * c.left

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.expressions.lips import LipAnalysis, smoothstep
+from usd_autorig.expressions.lips import LipAnalysis, falloff, smoothstep
 from usd_autorig.geometry.surface import edge_adjacency, laplacian_smooth
 
 __all__ = [
@@ -386,7 +386,7 @@ def jaw_weights(
         y = lr @ c.up / (0.5 * c.mouth_width * 0.9)
         z = np.maximum(-(lr @ c.forward), 0.0) / (0.15 * c.face_size)  # depth into the mouth
         r = np.sqrt(x * x + y * y + z * z)
-        f = np.where(r < 1, np.cos(np.pi / 2 * np.minimum(r, 1)), 0.0)
+        f = falloff(r)
         w = f * lips.lower + (1 - f) * w
     return np.clip(w, 0.0, 1.0)
 

@@ -26,6 +26,21 @@ def smoothstep(t: NDArray) -> NDArray:
     return t * t * (3 - 2 * t)
 
 
+#: how close to the edge :func:`falloff` stays a plain cosine: its power is ``1 + r^k`` for this k
+FALLOFF_SHARPNESS = 8.0
+
+
+def falloff(r: NDArray) -> NDArray:
+    """A cosine fall-off with a C1 edge: ``cos(pi/2 r)^(1 + r^k)`` of ``r`` clipped to [0, 1] (k:
+    :data:`FALLOFF_SHARPNESS`). 1 at ``r = 0``, 0 from ``r = 1`` on, and, as its power reaches 2 at the
+    edge, zero slope there: a field that fades out by it has no kink where its reach ends (a plain
+    cosine meets zero at an angle, a crease along the field's edge). Inside, the power stays near 1,
+    so the field keeps the plain cosine's strength (97 % of its integral along a line, 94 % over a
+    disc; cos^2 keeps 79 % and 65 %, and the calibrated recipes would fall short)."""
+    r = np.clip(r, 0.0, 1.0)
+    return np.where(r < 1.0, np.cos(np.pi / 2 * r) ** (1.0 + r ** FALLOFF_SHARPNESS), 0.0)
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class LipAnalysis:
     """Whether the lips (or lids) are separate surfaces, and which side each vertex is on.

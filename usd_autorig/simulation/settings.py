@@ -36,6 +36,11 @@ class SolverSettings:
         Thickness-preservation weight per unit area.
     lid : float
         Extra attachment weight on eyelid vertices (the lids follow the control).
+    smoothness : float
+        Weight per unit area of the Dirichlet energy of the skin's motion beyond its control targets
+        (``|grad (x - b)|^2``, b the jaw- and lid-moved rest; no rotation let free, unlike the
+        membrane): spreads a bend the muscle targets put between neighbouring small triangles over
+        the skin around them (a crease into a curve). 0 turns it off.
     iterations : int
         Most local/global iterations per shape.
     tolerance : float
@@ -72,6 +77,7 @@ class SolverSettings:
     muscle: float = 500.0
     thickness: float = 50.0
     lid: float = 4000.0
+    smoothness: float = 2.5
     iterations: int = 6
     tolerance: float = 1e-3
     margin: float = 0.08

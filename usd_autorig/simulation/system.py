@@ -92,6 +92,9 @@ class FactoredSystem:
     membrane_load : (nf, 2m) CSR float64
         ``G^T W`` on the free rows, both gradient columns side by side: maps the projected
         gradients of the local step to the right-hand side.
+    smooth_rows : (nf, nl) CSR float64 or None
+        The free rows of the smoothness term's matrix ``K_s`` (None without one): its pull on the
+        free vertices is ``K_s`` times the control targets.
     """
 
     settings: SolverSettings
@@ -106,6 +109,7 @@ class FactoredSystem:
     factor: Cholesky
     fixed_coupling: csr_matrix
     membrane_load: csr_matrix
+    smooth_rows: csr_matrix | None
 
     @classmethod
     def build(cls, membrane: Membrane, local: LocalVertices, bones: BoneTargets, backing: SkullBacking,
@@ -132,6 +136,20 @@ class FactoredSystem:
         if backing.present:
             thickness[backing.index] = vert_area[backing.index] * s.thickness
         weighted, matrix = membrane.stiffness()
+        # smoothness: the Dirichlet energy of what the skin moves beyond its control targets b (jaw,
+        # lids), smoothness * area * |grad (x - b)|^2 per triangle (the membrane's operator with no
+        # rotation let free). The muscle fields vary at the scale of their fall-offs, but their sum
+        # still turns neighbouring small triangles (the lips, the mouth corners, the inside of the
+        # mouth) against each other, which the membrane (free to rotate every triangle) does not
+        # resist: this spreads such a bend over the skin around it, at no extra cost (the same
+        # sparsity, one factor). Against the targets, not the rest shape, so the jaw still parts the lips.
+        smooth_rows = None
+        if s.smoothness > 0:
+            w = diags(membrane.area * s.smoothness)
+            g0, g1 = membrane.gradient_columns
+            dirichlet = (g0.T @ w @ g0 + g1.T @ w @ g1).tocsr()
+            smooth_rows = dirichlet[local.free].tocsr()
+            matrix = matrix + dirichlet
         point = (attachment + muscle + thickness)[loc]
         # a free vertex that no usable triangle touches (unreferenced, or only in degenerate
         # triangles) has no stiffness at all: pin it to its target so the system stays regular
@@ -143,7 +161,8 @@ class FactoredSystem:
         free, fixed = local.free, local.fixed
         free_block = matrix[free][:, free]
         return cls(s, local, membrane, backing, attachment, muscle, thickness, pin, free_block, Cholesky(free_block),
-                   matrix[free][:, fixed].tocsr(), sparse_hstack([g[free] for g in weighted]).tocsr())
+                   matrix[free][:, fixed].tocsr(), sparse_hstack([g[free] for g in weighted]).tocsr(),
+                   smooth_rows)
 
     def iterate(self, bones: NDArray[np.float64], offsets: NDArray[np.float64]) -> NDArray[np.float64]:
         """Solve a batch of shapes by local/global iterations.
@@ -172,8 +191,12 @@ class FactoredSystem:
         point_rhs = point_weight[:, None] * bones + muscle_weight[:, None] * offsets  # (3, nl, S)
         x = bones + offsets
         # the rim (fixed) vertices stay at their targets: their pull on the free ones is the same every iteration
-        rhs_fixed = np.stack([point_rhs[k][free] - self.fixed_coupling @ x[k][fixed]
-                              for k in range(3)])  # (3, n_free, S)
+        rhs_fixed = np.stack([point_rhs[k][free] - self.fixed_coupling @ x[k][fixed] for k in range(3)])  # (3, nf, S)
+        if self.smooth_rows is not None:
+            # the smoothness term pulls the displacement's gradient toward the controls' (the jaw and
+            # lids move the skin as their smooth weights say; what the muscles add is smoothed)
+            for k in range(3):
+                rhs_fixed[k] += self.smooth_rows @ bones[k]
         # thickness planes move with their vertex's control transform (anchor displacement ~ bone displacement)
         backing = self.backing
         if backing.present:
