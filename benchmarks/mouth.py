@@ -12,10 +12,11 @@ Per ICT-FaceKit identity calibration never used (default seeds 1000-1004), rigge
   the head; a corrective on top of its base), ours and ICT's (target: 0);
 * **creases**: per mouth shape the face edges (ICT vertices 0:9409) whose dihedral angle changes
   by more than 20 degrees (:func:`usd_autorig.geometry.folds.bent_edges`), ours over ICT's
-  artist shape of the same name (target <= 1).
+  artist shape of the same name (target <= 1). ``--all``: every ARKit shape ICT has an artist
+  shape for (brows, lids, cheeks and nose too), not only the mouth's.
 
     PYTHONPATH=. python benchmarks/expressions.py --only mouth [--seeds 1000:1005] [-o OUT.json]
-    PYTHONPATH=. python benchmarks/mouth.py [--seeds 1000:1005] [-o OUT.json]
+    PYTHONPATH=. python benchmarks/mouth.py [--seeds 1000:1005] [--all] [-o OUT.json]
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ def lip_gap(vertices: np.ndarray, displacement: np.ndarray, landmarks68: np.ndar
     return float(np.mean([np.linalg.norm(x[landmarks68[a]] - x[landmarks68[b]]) for a, b in LIP_PAIRS]) / eyes)
 
 
-def head_figures(seed: int, folder: Path, artist: dict) -> dict:
+def head_figures(seed: int, folder: Path, artist: dict, shapes=MOUTH) -> dict:
     from usd_autorig.expressions.controls import controls_from_mediapipe
     from usd_autorig.expressions.recipes import library
     from usd_autorig.geometry.folds import FoldTest, bent_edges
@@ -72,7 +73,7 @@ def head_figures(seed: int, folder: Path, artist: dict) -> dict:
     layer = build_muscles(head, marks, predictor=read_predictor(default_predictor_path()))
     by = {r.name: r for r in library([m.name for m in layer.muscles])}
     model = build_model(head.vertices, head.faces, layer.muscles, layer.skull, controls_from_mediapipe(marks.dense))
-    names = [n for n in MOUTH if n in by]
+    names = [n for n in dict.fromkeys(("jawOpen",) + tuple(shapes)) if n in by]
     solved = dict(zip(names, model.solve([by[n] for n in names])))
     v, f = head.vertices, head.faces
     lm = np.load(NPZ)["landmarks_multipie68"]
@@ -97,13 +98,13 @@ def head_figures(seed: int, folder: Path, artist: dict) -> dict:
             "shapes": shapes}
 
 
-def mouth(seeds) -> dict:
-    artist = ict_artist_shapes(MOUTH)
+def mouth(seeds, shapes=MOUTH) -> dict:
+    artist = ict_artist_shapes(set(shapes) | {"jawOpen"})
     heads = []
     with tempfile.TemporaryDirectory(prefix="usd_autorig_mouth_") as tmp:
         for seed in seeds:
             log.info("mouth: ict%d", seed)
-            heads.append(head_figures(seed, Path(tmp), artist))
+            heads.append(head_figures(seed, Path(tmp), artist, shapes))
     return {"seeds": list(seeds), "crease_degrees": CREASE_DEGREES, "heads": heads}
 
 
@@ -145,11 +146,17 @@ def record(rec: Recorder, out: dict) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", default="1000:1005", help="ICT identity seeds, A:B or N, comma-separated")
+    ap.add_argument("--all", action="store_true", help="every ARKit shape ICT has, not only the mouth's")
     add_options(ap)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     seeds = list(parse_seeds(args.seeds))
-    out = mouth(seeds[:1] if args.quick else seeds)
+    if args.all:
+        from usd_autorig.expressions.recipes import ARKIT_52
+        shapes = tuple(n for n in ARKIT_52 if n in ict_artist_shapes(ARKIT_52))
+    else:
+        shapes = MOUTH
+    out = mouth(seeds[:1] if args.quick else seeds, shapes)
     print_table(out)
     rec = Recorder("mouth")
     record(rec, out)

@@ -247,7 +247,7 @@ def _sheet(m: Muscle, v: NDArray, nrm: NDArray, tree: cKDTree, graph) -> tuple[N
     if galea > 0:
         # the frontalis bellies have no lateral edge of their own: medially they meet each other
         # (and the procerus) over the glabella, laterally the next belly; full weight across the
-        # zone's width, then a cosine fall-off over as much again
+        # zone's width, then a fall-off (:func:`falloff`) over as much again
         edge = np.clip((np.abs(lat) - width / 2) / (width / 2), 0.0, 1.0)
         rv = falloff(edge)
     else:
