@@ -4,13 +4,13 @@ Each measurement is a fresh process, the two trees alternating run by run so tha
 the machine is doing weighs on both alike:
 
 * ``import``: ``python -c "import usd_autorig.pipeline"`` (what every command pays first);
-* ``rig``: ``usdautorig rig`` on the bundled sample face (``python -m usd_autorig rig``), the
-  whole job, in one process, to a temporary folder.
+* ``rig``: ``usdautorig rig`` on the bundled sample face (or ``--head``; ``python -m usd_autorig
+  rig``), the whole job, in one process, to a temporary folder.
 
 The other revision is checked out in a temporary git worktree and run with the same Python
 (``PYTHONPATH`` points each run at its tree).
 
-    PYTHONPATH=. python benchmarks/startup.py [--against REV] [--runs 5] [--quick] [-o OUT.json]
+    PYTHONPATH=. python benchmarks/startup.py [--against REV] [--runs 5] [--head HEAD] [--quick] [-o OUT.json]
 
 ``--quick``: 2 runs each. ``-o``: the results in the schema of ``benchmarks/harness.py`` (medians of
 both trees and their ratio).
@@ -41,14 +41,14 @@ def _time(tree: Path, args: list[str], cwd: Path) -> float:
     return time.perf_counter() - t0
 
 
-def measure(trees: dict[str, Path], runs: int) -> dict:
+def measure(trees: dict[str, Path], runs: int, head: Path = SAMPLE) -> dict:
     cases = {"import": ["-c", "import usd_autorig.pipeline"]}
     out = {label: {"import": [], "rig": []} for label in trees}
     with tempfile.TemporaryDirectory(prefix="usd_autorig_startup_") as tmp:
         for k in range(runs):
             for label, tree in trees.items():
                 out[label]["import"].append(_time(tree, cases["import"], Path(tmp)))
-                rig = ["-m", "usd_autorig", "-q", "rig", str(SAMPLE), "-o", str(Path(tmp) / f"{label}{k}.usdc")]
+                rig = ["-m", "usd_autorig", "-q", "rig", str(head), "-o", str(Path(tmp) / f"{label}{k}.usdc")]
                 out[label]["rig"].append(_time(tree, rig, Path(tmp)))
     return {label: {case: {"median_s": round(statistics.median(v), 3), "runs_s": [round(x, 3) for x in v]}
                     for case, v in cases_.items()} for label, cases_ in out.items()}
@@ -58,6 +58,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--against", default="HEAD~1", help="the revision to compare with (default HEAD~1)")
     ap.add_argument("--runs", type=int, default=None, help="runs of each tree (default 5, --quick 2)")
+    ap.add_argument("--head", type=Path, default=SAMPLE, help="the head the rig runs on (default: the bundled sample)")
     add_options(ap)
     args = ap.parse_args(argv)
     args.runs = args.runs or (2 if args.quick else 5)
@@ -65,7 +66,7 @@ def main(argv=None) -> int:
         other = Path(tmp) / "tree"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(other), args.against], check=True)
         try:
-            res = measure({"this tree": ROOT, args.against: other}, args.runs)
+            res = measure({"this tree": ROOT, args.against: other}, args.runs, args.head.resolve())
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(other)], check=False)
     load = os.getloadavg()[0]
