@@ -24,7 +24,8 @@ from usd_autorig.geometry.align import kabsch_rotations
 from usd_autorig.geometry.polygons import index_ranges
 from usd_autorig.geometry.surface import edge_adjacency, triangle_incidence
 
-__all__ = ["FoldPatches", "FoldTest", "bent_edges", "folded_over", "fold_flags", "inverted_triangles", "new_folds"]
+__all__ = ["FoldPatches", "FoldTest", "SLIVER", "bent_edges", "folded_over", "fold_flags", "inverted_triangles",
+           "new_folds", "testable"]
 
 
 def _best_rigid(p: NDArray, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
@@ -91,6 +92,21 @@ def folded_over(x: NDArray, tris: NDArray, inc, inc_t) -> NDArray[np.bool_]:
     return dot <= 0
 
 
+#: a triangle whose smallest altitude is under this fraction of its longest edge has no orientation
+#: worth testing (ICT's heads have one or two: two corners 40 micrometres apart, its normal 81 degrees
+#: from its one-ring's at rest; the slightest motion turns it over, and settling it undid a blink)
+SLIVER = 0.01
+
+
+def testable(rest: NDArray, tris: NDArray) -> NDArray[np.bool_]:
+    """(t,) bool: the triangles ``tris`` (t, 3) whose fold is tested at ``rest`` (k, 3): not degenerate,
+    and not a sliver (smallest altitude at least :data:`SLIVER` times the longest edge: ``2 A / L^2``)."""
+    p = np.asarray(rest, np.float64)[tris]
+    twice_area = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    longest = np.linalg.norm(p[:, [1, 2, 0]] - p, axis=2).max(axis=1)
+    return (twice_area > 0) & (twice_area >= SLIVER * longest * longest)
+
+
 def _normals(pos: NDArray, tris: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     """The unnormalised normals of triangles ``tris`` (t, 3) at positions ``pos`` (k, 3), as their
     three (t,) components."""
@@ -120,7 +136,7 @@ class FoldPatches:
 
     ``rest`` (k, 3) are its rest positions, ``tris`` (t, 3) its triangles (local
     indices), ``counted`` (t,) the triangles whose folds count (not folded at rest,
-    not degenerate, and with every triangle around them in ``tris``), ``movable``
+    :func:`testable`, and with every triangle around them in ``tris``), ``movable``
     (k,) the vertices a repair may move, ``unit`` the face size in the units of
     ``rest`` (patch sizes are fractions of it, so they do not depend on the mesh
     resolution). ``side`` (k,) int, optional, splits the surface in two (0: the upper lip, 1: the
@@ -135,9 +151,7 @@ class FoldPatches:
         self.rest, self.tris, self.movable = rest, tris, movable
         self.side = None if side is None else np.asarray(side, np.int64)
         self.inc, self.inc_t = triangle_incidence(k, tris)
-        ok = np.linalg.norm(np.cross(rest[tris[:, 1]] - rest[tris[:, 0]], rest[tris[:, 2]] - rest[tris[:, 0]]),
-                            axis=1) > 0
-        self.counted = counted & ok & ~self.folded(rest.T[:, :, None])[:, 0]
+        self.counted = counted & testable(rest, tris) & ~self.folded(rest.T[:, :, None])[:, 0]
         adj = edge_adjacency(k, tris)
         self.adj = adj
         lengths = adj.tocoo()
@@ -327,16 +341,15 @@ class FoldTest:
     """The fold test of one mesh, built once for many shapes: which triangles a shape folds over.
 
     ``vertices`` (n, 3) float are the rest positions, ``faces`` (m, 3) int the triangles (all of
-    them: skin and parts). A triangle counts when it is neither degenerate nor folded at rest.
+    them: skin and parts). A triangle counts when it is :func:`testable` (neither degenerate nor a
+    sliver) and not folded at rest.
     """
 
     def __init__(self, vertices: NDArray, faces: NDArray):
         self.rest = np.asarray(vertices, float)
         self.faces = f = np.asarray(faces, np.int64)
         self.inc, self.inc_t = triangle_incidence(len(self.rest), f)
-        v = self.rest
-        ok = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1) > 0
-        self.counted = ok & ~self._flags(v)
+        self.counted = testable(self.rest, f) & ~self._flags(self.rest)
 
     def _flags(self, positions: NDArray) -> NDArray[np.bool_]:
         return folded_over(np.asarray(positions, float).T[:, :, None], self.faces, self.inc, self.inc_t)[:, 0]
