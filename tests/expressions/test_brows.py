@@ -25,8 +25,15 @@ def test_brow_shapes_move_the_forehead_with_icts_amplitude_on_a_held_out_identit
         cosine = ours @ theirs / (np.linalg.norm(ours) * np.linalg.norm(theirs))
         amplitude = np.linalg.norm(ours) / np.linalg.norm(theirs)
         if name.startswith("browDown"):
-            # the corrugator does not drag the upper forehead down (docs/expressions.md: limits)
-            assert cosine > 0.6 and 0.55 < amplitude < 1.5, (name, cosine, amplitude)
+            # the brow lowerer draws the brow down, not only in (the corrugator alone: cosine 0.69-0.71)
+            assert cosine > 0.75 and 0.65 < amplitude < 1.5, (name, cosine, amplitude)
+            # where ICT's brow moves, it comes down by most of ICT's travel (the corrugator alone
+            # lowered it by 15 % of that: its fibres run 19 degrees below the horizontal)
+            ref = h.references[name]
+            moved = np.linalg.norm(ref, axis=1) > 0.2 * np.linalg.norm(ref, axis=1).max()
+            up = h.controls.up
+            lowered = -(shapes[name][moved] @ up).mean() / -(ref[moved] @ up).mean()
+            assert 0.55 < lowered < 1.3, (name, lowered)
             continue
         # the raisers (before the forehead was reached: cosine 0.59-0.61, amplitude 0.41-0.57)
         assert cosine > 0.7 and 0.65 < amplitude < 1.5, (name, cosine, amplitude)

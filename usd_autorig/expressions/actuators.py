@@ -25,9 +25,11 @@ controls instead of a muscle record: ``pseudo:puff_L``/``_R`` (cheek
 pressure), ``pseudo:lip_roll_upper``/``_lower`` (the lip swung into the mouth about the
 straight lip line), ``pseudo:lip_turn_upper``/``_lower`` and ``pseudo:lip_turn_out_upper``/``_lower``
 (the lip's cross-section turned about its own long axis, into the mouth or out of it),
-``pseudo:lip_shift_L``/``_R`` (sideways shift of the mouth). The lip turns are evaluated on
-demand (they are not in :data:`PSEUDO_ACTUATORS`, whose fields every model prepares), so a
-library that does not use them solves as before.
+``pseudo:lip_shift_L``/``_R`` (sideways shift of the mouth), ``pseudo:brow_lower_L``/``_R`` (the
+brow drawn down over the eye: the depressor supercilii, procerus and the orbital orbicularis's
+upper fibres, which the 23-muscle template does not have, :data:`BROW_LOWERERS`). The lip turns
+and the brow lowerers are evaluated on demand (they are not in :data:`PSEUDO_ACTUATORS`, whose
+fields every model prepares), so a library that does not use them solves as before.
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ __all__ = [
     "PSEUDO_ACTUATORS",
     "APONEUROTIC_SHEETS",
     "BROW_DEPRESSORS",
+    "BROW_LOWERERS",
     "LIP_TURNS",
     "LIP_ROOT_ACROSS",
     "LIP_ROOT_DEPTH",
@@ -428,7 +431,48 @@ def pseudo_field(
         return idx, w[idx], moved - v[idx]
     if token in LIP_TURNS:
         return _lip_turn(v, c, lips, token.endswith("upper"), outward="_out_" in token)
+    if token in BROW_LOWERERS:
+        return _brow_lower(v, normals, c, 0 if token.endswith("_R") else 1)
     raise ValueError(f"unknown pseudo-actuator {token!r}")
+
+
+#: the brow lowerers: the brow drawn down over the eye, and bunched out over the orbital rim. The
+#: corrugator alone pulls the brow medially (its fibres run 19 degrees below the horizontal), so
+#: it lowers the brow by a third of its medial travel; ICT-FaceKit's artist browDown lowers the
+#: brow about as far as it draws it in and brings it forward by half as much again, over the
+#: whole brow and fading up the forehead: the depressor supercilii, the procerus and the orbital
+#: orbicularis's upper fibres, which the 23-muscle template does not have (docs/expressions.md)
+BROW_LOWERERS = ("pseudo:brow_lower_R", "pseudo:brow_lower_L")
+#: the lowerer's reach, eye widths from the eye centre: its peak (lateral, up), its half-width
+#: across the face, how far it fades up the forehead and down toward the lid
+BROW_PEAK = (0.1, 1.0)
+BROW_HALF_WIDTH, BROW_REACH_UP, BROW_REACH_DOWN = 1.4, 2.2, 0.8
+#: travel at activation 1 (eye widths, down along the skin) and the outward bunching (per unit of it)
+BROW_TRAVEL, BROW_BUNCH = 0.35, 0.5
+
+
+def _brow_lower(v: NDArray, normals: NDArray, c: FaceControls, side: int) -> tuple[NDArray, NDArray, NDArray]:
+    """One brow lowerer's field: (index (k,), weight (k,), displacement (k, 3)) at activation 1.
+
+    The skin over the brow (``side`` 0: the subject's right, 1: left) slides down along its surface,
+    by ``BROW_TRAVEL`` eye widths at the peak, and bunches out along its normal by ``BROW_BUNCH``
+    of that; the weight is a product of :func:`falloff` across the face and up and down from
+    :data:`BROW_PEAK` (so it fades before the midline, before the lid margin and up the forehead).
+    """
+    ew = max(c.eye_width, 1e-12)
+    rel = v - c.eye_centres[side]
+    lateral = (rel @ c.left) * (1.0 if side == 1 else -1.0) / ew
+    up = (rel @ c.up) / ew
+    ahead = (rel @ c.forward) / ew
+    dx, dy = lateral - BROW_PEAK[0], up - BROW_PEAK[1]
+    w = falloff(np.abs(dx) / BROW_HALF_WIDTH)
+    w = w * np.where(dy >= 0, falloff(dy / BROW_REACH_UP), falloff(-dy / BROW_REACH_DOWN))
+    # the face only: skin that faces forward and lies in front of the eye's back
+    w = w * smoothstep((normals @ c.forward) / 0.3) * smoothstep(ahead + 1.0)
+    idx = np.flatnonzero(w > 1e-4)
+    down = _tangent(np.broadcast_to(-c.up, (len(idx), 3)).copy(), normals[idx])
+    d = down + BROW_BUNCH * normals[idx]
+    return idx, w[idx], (BROW_TRAVEL * ew * w[idx])[:, None] * d
 
 
 #: the lip turns: a lip's cross-section turned about its own long axis, into the mouth or out of it
