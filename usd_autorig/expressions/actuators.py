@@ -447,17 +447,21 @@ BROW_LOWERERS = ("pseudo:brow_lower_R", "pseudo:brow_lower_L")
 #: across the face, how far it fades up the forehead and down toward the lid
 BROW_PEAK = (0.1, 1.0)
 BROW_HALF_WIDTH, BROW_REACH_UP, BROW_REACH_DOWN = 1.4, 2.2, 0.8
-#: travel at activation 1 (eye widths, down along the skin) and the outward bunching (per unit of it)
-BROW_TRAVEL, BROW_BUNCH = 0.35, 0.5
+#: travel at activation 1 (eye widths, along the skin), the outward bunching and the draw toward
+#: the midline (per unit of the downward travel); ICT-FaceKit's artist browDown over the brow: down
+#: and in about equally, forward by about 0.6 of that (identities 0-23; a bunching of 0.8 or a
+#: draw of 0.7 fit them worse, train error 0.56 and 0.55 against 0.52 on seeds 0-5)
+BROW_TRAVEL, BROW_BUNCH, BROW_MEDIAL = 0.4, 0.5, 1.0
 
 
 def _brow_lower(v: NDArray, normals: NDArray, c: FaceControls, side: int) -> tuple[NDArray, NDArray, NDArray]:
     """One brow lowerer's field: (index (k,), weight (k,), displacement (k, 3)) at activation 1.
 
-    The skin over the brow (``side`` 0: the subject's right, 1: left) slides down along its surface,
-    by ``BROW_TRAVEL`` eye widths at the peak, and bunches out along its normal by ``BROW_BUNCH``
-    of that; the weight is a product of :func:`falloff` across the face and up and down from
-    :data:`BROW_PEAK` (so it fades before the midline, before the lid margin and up the forehead).
+    The skin over the brow (``side`` 0: the subject's right, 1: left) slides down and toward the
+    midline (by ``BROW_MEDIAL`` of the downward travel) along its surface, ``BROW_TRAVEL`` eye widths
+    down at the peak, and bunches out along its normal by ``BROW_BUNCH`` of that; the weight is a
+    product of :func:`falloff` across the face and up and down from :data:`BROW_PEAK` (so it fades
+    before the midline, before the lid margin and up the forehead).
     """
     ew = max(c.eye_width, 1e-12)
     rel = v - c.eye_centres[side]
@@ -470,8 +474,9 @@ def _brow_lower(v: NDArray, normals: NDArray, c: FaceControls, side: int) -> tup
     # the face only: skin that faces forward and lies in front of the eye's back
     w = w * smoothstep((normals @ c.forward) / 0.3) * smoothstep(ahead + 1.0)
     idx = np.flatnonzero(w > 1e-4)
-    down = _tangent(np.broadcast_to(-c.up, (len(idx), 3)).copy(), normals[idx])
-    d = down + BROW_BUNCH * normals[idx]
+    medial = -c.left if side == 1 else c.left
+    slide = _tangent(np.broadcast_to(-c.up + BROW_MEDIAL * medial, (len(idx), 3)).copy(), normals[idx])
+    d = slide + BROW_BUNCH * normals[idx]
     return idx, w[idx], (BROW_TRAVEL * ew * w[idx])[:, None] * d
 
 
