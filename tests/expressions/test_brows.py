@@ -40,3 +40,28 @@ def test_brow_shapes_move_the_forehead_with_icts_amplitude_on_a_held_out_identit
         # the frontalis draws the upper forehead too (ICT's artist shapes: by 40-50 % of the brow's rise)
         top = np.linalg.norm(shapes[name][forehead], axis=1)
         assert top.max() > 0.15 * np.linalg.norm(shapes[name], axis=1).max(), name
+
+
+def test_a_library_using_the_brow_lowerers_leaves_the_other_shapes_as_they_were(shared_data):
+    """The brow lowerers' fields are evaluated on demand and cut to the region the muscles make
+    (as calibration fitted them): a model prepared for them solves a brow raiser exactly as one
+    that is not, and the lowerer itself draws the brow down, toward the midline and out."""
+    from usd_autorig.expressions.actuators import BROW_LOWERERS, PSEUDO_ACTUATORS
+    from usd_autorig.expressions.recipes import Recipe, library
+    from usd_autorig.simulation.model import build_model
+    from usd_autorig.training.calibrate import ict_heads
+
+    (h,) = ict_heads(str(shared_data / "heads" / "ict_facekit" / "ict_facekit_model.npz"), [1004])
+    names = [m.name for m in h.muscles]
+    raise_ = next(r for r in library(names) if r.name == "browInnerUp")
+    lower = Recipe("lower", "custom", ("pseudo:brow_lower_L",), (1.0,))
+    plain = build_model(h.vertices, h.faces, h.muscles, h.skull, h.controls, tokens=names + list(PSEUDO_ACTUATORS))
+    both = build_model(h.vertices, h.faces, h.muscles, h.skull, h.controls,
+                       tokens=names + list(PSEUDO_ACTUATORS) + list(BROW_LOWERERS))
+    (a,), (b, d) = plain.solve([raise_]), both.solve([raise_, lower])
+    np.testing.assert_allclose(a, b, atol=1e-12)
+    c = h.controls
+    peak = np.argmax(np.linalg.norm(d, axis=1))
+    # the subject's left brow, over the left eye: down, toward the midline (-left) and forward
+    assert (h.vertices[peak] - c.eye_centres[1]) @ c.up > 0
+    assert d[peak] @ c.up < 0 and d[peak] @ c.left < 0 and d[peak] @ c.forward > 0, d[peak]

@@ -26,7 +26,7 @@ pressure), ``pseudo:lip_roll_upper``/``_lower`` (the lip swung into the mouth ab
 straight lip line), ``pseudo:lip_turn_upper``/``_lower`` and ``pseudo:lip_turn_out_upper``/``_lower``
 (the lip's cross-section turned about its own long axis, into the mouth or out of it),
 ``pseudo:lip_shift_L``/``_R`` (sideways shift of the mouth), ``pseudo:brow_lower_L``/``_R`` (the
-brow drawn down over the eye: the depressor supercilii, procerus and the orbital orbicularis's
+brow drawn down and in over the eye: the depressor supercilii, procerus and the orbital orbicularis's
 upper fibres, which the 23-muscle template does not have, :data:`BROW_LOWERERS`). The lip turns
 and the brow lowerers are evaluated on demand (they are not in :data:`PSEUDO_ACTUATORS`, whose
 fields every model prepares), so a library that does not use them solves as before.
@@ -436,7 +436,7 @@ def pseudo_field(
     raise ValueError(f"unknown pseudo-actuator {token!r}")
 
 
-#: the brow lowerers: the brow drawn down over the eye, and bunched out over the orbital rim. The
+#: the brow lowerers: the brow drawn down and in over the eye, bunched out over the orbital rim. The
 #: corrugator alone pulls the brow medially (its fibres run 19 degrees below the horizontal), so
 #: it lowers the brow by a third of its medial travel; ICT-FaceKit's artist browDown lowers the
 #: brow about as far as it draws it in and brings it forward by half as much again, over the
