@@ -25,11 +25,13 @@ controls instead of a muscle record: ``pseudo:puff_L``/``_R`` (cheek
 pressure), ``pseudo:lip_roll_upper``/``_lower`` (the lip swung into the mouth about the
 straight lip line), ``pseudo:lip_turn_upper``/``_lower`` and ``pseudo:lip_turn_out_upper``/``_lower``
 (the lip's cross-section turned about its own long axis, into the mouth or out of it),
-``pseudo:lip_shift_L``/``_R`` (sideways shift of the mouth), ``pseudo:brow_lower_L``/``_R`` (the
-brow drawn down and in over the eye: the depressor supercilii, procerus and the orbital orbicularis's
-upper fibres, which the 23-muscle template does not have, :data:`BROW_LOWERERS`). The lip turns
-and the brow lowerers are evaluated on demand (they are not in :data:`PSEUDO_ACTUATORS`, whose
-fields every model prepares), so a library that does not use them solves as before.
+``pseudo:lip_shift_L``/``_R`` (sideways shift of the mouth), ``pseudo:lip_lift_lower`` (the lower
+lip and the chin pushed up and forward together, the mentalis' shrug), ``pseudo:brow_lower_L``/``_R``
+(the brow drawn down and in over the eye: the depressor supercilii, procerus and the orbital
+orbicularis's upper fibres, which the 23-muscle template does not have, :data:`BROW_LOWERERS`). The
+lip turns, the lift and the brow lowerers are evaluated on demand (:data:`ON_DEMAND`; they are not in
+:data:`PSEUDO_ACTUATORS`, whose fields every model prepares), so a library that does not use them
+solves as before.
 """
 
 from __future__ import annotations
@@ -56,6 +58,9 @@ __all__ = [
     "BROW_DEPRESSORS",
     "BROW_LOWERERS",
     "LIP_TURNS",
+    "LIP_LIFT",
+    "LIP_LIFT_DISTANCE",
+    "ON_DEMAND",
     "LIP_ROOT_ACROSS",
     "LIP_ROOT_DEPTH",
     "LIP_TURN_DEGREES",
@@ -391,7 +396,7 @@ def pseudo_field(
     the mouth; ``pseudo:lip_turn_upper``/``_lower`` turn the lip's cross-section about its own
     long axis into the mouth, ``pseudo:lip_turn_out_upper``/``_lower`` out of it
     (:data:`LIP_TURNS`, :func:`_lip_turn`); ``pseudo:lip_shift_R``/``_L`` shift the mouth region
-    sideways.
+    sideways; ``pseudo:lip_lift_lower`` lifts the lower lip with the chin (:func:`_lip_lift`).
     """
     c = controls
     v = np.asarray(vertices, float)
@@ -433,6 +438,8 @@ def pseudo_field(
         return _lip_turn(v, c, lips, token.endswith("upper"), outward="_out_" in token)
     if token in BROW_LOWERERS:
         return _brow_lower(v, normals, c, 0 if token.endswith("_R") else 1)
+    if token == LIP_LIFT:
+        return _lip_lift(v, c, lips)
     raise ValueError(f"unknown pseudo-actuator {token!r}")
 
 
@@ -491,6 +498,15 @@ LIP_TURN_DEGREES = 45.0
 #: mouthRollLower lifts the lower lip's front and takes it back, the chin below forward)
 LIP_ROOT_ACROSS = 0.2
 LIP_ROOT_DEPTH = 0.12
+#: the lower lip lifted with the chin (the mentalis' push): the lower lip, the labiomental sulcus
+#: and the chin go up and forward together, so the sulcus does not fold (:func:`_lip_lift`)
+LIP_LIFT = "pseudo:lip_lift_lower"
+#: how far the lower lip goes at activation 1, mouth widths (up and forward, equally: ICT-FaceKit's
+#: artist mouthShrugLower on identity 1000 moves the lower lip 0.12 up and 0.14 forward, the chin
+#: 0.14 up and 0.12 forward)
+LIP_LIFT_DISTANCE = 0.2
+#: the pseudo-actuators evaluated on demand (not prepared by every model)
+ON_DEMAND = LIP_TURNS + (LIP_LIFT,) + BROW_LOWERERS
 
 
 def _lip_turn(v: NDArray, c: FaceControls, lips: LipAnalysis | None, upper: bool,
@@ -537,3 +553,30 @@ def _lip_turn(v: NDArray, c: FaceControls, lips: LipAnalysis | None, upper: bool
     cos, sin = np.cos(angle)[:, None], np.sin(angle)[:, None]
     turned = p * cos + np.cross(k, p) * sin
     return idx, w[idx], turned - p
+
+
+def _lip_lift(v: NDArray, c: FaceControls, lips: LipAnalysis | None) -> tuple[NDArray, NDArray, NDArray]:
+    """The lower lip and the chin pushed up and forward together (the mentalis' action on the lip).
+
+    A Waters linear mentalis pulls the chin's skin toward its origin under the lip, so the skin
+    bunches into the labiomental sulcus while the lip stays (a crease, not a shrug). Here the
+    whole lower lip, the sulcus and the chin translate by :data:`LIP_LIFT_DISTANCE` mouth widths
+    along (up + forward) / sqrt(2), with one weight: full across the middle of the lip (fading
+    along it from 0.5 to 1.1 half mouth widths), down to the menton and fading over 0.4 mouth
+    widths below it, on the lower lip's side of the lip label (its smooth blend at the seam),
+    the mouth's inside deeper than 0.25 face sizes left out. Returns (index (k,), weight (k,),
+    displacement (k, 3)), working units.
+    """
+    width = c.mouth_width
+    mid = 0.5 * (c.lip_upper + c.lip_lower)
+    left = c.left / max(float(np.linalg.norm(c.left)), 1e-30)
+    t = ((v - mid) @ left) / max(0.5 * width, 1e-12)
+    along = smoothstep((1.1 - np.abs(t)) / 0.6)
+    h = (v - c.chin) @ c.up
+    below = smoothstep((h + 0.4 * width) / (0.4 * width))
+    lower_label = lips.lower if lips is not None else ((v - c.mouth_centre) @ c.up < 0).astype(float)
+    inside = (v - c.mouth_centre) @ c.forward > -0.25 * c.face_size
+    w = along * below * lower_label * inside
+    idx = np.flatnonzero(w > 1e-4)
+    direction = (c.up + c.forward) / np.sqrt(2.0)
+    return idx, w[idx], (LIP_LIFT_DISTANCE * width * w[idx])[:, None] * direction

@@ -40,7 +40,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from usd_autorig.expressions.actuators import BROW_LOWERERS, LIP_TURNS, PSEUDO_ACTUATORS, ActuatorField, parse_token
+from usd_autorig.expressions.actuators import ON_DEMAND, PSEUDO_ACTUATORS, ActuatorField, parse_token
 from usd_autorig.expressions.controls import FaceControls
 from usd_autorig.expressions.recipes import muscle_gains
 from usd_autorig.geometry.folds import FoldTest
@@ -135,7 +135,7 @@ class SkinModel:
         # are the lip turns and the brow lowerers (cut to the region the others make, as calibration
         # fitted them), so a
         # library that uses them leaves every other shape as it was
-        base = ({parse_token(t)[0] for t in tokens if t not in LIP_TURNS + BROW_LOWERERS} | set(working)
+        base = ({parse_token(t)[0] for t in tokens if t not in ON_DEMAND} | set(working)
                 | (set(PSEUDO_ACTUATORS) if cw is not None else set()))
         for tok in sorted(base):
             fields.field(tok)

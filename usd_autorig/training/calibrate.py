@@ -35,7 +35,7 @@ from scipy.linalg import cho_factor, solve_triangular
 from scipy.optimize import lsq_linear
 
 from usd_autorig.errors import InputError
-from usd_autorig.expressions.actuators import LIP_TURNS, SPHINCTER_MODES, parse_token
+from usd_autorig.expressions.actuators import LIP_LIFT, LIP_TURNS, SPHINCTER_MODES, parse_token
 from usd_autorig.expressions.recipes import ARKIT_52, Recipe, default_recipes, recipes_to_json
 
 __all__ = [
@@ -183,6 +183,8 @@ def basis_terms(default: Recipe, muscle_names, sphincters=()) -> list[BasisTerm]
             tokens.add(t)
     if name.startswith("mouth"):  # every lip shape may roll the lips in or out of the mouth
         tokens.update(("pseudo:lip_roll_lower", "pseudo:lip_roll_upper") + LIP_TURNS)
+    if name.startswith("mouthShrug"):  # the lip pushed up with the chin (the mentalis' shrug)
+        tokens.add(LIP_LIFT)
     for m in names:
         if side is not None and _mirror_name(m) is not None and not m.endswith(side):
             continue
