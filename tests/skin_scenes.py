@@ -22,6 +22,18 @@ def sheet(n: int = 41, size: float = 2.0):
     return v, f
 
 
+def mouth_on_a_sheet():
+    """A flat sheet facing +z with the face points of a mouth across its middle (width 0.8): vertices,
+    faces and :class:`FaceControls`."""
+    v, f = sheet(61, 2.0)
+    c = face_controls(
+        eye_corners=[[(-0.15, 0.6, 0.0), (-0.55, 0.6, 0.0)], [(0.15, 0.6, 0.0), (0.55, 0.6, 0.0)]],
+        lid_upper=[(-0.35, 0.65, 0.0), (0.35, 0.65, 0.0)], lid_lower=[(-0.35, 0.55, 0.0), (0.35, 0.55, 0.0)],
+        mouth_corners=[(-0.4, 0.0, 0.0), (0.4, 0.0, 0.0)], lip_upper=(0.0, 0.005, 0.0), lip_lower=(0.0, -0.005, 0.0),
+        chin=(0.0, -0.8, 0.0), jaw_joints=[(-0.9, 0.4, -0.8), (0.9, 0.4, -0.8)])
+    return v, f, c
+
+
 def waters_muscle():
     return Muscle(
         "test_linear", "linear", "midline", (12,), origin=np.array([-0.6, 0.0, -0.05]),

@@ -4,24 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from skin_scenes import sheet
+from skin_scenes import mouth_on_a_sheet
 from usd_autorig.expressions.actuators import LIP_LIFT, LIP_LIFT_DISTANCE, ON_DEMAND, pseudo_field
-from usd_autorig.expressions.controls import face_controls
-
-
-def _mouth_on_a_sheet():
-    """A flat sheet facing +z with the face points of a mouth across its middle (width 0.8)."""
-    v, f = sheet(61, 2.0)
-    c = face_controls(
-        eye_corners=[[(-0.15, 0.6, 0.0), (-0.55, 0.6, 0.0)], [(0.15, 0.6, 0.0), (0.55, 0.6, 0.0)]],
-        lid_upper=[(-0.35, 0.65, 0.0), (0.35, 0.65, 0.0)], lid_lower=[(-0.35, 0.55, 0.0), (0.35, 0.55, 0.0)],
-        mouth_corners=[(-0.4, 0.0, 0.0), (0.4, 0.0, 0.0)], lip_upper=(0.0, 0.005, 0.0), lip_lower=(0.0, -0.005, 0.0),
-        chin=(0.0, -0.8, 0.0), jaw_joints=[(-0.9, 0.4, -0.8), (0.9, 0.4, -0.8)])
-    return v, f, c
 
 
 def test_the_lift_moves_lip_and_chin_together_up_and_forward():
-    v, _f, c = _mouth_on_a_sheet()
+    v, _f, c = mouth_on_a_sheet()
     assert LIP_LIFT in ON_DEMAND
     normals = np.tile([0.0, 0.0, 1.0], (len(v), 1))
     idx, w, d = pseudo_field(LIP_LIFT, v, normals, c, None)

@@ -4,24 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from skin_scenes import sheet
+from skin_scenes import mouth_on_a_sheet
 from usd_autorig.expressions.actuators import LIP_ROOT_ACROSS, LIP_TURN_DEGREES, pseudo_field
-from usd_autorig.expressions.controls import face_controls
-
-
-def _mouth_on_a_sheet():
-    """A flat sheet facing +z with the face points of a mouth across its middle (width 0.8)."""
-    v, f = sheet(61, 2.0)
-    c = face_controls(
-        eye_corners=[[(-0.15, 0.6, 0.0), (-0.55, 0.6, 0.0)], [(0.15, 0.6, 0.0), (0.55, 0.6, 0.0)]],
-        lid_upper=[(-0.35, 0.65, 0.0), (0.35, 0.65, 0.0)], lid_lower=[(-0.35, 0.55, 0.0), (0.35, 0.55, 0.0)],
-        mouth_corners=[(-0.4, 0.0, 0.0), (0.4, 0.0, 0.0)], lip_upper=(0.0, 0.005, 0.0), lip_lower=(0.0, -0.005, 0.0),
-        chin=(0.0, -0.8, 0.0), jaw_joints=[(-0.9, 0.4, -0.8), (0.9, 0.4, -0.8)])
-    return v, f, c
 
 
 def test_the_roll_turns_each_cross_section_rigidly_in_or_out():
-    v, _f, c = _mouth_on_a_sheet()
+    v, _f, c = mouth_on_a_sheet()
     normals = np.tile([0.0, 0.0, 1.0], (len(v), 1))
     for token, below, inward in (("pseudo:lip_turn_lower", True, True), ("pseudo:lip_turn_upper", False, True),
                                  ("pseudo:lip_turn_out_lower", True, False), ("pseudo:lip_turn_out_upper", False, False)):
@@ -66,7 +54,7 @@ def test_a_library_using_the_turns_leaves_the_other_shapes_as_they_were():
     from usd_autorig.expressions.recipes import Recipe
     from usd_autorig.simulation.model import build_model
 
-    v, f, c = _mouth_on_a_sheet()
+    v, f, c = mouth_on_a_sheet()
     roll = Recipe("roll", "custom", ("pseudo:lip_roll_lower",), (1.0,))
     turn = Recipe("turn", "custom", ("pseudo:lip_turn_lower",), (1.0,))
     plain = build_model(v, f, [], None, c, tokens=list(PSEUDO_ACTUATORS))
