@@ -131,17 +131,8 @@ def test_many_shapes_over_several_blocks_fold_as_each_shape_alone():
 
 
 def test_a_sliver_is_not_tested_but_a_thin_triangle_is():
-    v, f = _grid(5)
-    test = FoldTest(v, f)
-    assert test.counted.all()
-    # squash one corner onto the opposite edge: that triangle becomes a sliver (altitude 0.5 % of its
-    # longest edge) and is left out; one squashed to 5 % is still tested
-    for height, counted in ((0.005, False), (0.05, True)):
-        w = v.copy()
-        a, b, c = f[0]
-        base = (w[a] + w[b]) / 2 if np.linalg.norm(w[a] - w[b]) >= np.linalg.norm(w[a] - w[c]) else (w[a] + w[c]) / 2
-        longest = max(np.linalg.norm(w[a] - w[b]), np.linalg.norm(w[b] - w[c]), np.linalg.norm(w[c] - w[a]))
-        other = c if np.linalg.norm(w[a] - w[b]) >= np.linalg.norm(w[a] - w[c]) else b
-        direction = (w[other] - base) / np.linalg.norm(w[other] - base)
-        w[other] = base + direction * height * longest
-        assert FoldTest(w, f).counted[0] == counted
+    # a strip of triangles whose first one has its apex lowered toward its long edge (0, 0)-(2, 0)
+    for height, counted in ((0.005, False), (0.05, True)):  # altitude over the longest edge: 0.5 %, 5 %
+        v = np.array([[0, 0, 0], [2, 0, 0], [1, 2 * height, 0], [2, 2, 0], [0, 2, 0]], float)
+        f = np.array([[0, 1, 2], [1, 3, 2], [2, 3, 4], [0, 2, 4]])
+        assert FoldTest(v, f).counted.tolist() == [counted, True, True, True]

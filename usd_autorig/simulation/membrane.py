@@ -86,6 +86,16 @@ def project_gradients(fa, fb, k1: float, k2: float, lo: float, hi: float, nref, 
     return pa, pb
 
 
+def _orientation(fa, fb, inc, inc_t):
+    """The local step's orientation test: from the gradient columns ``fa``, ``fb`` (three (m, ...)
+    component arrays each), the deformed normals (their cross product) and the reference normals
+    (the sum over each triangle's one-ring, :func:`project_gradients`'s ``nref``), as two 3-tuples."""
+    ax, ay, az = fa
+    bx, by, bz = fb
+    ncur = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
+    return ncur, tuple(inc @ (inc_t @ c) - 3.0 * c for c in ncur)
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Membrane:
     """The membrane on the triangles that touch the solved region (working frame).
@@ -158,9 +168,7 @@ class Membrane:
         gradient = sparse_vstack(columns).tocsr()
         # the local step's orientation test at rest, computed as the local step computes it
         f = gradient @ rest[local.vertices]  # (2m, 3): columns 0 and 1 of F at rest
-        fa, fb = f[:m].T, f[m:].T
-        ncur = (fa[1] * fb[2] - fa[2] * fb[1], fa[2] * fb[0] - fa[0] * fb[2], fa[0] * fb[1] - fa[1] * fb[0])
-        nref = [incidence @ (incidence_t @ c) - 3.0 * c for c in ncur]
+        ncur, nref = _orientation(f[:m].T, f[m:].T, incidence, incidence_t)
         folded = ncur[0] * nref[0] + ncur[1] * nref[1] + ncur[2] * nref[2] < 0
         return cls(tri, tri_loc, area, weight, (columns[0], columns[1]), gradient, incidence, incidence_t, folded)
 
@@ -192,12 +200,7 @@ class Membrane:
         columns = [self.gradient @ x[k] for k in range(3)]  # columns 0 and 1 of F, per component (2m, S)
         fa = [c[:m] for c in columns]
         fb = [c[m:] for c in columns]
-        ax, ay, az = fa
-        bx, by, bz = fb
-        ncur = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
-        # orientation reference: the deformed surface's normal around each triangle (its neighbours')
-        inc, inc_t = self.incidence, self.incidence_t
-        nref = tuple(inc @ (inc_t @ c) - 3.0 * c for c in ncur)
+        ncur, nref = _orientation(fa, fb, self.incidence, self.incidence_t)
         out = [np.empty_like(c) for c in columns]
         for start in range(0, m, _BLOCK):
             b = slice(start, min(start + _BLOCK, m))
